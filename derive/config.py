@@ -1,0 +1,134 @@
+"""Derivation configuration: the choice of h(d) and the known bound functions.
+
+Everything numeric (gains, bounds, R, bound parameters) stays a symbol: it becomes
+a run-time input of the generated functions, so changing a gain never needs a
+re-derivation. What is fixed at derivation time is only structure: the form of
+h(d) and the expressions of the bound functions f_M, f_C, f_G (assumption 2).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+from derive.model import beta, d, q
+
+# Run-time controller parameters, in the order of the generated ``p`` input.
+k2, k3, k4 = sp.symbols("k2 k3 k4", positive=True)
+kp11, kp12, kp22 = sp.symbols("kp11 kp12 kp22", real=True)
+gamma1, gamma2 = sp.symbols("gamma1 gamma2", positive=True)
+delta1, delta2 = sp.symbols("delta1 delta2", positive=True)
+b0, c0 = sp.symbols("b0 c0", positive=True)
+l_min, l_max, r_min, r_max = sp.symbols("l_min l_max r_min r_max", positive=True)
+R = sp.symbols("R", positive=True)
+eps_v = sp.symbols("eps_v", positive=True)
+#: 1 selects the paper's printed Lambda_1 = k2 z2^2 + k3 z3^2 + k4 z4^2, 0 the derived one.
+lambda_paper = sp.symbols("lambda_paper", real=True)
+
+CONTROLLER_PARAMS: tuple[sp.Symbol, ...] = (
+    k2, k3, k4, kp11, kp12, kp22, gamma1, gamma2, delta1, delta2, b0, c0,
+    l_min, l_max, r_min, r_max, R, eps_v, lambda_paper,
+)
+
+# Measured velocities (quasi-velocities of (2)); q_dot = S(q) v.
+v1, v2 = sp.symbols("v1 v2", real=True)
+
+
+class HFunction(enum.Enum):
+    """Choice of z2 = h(d), Step 1 and Discussion (Section IV.B)."""
+
+    TAN = "tan"  #: h(d) = (2R/pi) tan(pi d / (2R)), maps (-R, R) onto the reals
+    IDENTITY = "identity"  #: h(d) = d, for straight paths (curv = 0)
+
+    def expr(self) -> sp.Expr:
+        if self is HFunction.TAN:
+            return 2 * R / sp.pi * sp.tan(sp.pi * d / (2 * R))
+        return d
+
+
+@dataclass(frozen=True)
+class BoundFunctions:
+    """Known bounds of assumption 2: ||M(q)|| <= f_M, ||C(q, qdot)|| <= f_C, ||G(q)|| <= f_G.
+
+    The expressions may use q = (s, d, theta, beta), the measured velocities
+    v = (v1, v2) (qdot enters through them, qdot = S(q) v), the controller's known
+    parameter bounds (l_min, l_max, r_min, r_max) and the named bound parameters
+    ``params``, which become run-time inputs.
+    """
+
+    f_M: sp.Expr
+    f_C: sp.Expr
+    f_G: sp.Expr
+    params: tuple[sp.Symbol, ...]
+    defaults: tuple[float, ...]
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if len(self.params) != len(self.defaults):
+            raise ValueError(
+                f"BoundFunctions.defaults has {len(self.defaults)} values for "
+                f"{len(self.params)} params; one default per parameter is required"
+            )
+        allowed = set(q) | {v1, v2, l_min, l_max, r_min, r_max} | set(self.params)
+        for name in ("f_M", "f_C", "f_G"):
+            expr = sp.sympify(getattr(self, name))
+            extra = expr.free_symbols - allowed
+            if extra:
+                raise ValueError(
+                    f"bound function {name} uses {sorted(map(str, extra))}, which are not "
+                    f"inputs; allowed: q (s, d, theta, beta), v (v1, v2), l_min, l_max, "
+                    f"r_min, r_max and the bound params {[str(p) for p in self.params]}"
+                )
+
+
+def car_bounds() -> BoundFunctions:
+    """Default bounds for the car of Figure 1 (see docs/plant.md for the model).
+
+    With body mass m at P, yaw inertia I about P and steering inertia I_s,
+    the reduced inertia matrix in v = (v1, v2) is
+    ``M = [[m + (I + I_s) tan^2(beta)/l^2, I_s tan(beta)/l], [I_s tan(beta)/l, I_s]]``.
+    It is positive definite, so ||M||_2 <= trace(M); each term is bounded with
+    m <= m_max, I <= I_max, I_s <= Is_max, l >= l_min. The Coriolis matrix is
+    ``C = sec^2(beta) beta_dot / l * [[(I + I_s) tan(beta)/l, 0], [I_s, 0]]``,
+    bounded through its Frobenius norm. On a slope of angle <= slope_max,
+    ||G|| <= m g sin(slope_max) =: m_max * g_slope_max.
+    """
+    m_max, I_max, Is_max, g_slope_max = sp.symbols("m_max I_max Is_max g_slope_max",
+                                                   nonnegative=True)
+    t = sp.tan(beta)
+    f_M = m_max + (I_max + Is_max) * t**2 / l_min**2 + Is_max
+    f_C = (1 + t**2) * sp.Abs(v2) / l_min * sp.sqrt(((I_max + Is_max) * t / l_min) ** 2
+                                                    + Is_max**2)
+    f_G = m_max * g_slope_max
+    return BoundFunctions(
+        f_M=f_M, f_C=f_C, f_G=f_G,
+        params=(m_max, I_max, Is_max, g_slope_max),
+        # Section V's robot has m = 1, I = 1; the defaults leave a factor 2 margin,
+        # matching the robustness campaign's ranges m, I in [0.5, 2].
+        defaults=(2.0, 2.0, 0.1, 0.0),
+        description="car of Figure 1: point mass at P, yaw inertia about P, steering inertia",
+    )
+
+
+@dataclass(frozen=True)
+class DeriveConfig:
+    """What the derivation is asked to produce."""
+
+    h: HFunction = HFunction.TAN
+    bounds: BoundFunctions = field(default_factory=car_bounds)
+    name: str = "nhtrack_controller"
+    #: R recorded in the manifest as the default (the paper's circle: R = 5 m).
+    R_default: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.h, HFunction):
+            raise ValueError(
+                f"h={self.h!r} is not a known h(d); allowed: {[m.value for m in HFunction]}"
+            )
+        if not self.name.isidentifier():
+            raise ValueError(f"name={self.name!r} must be a C identifier")
+        if not (self.R_default > 0):
+            raise ValueError(f"R_default={self.R_default!r} is not allowed; R must be > 0 "
+                             "(the half-width of the tube |d| < R around the path)")
