@@ -14,10 +14,24 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m derive", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("generated"),
                     help="output directory (default: generated)")
+    ap.add_argument("--report", type=Path, default=None,
+                    help="also write the derivation report (docs/derivation-report.md)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     man = generate(args.out)
     dt = time.perf_counter() - t0
+    if args.report is not None:
+        from derive.config import DeriveConfig
+        from derive.controller import build_controller
+        from derive.report import render
+
+        t1 = time.perf_counter()
+        text = render(build_controller(DeriveConfig()), man)
+        args.report.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.report.with_suffix(".tmp")
+        tmp.write_text(text)
+        tmp.replace(args.report)
+        print(f"derive: wrote {args.report} in {time.perf_counter() - t1:.2f} s")
     for name, f in sorted(man["functions"].items()):
         print(f"  {name:28s} {f['n_instructions']:6d} instructions  ({f['c_file']})")
     print(f"derive: wrote {args.out}/ in {dt:.2f} s")

@@ -77,14 +77,13 @@ def substitute_curvature(expr):
     substituting ``curv`` itself. Raises if a derivative beyond the supported
     order is left, since the generated code would have no input for it.
     """
-    subs = [(sp.Derivative(curv, (s, k)), curv_syms[k]) for k in range(CURV_ORDER, 0, -1)]
-    subs.append((curv, curv_syms[0]))
+    too_high = [a for a in sp.preorder_traversal(expr)
+                if isinstance(a, sp.Derivative) and a.expr == curv
+                and a.derivative_count > CURV_ORDER]
+    if too_high:
+        raise ValueError(f"curvature derivative of order > {CURV_ORDER} in expression "
+                         f"({too_high[0]}); the generated code has no input for it")
     out = expr
-    for old, new in subs:
-        out = out.subs(old, new)
-    leftover = [a for a in sp.preorder_traversal(out) if isinstance(a, sp.Derivative | sp.Function)
-                and getattr(a, "func", None) is curv.func]
-    if leftover:
-        raise ValueError(f"curvature derivative of order > {CURV_ORDER} left in expression: "
-                         f"{leftover[0]}")
-    return out
+    for k in range(CURV_ORDER, 0, -1):
+        out = out.subs(sp.Derivative(curv, (s, k)), curv_syms[k])
+    return out.subs(curv, curv_syms[0])
