@@ -12,6 +12,7 @@ max(|.|(b_l), |.|(b_u)) -- a true upper bound, as the robust term needs.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -123,6 +124,19 @@ def _alpha5_and_psi_rates(conv: SympyToCasADi, bs: Backstepping, tl: TorqueLaw,
     return eta_dot, psi_dot
 
 
+def _joint_cse(outputs: list[ca.SX]) -> list[ca.SX]:
+    """Common-subexpression elimination across all outputs at once.
+
+    The SymPy-to-SX conversion shares identical SymPy subtrees, but the AD graph
+    and the torque law rebuild nodes such as cos(theta) separately; one joint
+    ``casadi.cse`` merges them (2164 -> 1700 instructions for the paper's law).
+    """
+    sizes = [o.numel() for o in outputs]
+    merged = ca.cse(ca.vertcat(*[ca.vec(o) for o in outputs]))
+    parts = ca.vertsplit(merged, [0, *itertools.accumulate(sizes)])
+    return [ca.reshape(p, o.size1(), o.size2()) for p, o in zip(parts, outputs, strict=True)]
+
+
 def build_controller(cfg: DeriveConfig) -> ControllerBuild:
     """Derive the controller of the paper and return it as CasADi functions."""
     bs = derive_backstepping(cfg.h)
@@ -160,7 +174,7 @@ def build_controller(cfg: DeriveConfig) -> ControllerBuild:
 
     in_names = [name for name, _ in INPUTS]
     name = cfg.name if cfg.h is HFunction.TAN else f"{cfg.name}_lin"
-    controller = ca.Function(name, [xs[n] for n in in_names], list(outs.values()),
+    controller = ca.Function(name, [xs[n] for n in in_names], _joint_cse(list(outs.values())),
                              in_names, list(outs))
 
     margins = [
