@@ -1,0 +1,106 @@
+"""A closed loop compiled whole: RK4 steps of the true robot under the controller.
+
+The step works in the path frame (model (1) of the true robot, ``plant_path``),
+which needs the curvature as a function of s in closed form. One family covers
+the circle, the straight line and the varying-curvature path of the simulations:
+
+    curv(s) = k0 + a sin(2 pi s / lambda)
+
+The scheme is the one of ``runtime.simulate`` (path frame, continuous mode):
+state X = (s, d, theta, beta, v1, v2, bhat, chat), the controller evaluated at
+every RK4 stage with Ts = 0, the estimates integrated with est_dot and clamped to
+[1/l_max, 1/l_min] x [1/r_max, 1/r_min] after the step. A sampled-data variant
+holds the torques and advances the estimates once per step with est_next (the
+controller runs once per step, as on a robot with a 1/dt control rate).
+
+``mapaccum`` chains CHUNK steps into one generated C function with a loop.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from derive.controller import ControllerBuild
+
+CHUNK = 1000
+STATE = ("s", "d", "theta", "beta", "v1", "v2", "bhat", "chat")
+PATH_COEFS = ("k0", "a", "lam")
+
+
+def curvature_family(s: ca.MX, coef: ca.MX) -> ca.MX:
+    """(curv, curv', curv'', curv''') at s for curv = k0 + a sin(2 pi s / lambda)."""
+    k0, a, lam = coef[0], coef[1], coef[2]
+    w = 2 * ca.pi / lam
+    sn, cs = ca.sin(w * s), ca.cos(w * s)
+    return ca.vertcat(k0 + a * sn, a * w * cs, -a * w**2 * sn, -a * w**3 * cs)
+
+
+def rollout_functions(build: ControllerBuild, plant_path: ca.Function
+                      ) -> tuple[ca.Function, ...]:
+    """Step functions (continuous and sampled-data) and their CHUNK-step mapaccums."""
+    ctrl = build.controller
+    X = ca.MX.sym("x", len(STATE))
+    p = ca.MX.sym("p", ctrl.size1_in("p"))
+    theta_plant = ca.MX.sym("theta_plant", plant_path.size1_in("theta_plant"))
+    coef = ca.MX.sym("path_coef", len(PATH_COEFS))
+    ref = ca.MX.sym("ref", 2)
+    dt = ca.MX.sym("dt")
+    zero2 = ca.MX.zeros(2)
+    pn = {name: p[i] for i, name in enumerate(build.params)}
+    lo = ca.vertcat(1 / pn["l_max"], 1 / pn["r_max"])
+    hi = ca.vertcat(1 / pn["l_min"], 1 / pn["r_min"])
+
+    def control(x, Ts):
+        path = curvature_family(x[0], coef)
+        return ctrl(q=x[0:4], v=x[4:6], est=x[6:8], ref=ref, path=path, p=p, Ts=Ts), path
+
+    def rhs(x, tau, est_dot, path):
+        qdot, vdot = plant_path(x[0:4], x[4:6], tau, zero2, path[0], theta_plant)
+        return ca.vertcat(qdot, vdot, est_dot)
+
+    # Continuous: the controller at each RK4 stage.
+    def f(x):
+        out, path = control(x, 0)
+        return rhs(x, out["tau"], out["est_dot"], path)
+
+    out0, path0 = control(X, 0)
+    k1 = rhs(X, out0["tau"], out0["est_dot"], path0)
+    k2 = f(X + dt / 2 * k1)
+    k3 = f(X + dt / 2 * k2)
+    k4 = f(X + dt * k3)
+    xn = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    xn = ca.vertcat(xn[0:6], ca.fmin(ca.fmax(xn[6:8], lo), hi))
+    margins = build.domain(q=X[0:4], est=X[6:8], ref=ref, path=path0, p=p)["margins"]
+    ins = [X, p, theta_plant, coef, ref, dt]
+    names_in = ["x", "p", "theta_plant", "path_coef", "ref", "dt"]
+    names_out = ["x_next", "tau", "margins", "diag"]
+    step = ca.Function("rollout_step", ins, [xn, out0["tau"], margins, out0["diag"]],
+                       names_in, names_out)
+
+    # Sampled-data: torques held over the step, estimates advanced by est_next.
+    outs, path_s = control(X, dt)
+    tau_h = outs["tau"]
+
+    def g(x):
+        path = curvature_family(x[0], coef)
+        return rhs(x, tau_h, zero2, path)[0:6]
+
+    y = X[0:6]
+    j1 = rhs(X, tau_h, zero2, path_s)[0:6]
+    j2 = g(ca.vertcat(y + dt / 2 * j1, X[6:8]))
+    j3 = g(ca.vertcat(y + dt / 2 * j2, X[6:8]))
+    j4 = g(ca.vertcat(y + dt * j3, X[6:8]))
+    yn = y + dt / 6 * (j1 + 2 * j2 + 2 * j3 + j4)
+    margins_s = build.domain(q=X[0:4], est=X[6:8], ref=ref, path=path_s, p=p)["margins"]
+    step_zoh = ca.Function("rollout_step_zoh", ins,
+                           [ca.vertcat(yn, outs["est_next"]), tau_h, margins_s, outs["diag"]],
+                           names_in, names_out)
+
+    chunks = []
+    for fn in (step, step_zoh):
+        acc = fn.mapaccum(f"{fn.name()}_acc", CHUNK, ["x"], ["x_next"])
+        # Everything but the state is constant over the chunk: broadcast it.
+        args = [X] + [ca.repmat(a, 1, CHUNK) for a in ins[1:]]
+        chunks.append(ca.Function(f"{fn.name()}_chunk", ins, acc.call(args),
+                                  names_in, names_out))
+    return step, step_zoh, *chunks
