@@ -2,7 +2,7 @@
 
 The SymPy objects of Steps 1-4 are converted to one SX graph; the only piece
 computed by automatic differentiation is d(alpha_5)/dt, which chi needs through
-||eta_dot||, and d(Psi)/dt. Both depend on q_dot, and q_dot depends on the unknown
+||eta_dot||, and d(Psi)/dt (reverse-mode gradients dotted with q_dot). Both depend on q_dot, and q_dot depends on the unknown
 b = 1/l (theta_dot = -curv u1 + b u1 (1 - curv d) tan(beta)/cos(theta)). The
 controller may not use the true b, so it bounds instead: the derivatives are
 affine in b, their absolute value is convex in b, and the maximum over
@@ -115,10 +115,13 @@ def _alpha5_and_psi_rates(conv: SympyToCasADi, bs: Backstepping, tl: TorqueLaw,
     alpha5 = conv(bs.alpha5)
     if ca.depends_on(alpha5, q[0]) or ca.depends_on(alpha5, path[3]):
         raise ValueError("alpha5 depends on s other than through curv(s), or on curv'''")
-    rates = ca.jtimes(alpha5, x, ca.horzcat(x_dot(bl), x_dot(bu)))
+    # One reverse sweep gives the gradient, shared by both end points of b
+    # (1386 instructions in all, against 1700 with two forward directions).
+    directions = ca.horzcat(x_dot(bl), x_dot(bu))
+    rates = ca.gradient(alpha5, x).T @ directions
     a5_dot = ca.fmax(ca.fabs(rates[0]), ca.fabs(rates[1]))
     psi = conv(tl.Psi11)
-    prates = ca.jtimes(psi, x, ca.horzcat(x_dot(bl), x_dot(bu)))
+    prates = ca.gradient(psi, x).T @ directions
     psi_dot = ca.fmax(ca.fabs(prates[0]), ca.fabs(prates[1]))
     eta_dot = ca.sqrt(ref[1] ** 2 + a5_dot**2)
     return eta_dot, psi_dot
