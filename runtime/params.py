@@ -1,0 +1,199 @@
+"""Controller parameters: a frozen, validated dataclass and the paper's Section V preset.
+
+The generated functions take the parameters as one vector ``p`` whose order is
+the manifest's ``params`` list; :meth:`ControllerParams.to_vector` is the only
+place that maps fields to it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from runtime import artifacts
+
+
+class HFunction(enum.Enum):
+    """Choice of ``z2 = h(d)`` (Step 1 and Section IV.B); values are manifest keys."""
+
+    #: ``h(d) = (2R/pi) tan(pi d / 2R)``: maps the tube (-R, R) onto the reals.
+    TAN = "tan"
+    #: ``h(d) = d``: for straight paths (curv = 0).
+    IDENTITY = "identity"
+
+
+class LambdaForm(enum.Enum):
+    """Which ``Lambda`` of (13) the torque law uses; values are the ``lambda_paper`` input."""
+
+    #: ``Lambda`` derived so that the cross terms of ``dV5/dt`` cancel (default).
+    DERIVED = 0
+    #: The paper's printed ``Lambda_1 = k2 z2^2 + k3 z3^2 + k4 z4^2``.
+    PAPER = 1
+
+
+_BOUND_DEFAULTS = artifacts.layout().bound_param_defaults
+
+
+def _real(name: str, value) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"{name}={value!r}: must be a real number, not a bool")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r}: must be a real number") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{name}={value!r}: must be finite")
+    return x
+
+
+def _kp_matrix(value) -> tuple[tuple[float, float], tuple[float, float]]:
+    """``Kp`` from ``((kp11, kp12), (kp21, kp22))`` or ``(kp11, kp12, kp22)``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"Kp={value!r}: must be a 2x2 matrix or (kp11, kp12, kp22)") from None
+    if arr.shape == (3,):
+        arr = np.array([[arr[0], arr[1]], [arr[1], arr[2]]])
+    if arr.shape != (2, 2):
+        raise ValueError(f"Kp={value!r}: must be a 2x2 matrix or (kp11, kp12, kp22)")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"Kp={value!r}: entries must be finite")
+    if abs(arr[0, 1] - arr[1, 0]) > 1e-12 * max(1.0, float(np.max(np.abs(arr)))):
+        raise ValueError(f"Kp={value!r}: must be symmetric (kp12 == kp21)")
+    kp11, kp12, kp22 = float(arr[0, 0]), float(arr[0, 1]), float(arr[1, 1])
+    if not (kp11 > 0 and kp11 * kp22 - kp12 * kp12 > 0):
+        raise ValueError(f"Kp={value!r}: must be positive definite "
+                         f"(kp11 > 0 and kp11*kp22 - kp12^2 > 0; got kp11={kp11:g}, "
+                         f"det={kp11 * kp22 - kp12 * kp12:g})")
+    return ((kp11, kp12), (kp12, kp22))
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ControllerParams:
+    """Design parameters and known bounds of the controller (Sections III-V).
+
+    Keyword-only.  Fields without a default are the paper's design parameters and
+    known bounds; the defaults are for what the paper leaves open (``lambda_form``
+    and the bound parameters of the robust term, whose defaults come from the
+    manifest's ``bound_param_defaults``).  Invalid values raise ``ValueError``
+    naming the field, the value and the allowed range.
+
+    Parameters
+    ----------
+    k2, k3, k4 : float
+        Backstepping gains of (6), (9) and alpha_5, > 0.
+    Kp : 2x2 symmetric positive-definite matrix, or (kp11, kp12, kp22)
+        Velocity-error gain of (13).  Stored as a tuple of tuples.
+    gamma1, gamma2 : float
+        Adaptation gains of (10) and (14), > 0.
+    delta1, delta2 : float
+        Leakage of the update laws and the robust-term width, > 0.
+    b0 : float
+        Leakage centre of (10), in (1/l_max, 1/l_min).
+    c0 : float
+        Leakage centre of (14), in (1/r_max, 1/r_min).
+    l_min, l_max : float
+        Known bounds of the wheelbase l, 0 < l_min < l_max.
+    r_min, r_max : float
+        Known bounds of the wheel radius r, 0 < r_min < r_max.
+    R : float
+        Tube half-width of Section II (|d| < R), > 0; for a circle its radius.
+    eps_v : float
+        Lower bound of the speed reference, v1* >= eps_v > 0 (Theorem 1 needs one).
+    lambda_form : LambdaForm
+        ``Lambda`` of (13): derived (default) or the paper's printed one.
+    m_max, I_max, Is_max, g_slope_max : float
+        Parameters of the known bound functions f_M, f_C, f_G (assumption 2):
+        m_max > 0, the others >= 0.
+    """
+
+    k2: float
+    k3: float
+    k4: float
+    Kp: tuple[tuple[float, float], tuple[float, float]]
+    gamma1: float
+    gamma2: float
+    delta1: float
+    delta2: float
+    b0: float
+    c0: float
+    l_min: float
+    l_max: float
+    r_min: float
+    r_max: float
+    R: float
+    eps_v: float
+    lambda_form: LambdaForm = LambdaForm.DERIVED
+    m_max: float = _BOUND_DEFAULTS["m_max"]
+    I_max: float = _BOUND_DEFAULTS["I_max"]
+    Is_max: float = _BOUND_DEFAULTS["Is_max"]
+    g_slope_max: float = _BOUND_DEFAULTS["g_slope_max"]
+
+    def __post_init__(self) -> None:
+        positive = ("k2", "k3", "k4", "gamma1", "gamma2", "delta1", "delta2", "l_min", "l_max",
+                    "r_min", "r_max", "R", "eps_v", "m_max")
+        nonnegative = ("I_max", "Is_max", "g_slope_max")
+        for f in dataclasses.fields(self):
+            if f.name in ("Kp", "lambda_form"):
+                continue
+            object.__setattr__(self, f.name, _real(f.name, getattr(self, f.name)))
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}={getattr(self, name)!r}: must be > 0")
+        for name in nonnegative:
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name}={getattr(self, name)!r}: must be >= 0")
+        if not self.l_min < self.l_max:
+            raise ValueError(f"l_max={self.l_max!r}: must be > l_min={self.l_min!r}")
+        if not self.r_min < self.r_max:
+            raise ValueError(f"r_max={self.r_max!r}: must be > r_min={self.r_min!r}")
+        b_l, b_u = 1 / self.l_max, 1 / self.l_min
+        if not b_l < self.b0 < b_u:
+            raise ValueError(f"b0={self.b0!r}: must be in (1/l_max, 1/l_min) = "
+                             f"({b_l:.6g}, {b_u:.6g})")
+        c_l, c_u = 1 / self.r_max, 1 / self.r_min
+        if not c_l < self.c0 < c_u:
+            raise ValueError(f"c0={self.c0!r}: must be in (1/r_max, 1/r_min) = "
+                             f"({c_l:.6g}, {c_u:.6g})")
+        object.__setattr__(self, "Kp", _kp_matrix(self.Kp))
+        if not isinstance(self.lambda_form, LambdaForm):
+            raise ValueError(f"lambda_form={self.lambda_form!r}: must be one of "
+                             f"{[str(m) for m in LambdaForm]}")
+
+    @classmethod
+    def paper(cls) -> ControllerParams:
+        """Section V of the paper: circle of radius 5 m, the listed gains and bounds.
+
+        ``eps_v = 0.1`` is our choice: the paper uses v1* = 3 m/s and Theorem 1
+        only needs some eps_v > 0.  The bound parameters are the manifest's
+        defaults (the paper gives none).  Change a field with
+        ``dataclasses.replace(ControllerParams.paper(), k2=2.0)``.
+        """
+        return cls(k2=1.0, k3=1.0, k4=1.0, Kp=((1.0, 0.0), (0.0, 1.0)),
+                   gamma1=1.0, gamma2=1.0, delta1=0.1, delta2=0.1, b0=0.91, c0=2.0,
+                   l_min=0.8, l_max=1.4, r_min=0.2, r_max=0.6, R=5.0, eps_v=0.1)
+
+    @property
+    def estimate_bounds(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """``((b_l, b_u), (c_l, c_u))``: the projection sets of (10) and (14)."""
+        return ((1 / self.l_max, 1 / self.l_min), (1 / self.r_max, 1 / self.r_min))
+
+    def to_vector(self) -> np.ndarray:
+        """The generated functions' ``p`` input, in the manifest's ``params`` order."""
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                  if f.name not in ("Kp", "lambda_form")}
+        values.update(kp11=self.Kp[0][0], kp12=self.Kp[0][1], kp22=self.Kp[1][1],
+                      lambda_paper=float(self.lambda_form.value))
+        order: Sequence[str] = artifacts.layout().params
+        missing = [n for n in order if n not in values]
+        unused = [n for n in values if n not in order]
+        if missing or unused:
+            raise artifacts.ManifestError(
+                f"manifest params without a ControllerParams field: {missing}; fields the "
+                f"generated functions do not take: {unused}: runtime and generated/ are out "
+                "of step")
+        return np.array([values[n] for n in order], dtype=float)
