@@ -18,8 +18,7 @@ import casadi as ca
 import numpy as np
 
 from derive.config import DeriveConfig, HFunction
-from derive.controller import DIAG_NAMES, ControllerBuild, build_controller
-from derive.controller import _symbol_table
+from derive.controller import DIAG_NAMES, ControllerBuild, _symbol_table, build_controller
 from derive.model import kinematic_fields, lie_derivative
 from derive.plant import plant_functions
 from derive.sym2casadi import SympyToCasADi

@@ -14,8 +14,27 @@ import sympy as sp
 
 from derive.backstepping import b_true, bhat, bhat_dot, v1r
 from derive.config import (
-    R, b0, c0, delta1, delta2, eps_v, gamma1, gamma2, k2, k3, k4, kp11, kp12, kp22,
-    l_max, l_min, lambda_paper, r_max, r_min, v1, v2,
+    R,
+    b0,
+    c0,
+    delta1,
+    delta2,
+    eps_v,
+    gamma1,
+    gamma2,
+    k2,
+    k3,
+    k4,
+    kp11,
+    kp12,
+    kp22,
+    l_max,
+    l_min,
+    lambda_paper,
+    r_max,
+    r_min,
+    v1,
+    v2,
 )
 from derive.model import beta, curv_syms, d, s, substitute_curvature, theta
 from derive.step4 import chat, eta_dot_bound, psi_dot_bound, v1r_dot

@@ -2,9 +2,10 @@
 
 The SymPy objects of Steps 1-4 are converted to one SX graph; the only piece
 computed by automatic differentiation is d(alpha_5)/dt, which chi needs through
-||eta_dot||, and d(Psi)/dt (reverse-mode gradients dotted with q_dot). Both depend on q_dot, and q_dot depends on the unknown
-b = 1/l (theta_dot = -curv u1 + b u1 (1 - curv d) tan(beta)/cos(theta)). The
-controller may not use the true b, so it bounds instead: the derivatives are
+||eta_dot||, and d(Psi)/dt (reverse-mode gradients dotted with q_dot). Both
+depend on q_dot, and q_dot depends on the unknown b = 1/l
+(theta_dot = -curv u1 + b u1 (1 - curv d) tan(beta)/cos(theta)). The controller
+may not use the true b, so it bounds instead: the derivatives are
 affine in b, their absolute value is convex in b, and the maximum over
 b in [b_l, b_u] = [1/l_max, 1/l_min] is attained at an end point. chi uses
 max(|.|(b_l), |.|(b_u)) -- a true upper bound, as the robust term needs.
@@ -20,11 +21,25 @@ import sympy as sp
 
 from derive.backstepping import Backstepping, bhat, derive_backstepping, v1r
 from derive.config import (
-    CONTROLLER_PARAMS, DeriveConfig, HFunction, R, eps_v, v1, v2,
+    CONTROLLER_PARAMS,
+    DeriveConfig,
+    HFunction,
+    R,
+    eps_v,
+    v1,
+    v2,
 )
 from derive.model import CURV_ORDER, beta, curv, d, s, theta
 from derive.step4 import (
-    TorqueLaw, b_l, b_u, c_l, c_u, chat, derive_torque_law, eta_dot_bound, psi_dot_bound,
+    TorqueLaw,
+    b_l,
+    b_u,
+    c_l,
+    c_u,
+    chat,
+    derive_torque_law,
+    eta_dot_bound,
+    psi_dot_bound,
     v1r_dot,
 )
 from derive.sym2casadi import SympyToCasADi

@@ -14,8 +14,25 @@ import sympy as sp
 
 from derive.backstepping import Backstepping, bhat, v1r
 from derive.config import (
-    BoundFunctions, b0, c0, delta1, delta2, gamma2, k2, k3, k4,
-    kp11, kp12, kp22, l_max, l_min, lambda_paper, r_max, r_min, v1, v2,
+    BoundFunctions,
+    b0,
+    c0,
+    delta1,
+    delta2,
+    gamma2,
+    k2,
+    k3,
+    k4,
+    kp11,
+    kp12,
+    kp22,
+    l_max,
+    l_min,
+    lambda_paper,
+    r_max,
+    r_min,
+    v1,
+    v2,
 )
 from derive.model import beta, curv, d, lie_derivative, theta
 

@@ -8,7 +8,15 @@ import sympy as sp
 
 from derive.config import R
 from derive.model import (
-    beta, curv, curv_syms, d, kinematic_fields, lie_derivative, q, s, substitute_curvature,
+    beta,
+    curv,
+    curv_syms,
+    d,
+    kinematic_fields,
+    lie_derivative,
+    q,
+    s,
+    substitute_curvature,
     theta,
 )
 
