@@ -124,6 +124,8 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None) -> dict:
 
     Returns the manifest.
     """
+    from derive.single_precision import SUFFIX, write_float_c
+
     cfg = cfg or DeriveConfig()
     builds = {h: build_controller(DeriveConfig(h=h, bounds=cfg.bounds, name=cfg.name,
                                                R_default=cfg.R_default))
@@ -141,11 +143,18 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None) -> dict:
         tmp = Path(tmp_s)
         for cf in c_files:
             _write_c(tmp, cf, stamp)
+        # Float build of the controller for single-precision FPUs (Cortex-M4F).
+        f32_stem = f"{cfg.name}{SUFFIX}"
+        write_float_c(tmp, f32_stem, c_files[0].functions, stamp)
         serialized = {f.name(): f.serialize() for cf in c_files for f in cf.functions}
         (tmp / "functions.casadi.json").write_text(
             json.dumps({"_stamp": stamp, "functions": serialized}, indent=1, sort_keys=True)
             + "\n")
         man = manifest(builds, c_files, src_hash, cfg)
+        man["single_precision"] = {
+            "c_file": f"{f32_stem}.c",
+            "functions": {f.name(): f.name() + SUFFIX for f in c_files[0].functions},
+        }
         (tmp / "manifest.json").write_text(json.dumps(man, indent=2, sort_keys=True) + "\n")
         (tmp / "__init__.py").write_text(
             f'"""{stamp}\n\nArtifacts of the derivation: C source, serialized CasADi functions\n'

@@ -1,0 +1,233 @@
+# nhtrack embedded bundle: host and Cortex-M builds of the controller, the
+# example closed loop, and the checks. GNU make; no Python needed.
+#
+#   make host      host builds of the example, double and float (build/host/)
+#   make arm       Cortex-M7 (double) and Cortex-M4F (float) at -O2 and -Os
+#   make figures   flash/RAM/stack/heap of the ARM builds and the float-vs-double
+#                  deviation on the host; writes build/figures.md into README.md
+#   make check     warnings (gcc, clang), figures, QEMU runs vs host; fails on a
+#                  tolerance violation; writes build/check.md into README.md
+#   make run-m7 / run-m4f   run one ARM example under QEMU
+
+CC       ?= cc
+CLANG    ?= clang
+ARM_CC   ?= arm-none-eabi-gcc
+ARM_SIZE ?= arm-none-eabi-size
+ARM_NM   ?= arm-none-eabi-nm
+ARM_OBJDUMP ?= arm-none-eabi-objdump
+QEMU     ?= qemu-system-arm
+AWK      ?= awk
+B        := build
+
+# Strict C99 everywhere. -ffp-contract=off: no fused multiply-add, so the host,
+# the targets and the Python reference round every operation alike.
+STD      := -std=c99 -pedantic -Wall -Wextra -Werror -ffp-contract=off -I.
+# Extra warnings on the hand-written API and example.
+API_WARN := -Wconversion -Wshadow -Wstrict-prototypes -Wmissing-prototypes
+# CasADi's standard signature passes iw, w and mem, unused by these functions.
+GEN_WARN := -Wno-unused-parameter
+# The float build must not contain double arithmetic (the API code also gets
+# -Wconversion, which includes -Wfloat-conversion; on the generated code clang would
+# flag CasADi's float-valued logic `a||b` under it, so only -Wdouble-promotion there).
+F32_WARN := -Wdouble-promotion
+HOST_OPT ?= -O2
+
+HDRS := nhtrack.h nhtrack_layout.h nhtrack_controller.h nhtrack_controller_f32.h nhtrack_plant.h
+
+# Tolerance of `make check` for the double build on target (relative to the largest
+# magnitude of each column group; see README.md). The float build on target is held
+# to the deviation of the host float build from the host double build.
+TOL_F64 := 1e-9
+
+# The closed-loop runs: STEPS steps of DT (the paper's 20 s at 1 ms), every EVERY-th
+# step printed. The ARM examples run the closed loop for ARM_STEPS only: from
+# t ~ 0.107 s on, switching events of the law (projection cut, chattering robust
+# term) turn last-bit differences between newlib's and glibc's libm into jumps of
+# 1e-11..1e-8 (README.md). The replay compares the law along the whole trajectory.
+STEPS ?= 20000
+EVERY ?= 1
+DT    ?= 1e-3
+ARM_STEPS ?= 100
+ARM_EVERY ?= 1
+# Float-vs-double figure also on a run that completes the 20 s: dt = 0.1 ms.
+FIG_DT    ?= 1e-4
+FIG_STEPS ?= 200000
+FIG_EVERY ?= 100
+
+.PHONY: all host arm arm-replay figures check warnings run-m7 run-m4f clean
+all: host
+
+# ---------------------------------------------------------------- host
+$(B)/host/f64 $(B)/host/f32 $(B)/warn $(B)/qemu:
+	mkdir -p $@
+
+# Generated files (nhtrack_*.c) get GEN_WARN, hand-written ones API_WARN; the float
+# build adds F32_WARN to all but the plant, which is double by design.
+src_warn = $(if $(filter nhtrack_%.c,$(1)),$(GEN_WARN),$(API_WARN))
+f32_warn = $(call src_warn,$(1)) $(if $(filter nhtrack_plant.c,$(1)),,$(F32_WARN))
+$(B)/host/f64/%.o: %.c $(HDRS) | $(B)/host/f64
+	$(CC) $(STD) $(HOST_OPT) $(call src_warn,$<) -c $< -o $@
+$(B)/host/f32/%.o: %.c $(HDRS) | $(B)/host/f32
+	$(CC) $(STD) $(HOST_OPT) -DNHTRACK_SINGLE_PRECISION $(call f32_warn,$<) -c $< -o $@
+
+$(B)/host/f64/example: $(addprefix $(B)/host/f64/,main.o nhtrack.o nhtrack_controller.o nhtrack_plant.o)
+	$(CC) $^ -lm -o $@
+$(B)/host/f32/example: $(addprefix $(B)/host/f32/,main.o nhtrack.o nhtrack_controller_f32.o nhtrack_plant.o)
+	$(CC) $^ -lm -o $@
+
+host: $(B)/host/f64/example $(B)/host/f32/example
+
+# Both compilers, both precisions, every file, the strictest flags that apply.
+warnings: | $(B)/warn
+	@for cc in $(CC) $(CLANG); do \
+	  command -v $$cc >/dev/null 2>&1 || { echo "warnings: $$cc not found, skipped"; continue; }; \
+	  for prec in "" "-DNHTRACK_SINGLE_PRECISION"; do \
+	    $$cc $(STD) $$prec $(API_WARN) $${prec:+$(F32_WARN)} -c nhtrack.c -o $(B)/warn/a.o && \
+	    $$cc $(STD) $$prec $(API_WARN) -c main.c -o $(B)/warn/m.o || exit 1; \
+	  done; \
+	  $$cc $(STD) $(GEN_WARN) -c nhtrack_controller.c -o $(B)/warn/c.o && \
+	  $$cc $(STD) $(GEN_WARN) $(F32_WARN) -c nhtrack_controller_f32.c -o $(B)/warn/f.o && \
+	  $$cc $(STD) $(GEN_WARN) -c nhtrack_plant.c -o $(B)/warn/p.o || exit 1; \
+	  echo "warnings: $$cc clean (-std=c99 -pedantic -Wall -Wextra -Werror; API: $(API_WARN); float: $(F32_WARN))"; \
+	done
+
+# ---------------------------------------------------------------- ARM
+m7_CPU   := -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard
+m7_DEFS  :=
+m7_CTRL  := nhtrack_controller
+m7_BOARD := mps2-an500
+m4f_CPU  := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
+m4f_DEFS := -DNHTRACK_SINGLE_PRECISION
+m4f_CTRL := nhtrack_controller_f32
+m4f_BOARD := mps2-an386
+ARM_CONFIGS := m7-O2 m7-Os m4f-O2 m4f-Os
+ARM_SECT := -ffunction-sections -fdata-sections -fstack-usage
+
+QEMU_RUN = timeout 600 $(QEMU) -M $(1) -nographic -monitor none -serial none -semihosting-config enable=on,target=native -kernel $(2)
+
+# $(1) = config (m7-O2), $(2) = target (m7), $(3) = optimisation (O2)
+define ARM_RULES
+$(B)/$(1):
+	mkdir -p $$@
+$(B)/$(1)/nhtrack.o: nhtrack.c $(HDRS) | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) -c $$< -o $$@
+$(B)/$(1)/$($(2)_CTRL).o: $($(2)_CTRL).c $(HDRS) | $(B)/$(1)
+	$(ARM_CC) $(STD) $(GEN_WARN) $(if $(filter m4f,$(2)),$(F32_WARN)) $($(2)_CPU) -$(3) $(ARM_SECT) -c $$< -o $$@
+$(B)/$(1)/nhtrack_plant.o: nhtrack_plant.c $(HDRS) | $(B)/$(1)
+	$(ARM_CC) $(STD) $(GEN_WARN) $($(2)_CPU) -$(3) $(ARM_SECT) -c $$< -o $$@
+$(B)/$(1)/main.o: main.c $(HDRS) | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) -DNHTRACK_EXAMPLE_STEPS=$(ARM_STEPS) -DNHTRACK_EXAMPLE_EVERY=$(ARM_EVERY) -DNHTRACK_EXAMPLE_DT=$(DT) -c $$< -o $$@
+$(B)/$(1)/main_replay.o: main.c $(HDRS) $(B)/replay_table.h | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_EXAMPLE_MODE="replay"' '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
+$(B)/$(1)/startup.o: arm/startup.c | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) -$(3) $(ARM_SECT) -c $$< -o $$@
+$(B)/$(1)/probe.o: arm/probe.c $(HDRS) | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) -c $$< -o $$@
+$(B)/$(1)/probe_empty.o: arm/probe.c $(HDRS) | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) -DNHTRACK_PROBE_EMPTY -c $$< -o $$@
+$(B)/$(1)/example.elf: $(addprefix $(B)/$(1)/,startup.o main.o nhtrack.o $($(2)_CTRL).o nhtrack_plant.o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+$(B)/$(1)/replay.elf: $(addprefix $(B)/$(1)/,startup.o main_replay.o nhtrack.o $($(2)_CTRL).o nhtrack_plant.o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+$(B)/$(1)/probe.elf: $(addprefix $(B)/$(1)/,startup.o probe.o nhtrack.o $($(2)_CTRL).o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=nosys.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+$(B)/$(1)/probe_empty.elf: $(addprefix $(B)/$(1)/,startup.o probe_empty.o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=nosys.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+# One row of the figures table: flash, RAM, static stack, heap.
+$(B)/$(1)/figures.txt: $(B)/$(1)/probe.elf $(B)/$(1)/probe_empty.elf $(B)/$(1)/example.elf tools/sizes.awk tools/stack.awk
+	{ $(ARM_SIZE) -A $(B)/$(1)/probe.elf | $(AWK) -v tag=with -f tools/sizes.awk; \
+	  $(ARM_SIZE) -A $(B)/$(1)/probe_empty.elf | $(AWK) -v tag=without -f tools/sizes.awk; \
+	  $(ARM_SIZE) -A $(B)/$(1)/nhtrack.o $(B)/$(1)/$($(2)_CTRL).o | $(AWK) -v tag=objects -f tools/sizes.awk; \
+	  $(ARM_NM) $(B)/$(1)/probe.elf | $(AWK) '$$$$NF ~ /^(_?malloc|free|calloc|realloc|_malloc_r|_free_r|_sbrk|_sbrk_r)$$$$/ { n++ } END { print "heap_symbols", n + 0 }'; \
+	  $(ARM_OBJDUMP) -d $(B)/$(1)/probe.elf | $(AWK) -v root=nhtrack_step -f tools/stack.awk $(B)/$(1)/nhtrack.su $(B)/$(1)/$($(2)_CTRL).su -; \
+	} > $$@
+$(B)/qemu/$(1).txt: $(B)/$(1)/example.elf | $(B)/qemu
+	$(call QEMU_RUN,$($(2)_BOARD),$$<) > $$@ || [ $$$$? -eq 3 ]
+$(B)/qemu/$(1)-replay.txt: $(B)/$(1)/replay.elf | $(B)/qemu
+	$(call QEMU_RUN,$($(2)_BOARD),$$<) > $$@ || [ $$$$? -eq 3 ]
+endef
+$(foreach c,$(ARM_CONFIGS),$(eval $(call ARM_RULES,$(c),$(word 1,$(subst -, ,$(c))),$(word 2,$(subst -, ,$(c))))))
+
+arm: $(foreach c,$(ARM_CONFIGS),$(B)/$(c)/example.elf $(B)/$(c)/probe.elf)
+arm-replay: $(foreach c,$(ARM_CONFIGS),$(B)/$(c)/replay.elf)
+
+run-m7: $(B)/m7-O2/example.elf
+	$(call QEMU_RUN,$(m7_BOARD),$<)
+run-m4f: $(B)/m4f-O2/example.elf
+	$(call QEMU_RUN,$(m4f_BOARD),$<)
+
+# ---------------------------------------------------------------- figures
+HAVE_ARM  := $(shell command -v $(ARM_CC) >/dev/null 2>&1 && echo yes)
+HAVE_QEMU := $(shell command -v $(QEMU) >/dev/null 2>&1 && echo yes)
+
+# Host trajectories (exit code 3: the run ended on a controller status, printed).
+$(B)/host/f64.txt: $(B)/host/f64/example
+	$< $(STEPS) $(EVERY) rk4 $(DT) > $@ || [ $$? -eq 3 ]
+$(B)/host/f32.txt: $(B)/host/f32/example
+	$< $(STEPS) $(EVERY) rk4 $(DT) > $@ || [ $$? -eq 3 ]
+$(B)/host/f64-arm.txt: $(B)/host/f64/example
+	$< $(ARM_STEPS) $(ARM_EVERY) rk4 $(DT) > $@ || [ $$? -eq 3 ]
+$(B)/host/f32-arm.txt: $(B)/host/f32/example
+	$< $(ARM_STEPS) $(ARM_EVERY) rk4 $(DT) > $@ || [ $$? -eq 3 ]
+$(B)/host/fig-f64.txt: $(B)/host/f64/example
+	$< $(FIG_STEPS) $(FIG_EVERY) rk4 $(FIG_DT) > $@ || [ $$? -eq 3 ]
+$(B)/host/fig-f32.txt: $(B)/host/f32/example
+	$< $(FIG_STEPS) $(FIG_EVERY) rk4 $(FIG_DT) > $@ || [ $$? -eq 3 ]
+$(B)/host/fig-replay-%.txt: $(B)/host/%/example $(B)/host/fig-f64.txt
+	$< 0 1 replay < $(B)/host/fig-f64.txt > $@
+# The law along the double trajectory, on the host and (from this table) on ARM.
+$(B)/host/replay-f64.txt: $(B)/host/f64/example $(B)/host/f64.txt
+	$< 0 1 replay < $(B)/host/f64.txt > $@
+$(B)/host/replay-f32.txt: $(B)/host/f32/example $(B)/host/f64.txt
+	$< 0 1 replay < $(B)/host/f64.txt > $@
+$(B)/replay_table.h: $(B)/host/f64.txt
+	$(AWK) 'BEGIN { print "/* written by make from $(B)/host/f64.txt: k bhat chat s d theta beta v1 v2 */"; \
+	  print "static const double replay_table[][9] = {" } \
+	  !/^#/ && NF == 11 { printf "    {%s, %s, %s, %s, %s, %s, %s, %s, %s},\n", $$1, $$4, $$5, $$6, $$7, $$8, $$9, $$10, $$11 } \
+	  END { print "};" }' $< > $@
+
+FIG_ROWS := $(if $(HAVE_ARM),$(foreach c,$(ARM_CONFIGS),$(B)/$(c)/figures.txt))
+
+$(B)/figures.md: $(B)/host/f64.txt $(B)/host/f32.txt $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt $(B)/host/fig-f64.txt $(B)/host/fig-f32.txt $(B)/host/fig-replay-f64.txt $(B)/host/fig-replay-f32.txt $(FIG_ROWS) tools/compare.awk tools/figure_row.awk
+	{ echo "| target | build | opt | flash (text+rodata) | RAM (data+bss) | stack, worst case | heap |"; \
+	  echo "|---|---|---|---|---|---|---|"; \
+	  if [ -n "$(HAVE_ARM)" ]; then for c in $(ARM_CONFIGS); do \
+	    $(AWK) -v cfg=$$c -f tools/figure_row.awk $(B)/$$c/figures.txt; \
+	  done; else echo "| ($(ARM_CC) not found: no ARM rows) | | | | | | |"; fi; \
+	  echo; \
+	  if [ -n "$(HAVE_ARM)" ]; then for c in $(ARM_CONFIGS); do \
+	    printf -- "- stack chain %s: " $$c; grep '^chain' $(B)/$$c/figures.txt | cut -d' ' -f2-; done; echo; fi; \
+	  echo "Float build vs double build (host), as errors relative to each group's scale:"; \
+	  echo; \
+	  $(AWK) -v label="law along the double trajectory, dt = $(FIG_DT) s, $(FIG_STEPS) steps (replay: tau; bhat_dot, chat_dot; state)" -f tools/compare.awk $(B)/host/fig-replay-f64.txt $(B)/host/fig-replay-f32.txt; \
+	  $(AWK) -v label="closed loop, dt = $(FIG_DT) s, $(FIG_STEPS) steps (tau; bhat, chat; state)" -f tools/compare.awk $(B)/host/fig-f64.txt $(B)/host/fig-f32.txt; \
+	  $(AWK) -v label="law along the double trajectory, dt = $(DT) s, $(STEPS) steps (replay)" -f tools/compare.awk $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt; \
+	  $(AWK) -v label="closed loop, dt = $(DT) s, $(STEPS) steps" -f tools/compare.awk $(B)/host/f64.txt $(B)/host/f32.txt; \
+	} > $@
+
+figures: $(B)/figures.md
+	@cat $<
+	@$(AWK) -v tag=figures -v file=$< -f tools/fill_readme.awk README.md > README.md.tmp && mv README.md.tmp README.md
+
+# ---------------------------------------------------------------- check
+QEMU_OUT := $(foreach c,$(ARM_CONFIGS),$(B)/qemu/$(c).txt $(B)/qemu/$(c)-replay.txt)
+
+check: warnings figures $(B)/host/f64-arm.txt $(B)/host/f32-arm.txt
+	@test -n "$(HAVE_ARM)" || { echo "check: $(ARM_CC) not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)"; exit 1; }
+	@test -n "$(HAVE_QEMU)" || { echo "check: $(QEMU) not found (apt-get install qemu-system-arm)"; exit 1; }
+	@$(MAKE) --no-print-directory $(QEMU_OUT)
+	@{ tolc=$$($(AWK) -v emit=1 -f tools/compare.awk $(B)/host/f64-arm.txt $(B)/host/f32-arm.txt); \
+	  tolr=$$($(AWK) -v emit=1 -f tools/compare.awk $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt); \
+	  for c in $(ARM_CONFIGS); do \
+	    case $$c in m7*) p=f64 tc=$(TOL_F64) tr=$(TOL_F64);; *) p=f32 tc="$$tolc" tr="$$tolr";; esac; \
+	    $(AWK) -v label="QEMU $$c vs host $$p, closed loop $(ARM_STEPS) steps" -v tol="$$tc" -f tools/compare.awk $(B)/host/$$p-arm.txt $(B)/qemu/$$c.txt || echo "FAIL"; \
+	    $(AWK) -v label="QEMU $$c vs host $$p, replay of the host trajectory" -v tol="$$tr" -f tools/compare.awk $(B)/host/replay-$$p.txt $(B)/qemu/$$c-replay.txt || echo "FAIL"; \
+	  done; \
+	  echo; for c in $(ARM_CONFIGS); do grep -h '^# stack_measured' $(B)/qemu/$$c.txt | sed "s/^# /- $$c: /"; done; \
+	} > $(B)/check.md
+	@cat $(B)/check.md
+	@$(AWK) -v tag=check -v file=$(B)/check.md -f tools/fill_readme.awk README.md > README.md.tmp && mv README.md.tmp README.md
+	@! grep -q FAIL $(B)/check.md
+
+clean:
+	rm -rf $(B)

@@ -1,0 +1,532 @@
+"""Embedded C bundle (`make c-export`): layout, API contract, host build vs Python.
+
+The bundle is exported once per session (without the ARM figures) and built with
+its own Makefile. The closed loop of its example is compared with a Python
+reference of the same scheme, written here with numpy RK4 around the serialized
+CasADi functions of ``generated/`` (the C and the CasADi virtual machine use the
+same glibc libm, so they agree to the last bit; the tolerance is the issue's 1e-9).
+ARM cross-builds and QEMU runs are in ``test_embedded_arm.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from runtime.export import c_ident, export
+
+REPO = Path(__file__).resolve().parents[1]
+GENERATED = REPO / "generated"
+MANIFEST = json.loads((GENERATED / "manifest.json").read_text())
+
+HAVE_CC = shutil.which("cc") is not None and shutil.which("make") is not None
+needs_cc = pytest.mark.skipif(not HAVE_CC, reason="needs a host C compiler (cc) and make: "
+                              "apt-get install build-essential")
+
+# The example's scenario (embedded/main.c, Section V of the paper).
+PARAMS = dict(k2=1.0, k3=1.0, k4=1.0, kp11=1.0, kp12=0.0, kp22=1.0, gamma1=1.0, gamma2=1.0,
+              delta1=0.1, delta2=0.1, b0=0.91, c0=2.0, l_min=0.8, l_max=1.4, r_min=0.2,
+              r_max=0.6, R=5.0, eps_v=0.1, lambda_paper=0.0, m_max=2.0, I_max=2.0,
+              Is_max=0.1, g_slope_max=0.0)
+THETA_PLANT = (1.0, 1.0, 0.05, 1.3, 0.4, 0.0)  # m, I, I_s, l, r, slope
+CURV = 0.2
+REF = (3.0, 0.0)
+X0 = (0.0, 1.0, -0.7328, -0.041, 0.0, 0.0)
+DT = 1e-3
+STEPS = 20000
+TOL = 1e-9
+
+
+@pytest.fixture(scope="session")
+def bundle(tmp_path_factory) -> Path:
+    return export(tmp_path_factory.mktemp("embedded") / "bundle", measure=False)
+
+
+@pytest.fixture(scope="session")
+def host_build(bundle) -> Path:
+    if not HAVE_CC:
+        pytest.skip("needs a host C compiler (cc) and make: apt-get install build-essential")
+    subprocess.run(["make", "-s", "-C", str(bundle), "host"], check=True,
+                   capture_output=True, text=True)
+    return bundle / "build" / "host"
+
+
+def run_example(host: Path, prec: str, *args: str, stdin: str | None = None) -> str:
+    proc = subprocess.run([str(host / prec / "example"), *args], input=stdin,
+                          capture_output=True, text=True)
+    assert proc.returncode in (0, 3), proc.stdout + proc.stderr
+    return proc.stdout
+
+
+def parse_output(text: str) -> tuple[np.ndarray, int | None]:
+    """Rows (k, tau1, tau2, bhat, chat, s, d, theta, beta, v1, v2) and the stop step."""
+    rows, stop = [], None
+    for line in text.splitlines():
+        m = re.match(r"# stopped at step (\d+)", line)
+        if m:
+            stop = int(m.group(1))
+        elif line and not line.startswith("#"):
+            rows.append([float(v) for v in line.split()])
+    return np.array(rows), stop
+
+
+def group_errors(ref: np.ndarray, test: np.ndarray) -> dict[str, float]:
+    """max |test - ref| per column group over its scale max |ref| (as tools/compare.awk)."""
+    assert ref.shape == test.shape and np.array_equal(ref[:, 0], test[:, 0])
+    out = {}
+    for name, cols in (("tau", slice(1, 3)), ("est", slice(3, 5)), ("state", slice(5, 11))):
+        scale = np.abs(ref[:, cols]).max()
+        err = np.abs(test[:, cols] - ref[:, cols]).max()
+        out[name] = float(err / scale) if scale > 0 else float(err)
+    return out
+
+
+class Reference:
+    """The bundle's example schemes in numpy around the serialized CasADi functions."""
+
+    def __init__(self) -> None:
+        fns = json.loads((GENERATED / "functions.casadi.json").read_text())["functions"]
+        self.law = ca.Function.deserialize(fns[MANIFEST["controllers"]["tan"]])
+        self.domain = ca.Function.deserialize(fns[MANIFEST["domain_function"]])
+        self.plant = ca.Function.deserialize(fns["plant_path"])
+        self.p = np.array([PARAMS[n] for n in MANIFEST["params"]])
+        self.path = np.array([CURV, 0.0, 0.0, 0.0])
+        self.ref = np.array(REF)
+        margins = MANIFEST["domain_margins"]
+        self.strict = np.array([m["strict"] for m in margins])
+        self.estimate_margin = np.array([m["name"].startswith(("bhat_", "chat_"))
+                                         for m in margins])
+
+    def law_at(self, x: np.ndarray, Ts: float, enforce_estimates: bool):
+        """(tau, est_dot, est_next) or None where the C API returns an error status."""
+        q, v, est = x[:4], x[4:6], x[6:8]
+        if not np.all(np.isfinite(x)):
+            return None
+        margins = np.array(self.domain(q, est, self.ref, self.path, self.p)).ravel()
+        ok = np.where(self.strict, margins > 0, margins >= 0)
+        if not np.all(ok | (self.estimate_margin & (not enforce_estimates))):
+            return None
+        outs = [np.array(o).ravel() for o in self.law(q, v, est, self.ref, self.path, self.p, Ts)]
+        if not all(np.all(np.isfinite(o)) for o in outs):
+            return None
+        return outs[0], outs[1], outs[2]
+
+    def plant_rhs(self, x6: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        qd, vd = self.plant(x6[:4], x6[4:6], tau, np.zeros(2), CURV, THETA_PLANT)
+        return np.concatenate([np.array(qd).ravel(), np.array(vd).ravel()])
+
+    def rk4(self, steps: int, every: int, dt: float):
+        """The rk4 scheme of embedded/main.c (documented in the bundle README)."""
+        h2, h6 = 0.5 * dt, dt / 6.0
+        b_l, b_u = 1.0 / PARAMS["l_max"], 1.0 / PARAMS["l_min"]
+        c_l, c_u = 1.0 / PARAMS["r_max"], 1.0 / PARAMS["r_min"]
+        x = np.array([*X0, PARAMS["b0"], PARAMS["c0"]])
+
+        def f(xs):
+            r = self.law_at(xs, 0.0, enforce_estimates=False)
+            if r is None:
+                return None, None
+            return np.concatenate([self.plant_rhs(xs[:6], r[0]), r[1]]), r[0]
+
+        rows = []
+        for k in range(steps + 1):
+            k1, tau = f(x)
+            if k1 is None:
+                return np.array(rows), k
+            if k % every == 0 or k == steps:
+                rows.append([k, *tau, x[6], x[7], *x[:6]])
+            if k == steps:
+                return np.array(rows), None
+            k2, _ = f(x + h2 * k1)
+            k3, _ = f(x + h2 * k2) if k2 is not None else (None, None)
+            k4, _ = f(x + dt * k3) if k3 is not None else (None, None)
+            if k4 is None:
+                return np.array(rows), k
+            x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            x[6] = min(max(x[6], b_l), b_u)
+            x[7] = min(max(x[7], c_l), c_u)
+        raise AssertionError("unreachable")
+
+    def zoh(self, steps: int, every: int, dt: float):
+        """The zoh scheme: nhtrack_step with Ts = dt, torque held over one RK4 step."""
+        h2, h6 = 0.5 * dt, dt / 6.0
+        x = np.array(X0)
+        est = np.array([PARAMS["b0"], PARAMS["c0"]])
+        rows = []
+        for k in range(steps + 1):
+            r = self.law_at(np.concatenate([x, est]), dt, enforce_estimates=True)
+            if r is None:
+                return np.array(rows), k
+            tau = r[0]
+            if k % every == 0 or k == steps:
+                rows.append([k, *tau, *est, *x])
+            if k == steps:
+                return np.array(rows), None
+            est = r[2]
+            k1 = self.plant_rhs(x, tau)
+            k2 = self.plant_rhs(x + h2 * k1, tau)
+            k3 = self.plant_rhs(x + h2 * k2, tau)
+            k4 = self.plant_rhs(x + dt * k3, tau)
+            x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        raise AssertionError("unreachable")
+
+
+@pytest.fixture(scope="session")
+def reference() -> Reference:
+    return Reference()
+
+
+# ---------------------------------------------------------------- bundle layout
+
+
+def test_bundle_is_self_contained(bundle):
+    for name in ("nhtrack.h", "nhtrack.c", "nhtrack_layout.h", "main.c", "Makefile",
+                 "README.md", "arm/startup.c", "arm/mps2.ld", "nhtrack_controller.c",
+                 "nhtrack_controller_f32.c", "nhtrack_plant.c"):
+        assert (bundle / name).is_file(), name
+    # Everything the C includes with quotes is in the bundle.
+    for c in list(bundle.glob("*.[ch]")) + list(bundle.glob("arm/*.[ch]")):
+        for inc in re.findall(r'#include\s+"([^"]+)"', c.read_text()):
+            if inc.startswith("build/") or inc == "NHTRACK_REPLAY_TABLE":
+                continue
+            assert (bundle / inc).is_file(), f"{c.name} includes missing {inc}"
+    assert "Not measured at export" in (bundle / "README.md").read_text()
+
+
+def test_layout_header_follows_manifest(bundle):
+    text = (bundle / "nhtrack_layout.h").read_text()
+    assert MANIFEST["_stamp"] in text and "DO NOT EDIT" in text
+    macros = dict(re.findall(r"#define (NHTRACK_\w+) (\S+)", text))
+    for i, name in enumerate(MANIFEST["params"]):
+        assert macros[f"NHTRACK_P_{c_ident(name)}"] == str(i)
+    for i, name in enumerate(MANIFEST["diag"]):
+        assert macros[f"NHTRACK_DIAG_{c_ident(name)}"] == str(i)
+    margins = MANIFEST["domain_margins"]
+    for i, m in enumerate(margins):
+        assert macros[f"NHTRACK_MARGIN_{c_ident(m['name'])}"] == str(i)
+    strict = re.search(r"NHTRACK_MARGIN_STRICT_INIT \{([^}]*)\}", text).group(1)
+    assert [s.strip() == "1" for s in strict.split(",")] == [m["strict"] for m in margins]
+    # One status code per margin, in manifest order (static asserts in nhtrack.c).
+    header = (bundle / "nhtrack.h").read_text()
+    for i, m in enumerate(margins):
+        assert re.search(rf"NHTRACK_ERR_{c_ident(m['name'])} = {i + 1},", header), m["name"]
+
+
+def test_export_reads_files_only():
+    code = textwrap.dedent("""
+        import sys, tempfile, pathlib
+        from runtime.export import export
+        d = pathlib.Path(tempfile.mkdtemp()) / "b"
+        export(d, measure=False)
+        bad = sorted(m for m in sys.modules if m.split(".")[0] in ("sympy", "derive"))
+        assert not bad, bad
+        print("ok")
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
+                          text=True)
+    assert proc.returncode == 0 and "ok" in proc.stdout, proc.stderr
+
+
+def test_export_cli_reports_missing_artifacts(tmp_path):
+    gen = tmp_path / "gen"
+    gen.mkdir()
+    man = dict(MANIFEST)
+    man.pop("single_precision")
+    (gen / "manifest.json").write_text(json.dumps(man))
+    proc = subprocess.run([sys.executable, "-m", "runtime.export", "--dest",
+                           str(tmp_path / "b"), "--generated", str(gen), "--no-measure"],
+                          cwd=REPO, capture_output=True, text=True)
+    assert proc.returncode == 1 and "make derive" in proc.stderr
+
+
+# ---------------------------------------------------------------- host build
+
+
+@needs_cc
+def test_warnings_gcc_and_clang(bundle):
+    proc = subprocess.run(["make", "-s", "-C", str(bundle), "warnings"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "cc clean" in proc.stdout
+    if shutil.which("clang") is None:
+        pytest.skip("clang not found (apt-get install clang): gcc only")
+    assert "clang clean" in proc.stdout
+
+
+@needs_cc
+def test_host_rk4_matches_python(host_build, reference):
+    c_rows, c_stop = parse_output(run_example(host_build, "f64", str(STEPS), "1", "rk4"))
+    py_rows, py_stop = reference.rk4(STEPS, 1, DT)
+    assert c_stop == py_stop, f"C stopped at {c_stop}, Python at {py_stop}"
+    assert len(c_rows) > 100
+    errs = group_errors(py_rows, c_rows)
+    assert max(errs.values()) <= TOL, errs
+
+
+@needs_cc
+def test_host_zoh_matches_python(host_build, reference):
+    steps = 2000
+    c_rows, c_stop = parse_output(run_example(host_build, "f64", str(steps), "1", "zoh"))
+    py_rows, py_stop = reference.zoh(steps, 1, DT)
+    assert c_stop == py_stop
+    errs = group_errors(py_rows, c_rows)
+    assert max(errs.values()) <= TOL, errs
+
+
+@needs_cc
+def test_float_law_close_to_double_law(host_build):
+    """The float law along the double trajectory (open loop): README's float figure."""
+    traj = run_example(host_build, "f64", str(STEPS), "1", "rk4")
+    r64, _ = parse_output(run_example(host_build, "f64", "0", "1", "replay", stdin=traj))
+    r32, _ = parse_output(run_example(host_build, "f32", "0", "1", "replay", stdin=traj))
+    errs = group_errors(r64, r32)
+    # Float carries ~6e-8 relative rounding; the law amplifies it (high-gain robust
+    # term on a difference of nearly equal terms): measured ~1e-6 of the torque scale.
+    assert errs["tau"] < 1e-4 and errs["est"] < 1e-4 and errs["state"] == 0, errs
+
+
+# ---------------------------------------------------------------- API contract
+
+API_CHECK = r"""
+#include "nhtrack.h"
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static int failures = 0;
+#define CHECK(cond) do { if (!(cond)) { printf("FAIL line %d: %s\n", __LINE__, #cond); \
+    ++failures; } } while (0)
+
+static void paper(nhtrack_params *p) {
+    p->k2 = 1; p->k3 = 1; p->k4 = 1; p->kp11 = 1; p->kp12 = 0; p->kp22 = 1;
+    p->gamma1 = 1; p->gamma2 = 1; p->delta1 = (nhtrack_real)0.1; p->delta2 = (nhtrack_real)0.1;
+    p->b0 = (nhtrack_real)0.91; p->c0 = 2; p->l_min = (nhtrack_real)0.8;
+    p->l_max = (nhtrack_real)1.4; p->r_min = (nhtrack_real)0.2; p->r_max = (nhtrack_real)0.6;
+    p->R = 5; p->eps_v = (nhtrack_real)0.1; p->lambda_paper = 0;
+    p->m_max = 2; p->I_max = 2; p->Is_max = (nhtrack_real)0.1; p->g_slope_max = 0;
+}
+
+static int finite_out(const nhtrack_output *o) {
+    const nhtrack_real *d = &o->diag.z2;
+    int i;
+    if (!(isfinite(o->tau1) && isfinite(o->tau2) && isfinite(o->bhat_dot)
+          && isfinite(o->chat_dot) && isfinite(o->bhat_next) && isfinite(o->chat_next)))
+        return 0;
+    for (i = 0; i < (int)(sizeof o->diag / sizeof *d); ++i) if (!isfinite(d[i])) return 0;
+    return 1;
+}
+
+/* One step; checks the contract for the expected status. */
+static void expect(nhtrack_status want, nhtrack_state *st, const nhtrack_params *p,
+                   const nhtrack_measurement *m, const nhtrack_reference *r,
+                   const nhtrack_path_sample *c, nhtrack_real Ts, int line) {
+    nhtrack_state before = *st;
+    nhtrack_output out;
+    nhtrack_status got;
+    memset(&out, 0x7f, sizeof out);
+    got = nhtrack_step(st, p, m, r, c, Ts, &out);
+    if (got != want) { printf("FAIL line %d: status %d (%s), want %d\n", line, (int)got,
+                              nhtrack_status_string(got), (int)want); ++failures; }
+    if (got == NHTRACK_OK) {
+        CHECK(finite_out(&out));
+        CHECK(st->bhat == out.bhat_next && st->chat == out.chat_next);
+    } else {
+        CHECK(out.tau1 == 0 && out.tau2 == 0 && out.bhat_dot == 0 && out.chat_dot == 0);
+        CHECK(out.diag.chi == 0 && out.diag.z2 == 0);
+        /* bytewise: the state may hold a NaN on purpose */
+        CHECK(memcmp(st, &before, sizeof before) == 0);
+        CHECK(memcmp(&out.bhat_next, &before.bhat, sizeof before.bhat) == 0);
+        CHECK(memcmp(&out.chat_next, &before.chat, sizeof before.chat) == 0);
+    }
+}
+
+static unsigned long lcg = 12345u;
+static double uniform(double lo, double hi) {
+    lcg = (lcg * 1103515245u + 12345u) & 0x7fffffffu;
+    return lo + (hi - lo) * (double)lcg / 2147483647.0;
+}
+static nhtrack_real wild(double lo, double hi) {
+    double u = uniform(0, 1);
+    if (u < 0.01) return (nhtrack_real)NAN;
+    if (u < 0.02) return (nhtrack_real)INFINITY;
+    if (u < 0.03) return (nhtrack_real)1e30;
+    return (nhtrack_real)uniform(lo, hi);
+}
+
+int main(void) {
+    nhtrack_params p, bad;
+    nhtrack_state st;
+    nhtrack_measurement m0 = {0, 1, (nhtrack_real)-0.7328, (nhtrack_real)-0.041, 0, 0}, m;
+    nhtrack_reference r0 = {3, 0}, r;
+    nhtrack_path_sample c0 = {(nhtrack_real)0.2, 0, 0, 0}, c;
+    nhtrack_output out;
+    const char *why = "unset";
+    const nhtrack_real Ts = (nhtrack_real)1e-3;
+    int i, n_ok = 0;
+
+    paper(&p);
+    CHECK(nhtrack_validate(&p, &why) == NHTRACK_OK && why == NULL);
+    CHECK(nhtrack_init(&st, &p) == NHTRACK_OK && st.bhat == p.b0 && st.chat == p.c0);
+    expect(NHTRACK_OK, &st, &p, &m0, &r0, &c0, Ts, __LINE__);
+
+    /* Non-finite inputs. */
+#define EXPECT(want, mm, rr, cc, ts) expect(want, &st, &p, mm, rr, cc, ts, __LINE__)
+    m = m0; m.d = (nhtrack_real)NAN;
+    EXPECT(NHTRACK_ERR_NONFINITE_INPUT, &m, &r0, &c0, Ts);
+    c = c0; c.curv = (nhtrack_real)INFINITY;
+    EXPECT(NHTRACK_ERR_NONFINITE_INPUT, &m0, &r0, &c, Ts);
+    r = r0; r.v1_dot = (nhtrack_real)NAN;
+    EXPECT(NHTRACK_ERR_NONFINITE_INPUT, &m0, &r, &c0, Ts);
+    /* Each domain condition. */
+    m = m0; m.d = 5; c = c0; c.curv = 0;
+    EXPECT(NHTRACK_ERR_D_WITHIN_R, &m, &r0, &c, Ts);
+    m = m0; m.theta = (nhtrack_real)1.6;
+    EXPECT(NHTRACK_ERR_THETA_WITHIN_HALF_PI, &m, &r0, &c0, Ts);
+    m = m0; m.beta = -2;
+    EXPECT(NHTRACK_ERR_BETA_WITHIN_HALF_PI, &m, &r0, &c0, Ts);
+    m = m0; m.d = (nhtrack_real)4.5; c = c0; c.curv = (nhtrack_real)0.25;
+    EXPECT(NHTRACK_ERR_ONE_MINUS_CURV_D_POSITIVE, &m, &r0, &c, Ts);
+    r = r0; r.v1 = (nhtrack_real)0.05;
+    EXPECT(NHTRACK_ERR_V1_REF_AT_LEAST_EPS_V, &m0, &r, &c0, Ts);
+    r = r0; r.v1 = p.eps_v;
+    EXPECT(NHTRACK_OK, &m0, &r, &c0, Ts); /* non-strict: v1* = eps_v is valid */
+    nhtrack_init(&st, &p);
+    st.bhat = 2; EXPECT(NHTRACK_ERR_BHAT_BELOW_B_U, &m0, &r0, &c0, Ts);
+    st.bhat = (nhtrack_real)0.5; EXPECT(NHTRACK_ERR_BHAT_ABOVE_B_L, &m0, &r0, &c0, Ts);
+    nhtrack_init(&st, &p);
+    st.chat = 1; EXPECT(NHTRACK_ERR_CHAT_ABOVE_C_L, &m0, &r0, &c0, Ts);
+    st.chat = 6; EXPECT(NHTRACK_ERR_CHAT_BELOW_C_U, &m0, &r0, &c0, Ts);
+    st.chat = (nhtrack_real)NAN; EXPECT(NHTRACK_ERR_NONFINITE_INPUT, &m0, &r0, &c0, Ts);
+    nhtrack_init(&st, &p);
+    /* Domain errors report the margins. */
+    m = m0; m.beta = -2;
+    CHECK(nhtrack_step(&st, &p, &m, &r0, &c0, Ts, &out) == NHTRACK_ERR_BETA_WITHIN_HALF_PI);
+    CHECK(out.margin[NHTRACK_MARGIN_BETA_WITHIN_HALF_PI] < 0);
+    CHECK(out.margin[NHTRACK_MARGIN_D_WITHIN_R] > 0);
+    /* Sample time. */
+    EXPECT(NHTRACK_ERR_INVALID_SAMPLE_TIME, &m0, &r0, &c0, -Ts);
+    EXPECT(NHTRACK_ERR_INVALID_SAMPLE_TIME, &m0, &r0, &c0, (nhtrack_real)NAN);
+    /* A long period still leaves the estimates in their intervals (projection). */
+    EXPECT(NHTRACK_OK, &m0, &r0, &c0, 1000);
+    CHECK(st.bhat >= 1 / p.l_max && st.bhat <= 1 / p.l_min);
+    CHECK(st.chat >= 1 / p.r_max && st.chat <= 1 / p.r_min);
+    nhtrack_init(&st, &p);
+    /* Parameters. */
+    bad = p; bad.kp22 = 0; bad.kp12 = 1;
+    CHECK(nhtrack_validate(&bad, &why) == NHTRACK_ERR_INVALID_PARAMS && why && strstr(why, "Kp"));
+    expect(NHTRACK_ERR_INVALID_PARAMS, &st, &bad, &m0, &r0, &c0, Ts, __LINE__);
+    bad = p; bad.l_min = 2; CHECK(nhtrack_validate(&bad, NULL) == NHTRACK_ERR_INVALID_PARAMS);
+    bad = p; bad.b0 = 2; CHECK(nhtrack_validate(&bad, NULL) == NHTRACK_ERR_INVALID_PARAMS);
+    bad = p; bad.delta2 = (nhtrack_real)NAN;
+    CHECK(nhtrack_validate(&bad, NULL) == NHTRACK_ERR_INVALID_PARAMS);
+    bad = p; bad.gamma1 = 0; CHECK(nhtrack_init(&st, &bad) == NHTRACK_ERR_INVALID_PARAMS);
+    CHECK(st.bhat == p.b0);
+    /* NULL pointers. */
+    CHECK(nhtrack_step(&st, &p, NULL, &r0, &c0, Ts, &out) == NHTRACK_ERR_NULL_POINTER);
+    CHECK(out.tau1 == 0);
+    CHECK(nhtrack_step(&st, &p, &m0, &r0, &c0, Ts, NULL) == NHTRACK_ERR_NULL_POINTER);
+    CHECK(nhtrack_step(NULL, &p, &m0, &r0, &c0, Ts, &out) == NHTRACK_ERR_NULL_POINTER);
+    CHECK(nhtrack_init(NULL, &p) == NHTRACK_ERR_NULL_POINTER);
+    CHECK(nhtrack_validate(NULL, NULL) == NHTRACK_ERR_NULL_POINTER);
+    /* evaluate: estimate intervals reported, not enforced; nothing advanced. */
+    st.bhat = (nhtrack_real)(1 / p.l_max - 1e-3);
+    CHECK(nhtrack_evaluate(&st, &p, &m0, &r0, &c0, &out) == NHTRACK_OK && finite_out(&out));
+    CHECK(out.margin[NHTRACK_MARGIN_BHAT_ABOVE_B_L] < 0);
+    m = m0; m.theta = 2;
+    CHECK(nhtrack_evaluate(&st, &p, &m, &r0, &c0, &out) == NHTRACK_ERR_THETA_WITHIN_HALF_PI);
+    CHECK(out.tau2 == 0);
+    CHECK(strcmp(nhtrack_status_string(NHTRACK_ERR_D_WITHIN_R), "|d| < R violated") == 0);
+    CHECK(nhtrack_margin_is_strict(NHTRACK_MARGIN_D_WITHIN_R) == 1);
+    CHECK(nhtrack_margin_is_strict(NHTRACK_MARGIN_V1_REF_AT_LEAST_EPS_V) == 0);
+    CHECK(nhtrack_margin_is_strict(NHTRACK_N_MARGINS) == -1);
+
+    /* Property: never a non-finite output with NHTRACK_OK; errors leave the state
+     * unchanged with zero torques. Inputs over and beyond the domain. */
+    for (i = 0; i < 20000; ++i) {
+        nhtrack_status got;
+        nhtrack_state s2;
+        m.s = wild(-100, 100); m.d = wild(-6, 6); m.theta = wild(-1.7, 1.7);
+        m.beta = wild(-1.7, 1.7); m.v1 = wild(-10, 10); m.v2 = wild(-10, 10);
+        r.v1 = wild(-1, 5); r.v1_dot = wild(-5, 5);
+        c.curv = wild(-0.3, 0.3); c.curv_1 = wild(-1, 1);
+        c.curv_2 = wild(-1, 1); c.curv_3 = wild(-1, 1);
+        st.bhat = wild(0.6, 1.3); st.chat = wild(1.5, 5.2);
+        s2 = st;
+        got = nhtrack_step(&s2, &p, &m, &r, &c, wild(0, 0.01), &out);
+        if (got == NHTRACK_OK) {
+            ++n_ok; CHECK(finite_out(&out)); CHECK(s2.bhat == out.bhat_next);
+        } else {
+            CHECK(out.tau1 == 0 && out.tau2 == 0); CHECK(memcmp(&s2, &st, sizeof st) == 0);
+        }
+    }
+    printf("random steps ok: %d of 20000\n", n_ok);
+    CHECK(n_ok > 1000);
+    printf(failures ? "FAILURES %d\n" : "ALL PASS\n", failures);
+    return failures != 0;
+}
+"""
+
+
+@needs_cc
+@pytest.mark.parametrize("prec", ["f64", "f32"])
+def test_api_contract(host_build, tmp_path, prec):
+    bundle = host_build.parents[1]
+    src = tmp_path / "api_check.c"
+    src.write_text(API_CHECK)
+    ctrl = "nhtrack_controller" if prec == "f64" else "nhtrack_controller_f32"
+    defs = [] if prec == "f64" else ["-DNHTRACK_SINGLE_PRECISION"]
+    exe = tmp_path / "api_check"
+    subprocess.run(["cc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O1",
+                    *defs, f"-I{bundle}", str(src), str(host_build / prec / "nhtrack.o"),
+                    str(host_build / prec / f"{ctrl}.o"), "-lm", "-o", str(exe)], check=True)
+    proc = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert proc.returncode == 0 and "ALL PASS" in proc.stdout, proc.stdout
+
+
+# ---------------------------------------------------------------- single precision
+
+
+def test_float_c_is_the_double_c_rewritten():
+    """Same operations in the same order: undoing the rewrite gives the double file."""
+    from derive.single_precision import MATH_FUNCTIONS, check_single_precision
+
+    f32 = (GENERATED / "nhtrack_controller_f32.c").read_text()
+    check_single_precision(f32)
+    undone = f32.replace("#define casadi_real_f32 float\n",
+                         "#ifndef casadi_real\n#define casadi_real double\n#endif\n")
+    undone = re.sub(r"\bcasadi_real_f32\b", "casadi_real", undone)
+    undone = undone.replace("_f32", "")  # the function names and the CASADI_PREFIX
+    undone = re.sub(r"(?<![\w.])((?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?)f\b", r"\1", undone)
+    undone = re.sub(r"(?<![\w.])(" + "|".join(MATH_FUNCTIONS) + r")f\(", r"\1(", undone)
+    a = undone.splitlines()[1:]
+    b = (GENERATED / "nhtrack_controller.c").read_text().splitlines()[1:]
+    assert a == b
+
+
+def test_single_precision_rewrite_and_check(tmp_path):
+    from derive.single_precision import check_single_precision, write_float_c
+
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("toy", [x], [ca.vertcat(ca.sin(x[0]) * 0.5 + ca.fmax(x[1], 2.25),
+                                            ca.sqrt(ca.fabs(x[0])) / 3.0)], ["x"], ["y"])
+    names = write_float_c(tmp_path, "toy_f32", [f], "stamp")
+    text = (tmp_path / names[0]).read_text()
+    assert "sinf(" in text and "toy_f32(" in text and "casadi_real_f32" in text
+    assert not re.search(r"\bdouble\b", text.split("*/", 1)[1])
+    for bad in ("a0=(2.*a1);", "a0=sin(a1);", "double a0;", "a0=1.5e-3;"):
+        with pytest.raises(ValueError):
+            check_single_precision(bad)
+    check_single_precision('a0=(2.f*a1); /* 2.5 in a comment */ s="1.5";')
+    if HAVE_CC:
+        subprocess.run(["cc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror",
+                        "-Wno-unused-parameter", "-Wdouble-promotion", "-c",
+                        str(tmp_path / names[0]), "-o", str(tmp_path / "toy.o")], check=True)

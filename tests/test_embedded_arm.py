@@ -1,0 +1,106 @@
+"""Embedded bundle on the emulated Cortex-M: `make c-export` + the bundle's `make check`.
+
+Cross-compiles for Cortex-M7 (double FPU, QEMU mps2-an500) and Cortex-M4F (single
+FPU, mps2-an386) at -O2 and -Os, runs the examples under QEMU with semihosting and
+compares with the host builds: the double build to 1e-9, the float build to the
+deviation of the host float build from the host double build. The closed loop runs
+0.1 s on target (ARM_STEPS = 100; beyond that the law's switching events turn
+last-bit libm differences into 1e-11..1e-8 jumps, see the bundle README); the
+law is compared along the whole host trajectory by the replay.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "qemu-system-arm", "make", "cc")
+MISSING = [t for t in TOOLS if shutil.which(t) is None]
+
+pytestmark = [
+    pytest.mark.arm,
+    pytest.mark.skipif(bool(MISSING), reason=(
+        f"needs {', '.join(MISSING)}: apt-get install gcc-arm-none-eabi "
+        "libnewlib-arm-none-eabi qemu-system-arm build-essential (or run .ci/install-arm.sh)")),
+]
+CONFIGS = ("m7-O2", "m7-Os", "m4f-O2", "m4f-Os")
+
+
+@pytest.fixture(scope="module")
+def checked(tmp_path_factory) -> tuple[Path, str]:
+    """`python -m runtime.export` (with figures) then `make check` in the bundle."""
+    dest = tmp_path_factory.mktemp("embedded-arm") / "bundle"
+    proc = subprocess.run([sys.executable, "-m", "runtime.export", "--dest", str(dest)],
+                          cwd=REPO, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Cortex-M7" in proc.stdout and "Cortex-M4F" in proc.stdout, proc.stdout
+    proc = subprocess.run(["make", "-s", "-C", str(dest), "check"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
+    return dest, (dest / "build" / "check.md").read_text()
+
+
+def _errors(line: str) -> dict[str, float]:
+    return {g: float(v) for g, v in re.findall(r"\b(tau|est|state) ([0-9.e+-]+) \(scale", line)}
+
+
+def test_qemu_double_matches_host(checked):
+    _, report = checked
+    lines = [s for s in report.splitlines() if s.startswith("- QEMU m7")]
+    assert len(lines) == 4, report
+    for line in lines:
+        assert line.endswith("(tol 1e-9)") and "-> pass" in line, line
+        assert max(_errors(line).values()) <= 1e-9, line
+
+
+def test_qemu_float_within_float_vs_double(checked):
+    dest, report = checked
+    lines = [s for s in report.splitlines() if s.startswith("- QEMU m4f")]
+    assert len(lines) == 4, report
+    for line in lines:
+        assert "-> pass" in line, line
+        tol = [float(v) for v in re.search(r"\(tol ([^)]*)\)", line).group(1).split()]
+        assert len(tol) == 3 and max(tol) < 0.1, line  # the host float-vs-double deviation
+        for (group, err), t in zip(_errors(line).items(), tol, strict=True):
+            assert err <= t, (group, line)
+
+
+def test_figures_in_readme(checked):
+    dest, _ = checked
+    readme = (dest / "README.md").read_text()
+    assert "Not measured at export" not in readme and "Not run yet" not in readme
+    rows = [s for s in readme.splitlines() if s.startswith("| Cortex-M")]
+    assert len(rows) == 4, readme
+    for row in rows:
+        assert "(library objects: 0 B)" in row, row      # no .data/.bss of our own
+        assert "0 (no malloc/free/_sbrk linked)" in row, row
+
+
+def test_stack_static_bound_covers_measured(checked):
+    dest, report = checked
+    measured = {c: int(n) for c, n in re.findall(r"- (\S+): stack_measured_bytes (\d+)", report)}
+    assert set(measured) == set(CONFIGS)
+    for c in CONFIGS:
+        fig = (dest / "build" / c / "figures.txt").read_text()
+        m = re.search(r"^stack (\d+)(.*)$", fig, re.M)
+        assert m and m.group(2).strip() == "", fig  # no recursion/indirect/unknown frames
+        assert measured[c] <= int(m.group(1)) < 8192, (c, measured[c], m.group(1))
+
+
+def test_float_objects_have_no_double_arithmetic(checked):
+    dest, _ = checked
+    objs = [dest / "build" / c / n for c in ("m4f-O2", "m4f-Os")
+            for n in ("nhtrack.o", "nhtrack_controller_f32.o")]
+    out = subprocess.run(["arm-none-eabi-nm", "-u", *map(str, objs)], capture_output=True,
+                         text=True, check=True).stdout
+    undefined = set(re.findall(r"\bU (\S+)", out))
+    double = {s for s in undefined if s.startswith("__aeabi_d") or s in {
+        "sin", "cos", "tan", "tanh", "sqrt", "fabs", "fmax", "fmin", "pow", "exp", "log"}}
+    assert not double, sorted(double)
+    assert {"sinf", "cosf", "tanf"} <= undefined
