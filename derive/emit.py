@@ -135,6 +135,11 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None) -> dict:
     plant = plant_c_file()
     if plant is not None:
         c_files.append(plant)
+        from derive.rollout import rollout_functions
+
+        plant_path = next(f for f in plant.functions if f.name() == "plant_path")
+        c_files.append(CFile("nhtrack_rollout",
+                             tuple(rollout_functions(builds[HFunction.TAN], plant_path))))
     src_hash = source_hash()
     stamp = stamp_text(src_hash)
     out_dir = Path(out_dir)
@@ -146,7 +151,10 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None) -> dict:
         # Float build of the controller for single-precision FPUs (Cortex-M4F).
         f32_stem = f"{cfg.name}{SUFFIX}"
         write_float_c(tmp, f32_stem, c_files[0].functions, stamp)
-        serialized = {f.name(): f.serialize() for cf in c_files for f in cf.functions}
+        # The CHUNK-step mapaccums only exist for the compiled path; serialized they
+        # would weigh megabytes (the step function they repeat is serialized).
+        serialized = {f.name(): f.serialize() for cf in c_files for f in cf.functions
+                      if not f.name().endswith("_chunk")}
         (tmp / "functions.casadi.json").write_text(
             json.dumps({"_stamp": stamp, "functions": serialized}, indent=1, sort_keys=True)
             + "\n")
