@@ -1,0 +1,84 @@
+"""`python -m runtime.sim` / `nhtrack-sim`: outputs, exit codes, messages."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from runtime import sim
+from runtime.figures import FIGURES
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_FILES = ["fig2_d.png", "fig3_theta.png", "fig4_beta.png", "fig4b_v1_error.png",
+               "fig5_bhat.png", "fig6_chat.png", "fig7_xy.png"]
+
+
+def test_paper_writes_figures_summary_and_animation(tmp_path, capsys):
+    # 0.3 s at 0.1 ms: a smoke test of the outputs, not of convergence.
+    code = sim.main(["paper", "--out", str(tmp_path), "--t-final", "0.3", "--dt", "1e-4",
+                     "--no-progress", "--animate", "--csv"])
+    assert code == 0
+    for name in [*PAPER_FILES, "torques.png", "summary.json", "result.npz", "result.csv",
+                 "animation.gif"]:
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert set(PAPER_FILES) <= set(FIGURES.values())
+    for name in PAPER_FILES:
+        with Image.open(tmp_path / name) as im:
+            assert im.size[0] >= 600 and im.size[1] >= 400
+    with Image.open(tmp_path / "animation.gif") as im:
+        assert getattr(im, "n_frames", 1) > 2
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["t_final"] == pytest.approx(0.3) and s["dt"] == 1e-4 and s["steps"] == 3000
+    assert set(s["final"]) == {"d", "theta", "beta", "v1_error"}
+    assert {"min", "max"} <= set(s["bhat"]) and {"min", "max"} <= set(s["chat"])
+    assert len(s["tau_max_abs"]) == 2 and s["wall_time_total_s"] > 0
+    out = capsys.readouterr()
+    assert "paper: completed" in out.out
+
+
+def test_bad_scenario_exit_code_and_message(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[path]\ntype = "spiral"\n[speed]\nv = 3\n[initial]\nq = [0, 1, 0, 0]\n'
+                   "[integration]\nt_final = 1\n")
+    assert sim.main(["run", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "path.type = 'spiral'" in err and "'circle'" in err and "bad.toml" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_stopped_run_exits_1_and_still_writes(tmp_path, capsys):
+    f = tmp_path / "weak.toml"
+    f.write_text((ROOT / "scenarios" / "paper_circle.toml").read_text()
+                 .replace('preset = "paper"       # k2', 'k2 = 0.01\nk3 = 0.01\nk4 = 0.01\n'
+                          'preset = "paper"       # k2')
+                 .replace("q = [0.0, 1.0, -0.7328, -0.041]", "q = [0.0, -3.0, -0.5, 0.0]")
+                 .replace("v = [0.0, 0.0]", "v = [3.0, 0.0]"))
+    code = sim.main(["run", str(f), "--out", str(tmp_path / "o"), "--t-final", "2",
+                     "--dt", "1e-4", "--no-progress"])
+    assert code == 1
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["status"] == "domain_error" and "Error" in s["reason"]
+    assert "stopped early" in capsys.readouterr().err
+
+
+def test_coarse_step_warns(tmp_path, capsys):
+    assert sim.main(["paper", "--out", str(tmp_path), "--t-final", "3", "--dt", "1e-3",
+                     "--no-progress"]) == 0
+    assert "does not resolve the robust term's boundary layer" in capsys.readouterr().err
+
+
+def test_module_entry_point(tmp_path):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), *sys.path]))
+    proc = subprocess.run([sys.executable, "-m", "runtime.sim", "run",
+                           str(ROOT / "scenarios" / "straight_line.toml"), "--out",
+                           str(tmp_path), "--t-final", "0.2", "--dt", "1e-4", "--no-progress"],
+                          capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "straight_line: completed" in proc.stdout
+    assert (tmp_path / "fig7_xy.png").exists()

@@ -1,0 +1,139 @@
+"""The closed loop's mechanics: stopping at the domain boundary, sampled-data mode,
+non-parametric uncertainty, time-varying speed, prebuilt objects."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from runtime import Controller
+from runtime.plant import Plant, RobotParams
+from runtime.result import RunStatus
+from runtime.scenario import (
+    Frame,
+    Friction,
+    InitialState,
+    Mode,
+    Scenario,
+    SpeedProfile,
+    TorqueDisturbance,
+)
+from runtime.simulate import frame_agreement, simulate
+
+
+def weak_gains_heading_out(frame: Frame) -> Scenario:
+    """Gains 100x weaker than the paper's, starting 3 m outside the circle at 3 m/s:
+    the robot cannot turn in time and leaves the controller's domain."""
+    sc = Scenario.paper(t_final=3.0, dt=1e-4, frame=frame)
+    return sc.replace(controller=dict(k2=0.01, k3=0.01, k4=0.01),
+                      initial=InitialState(q=(0.0, -3.0, -0.5, 0.0), v=(3.0, 0.0)))
+
+
+@pytest.mark.parametrize("frame", [Frame.WORLD, Frame.PATH])
+def test_leaving_the_domain_stops_the_run(frame):
+    res = simulate(weak_gains_heading_out(frame))
+    assert res.status is RunStatus.DOMAIN_ERROR and not res.ok
+    assert res.reason.split(":")[0] in ("SteeringError", "HeadingError", "OutsideTubeError",
+                                        "CurvatureError")
+    assert "outside the controller's domain" in res.reason
+    assert res.t[-1] < 3.0 and res.metadata["t_end"] < 3.0
+    # Nothing after the stop, nothing non-finite before it.
+    for name in res.channels:
+        assert np.isfinite(res[name]).all(), name
+    # The last recorded sample is the last accepted state, inside the domain.
+    assert abs(res["beta"][-1]) < math.pi / 2 and abs(res["theta"][-1]) < math.pi / 2
+    assert res.t[-1] == pytest.approx(res.metadata["t_end"])
+
+
+def test_sampled_data_holds_torques_and_converges_to_continuous():
+    """ZOH of the torques over Ts, estimates advanced by est_next: first order in Ts.
+    With Ts = dt the sampled loop approaches the continuous one as Ts halves
+    (0.2 s horizon, before the chatter window of t ~ 0.3-0.45 s)."""
+    base = Scenario.paper(t_final=0.2, dt=1e-5).replace(integration=dict(record_interval=4e-4))
+    cont = simulate(base)
+    errs = []
+    for Ts in (4e-5, 2e-5):
+        sc = base.replace(integration=dict(mode=Mode.SAMPLED, dt=Ts, Ts=Ts))
+        res = simulate(sc)
+        assert res.status is RunStatus.COMPLETED, res.reason
+        np.testing.assert_allclose(res.t, cont.t, atol=1e-12)
+        errs.append(np.max(np.abs(res["d"] - cont["d"])))
+    assert errs[1] < 0.7 * errs[0] and errs[1] < 1e-4
+
+
+def test_sampled_data_at_1khz_stays_in_a_ball():
+    """A 1 kHz digital controller (plant at 0.1 ms): the steering torque chatters
+    (Ts is far above the boundary layer's limit, flagged by the stiffness estimate)
+    but the tracking errors still settle within a few mm."""
+    sc = Scenario.paper(t_final=3.0, dt=1e-4).replace(
+        integration=dict(mode=Mode.SAMPLED, Ts=1e-3, record_interval=None))
+    res = simulate(sc)
+    assert res.status is RunStatus.COMPLETED, res.reason
+    assert np.allclose(np.diff(res.t), 1e-3)
+    assert not res.metadata["stiffness"]["resolved"]
+    late = res.t >= 2.0
+    assert np.max(np.abs(res["d"][late])) < 0.01 and np.max(np.abs(res.v1_error[late])) < 0.02
+    (b_l, b_u), (c_l, c_u) = res.metadata["estimate_bounds"]
+    assert b_l <= res.extremum("bhat")[0] and res.extremum("bhat")[1] <= b_u
+    assert c_l <= res.extremum("chat")[0] and res.extremum("chat")[1] <= c_u
+    assert res.metadata["steps"] == 30_000
+
+
+def test_uncertainty_enters_the_plant_and_is_rejected():
+    """Friction + a sinusoidal disturbance (bounded, not in the model the controller
+    assumes): the recorded generalized forces are those of the scenario and the
+    robust term still keeps d within 2 cm after the transient."""
+    fr = Friction(coulomb=(0.2, 0.05), viscous=(0.1, 0.02), limit=(2.0, 1.0))
+    dist = TorqueDisturbance(amplitude=(0.3, 0.05), frequency=(0.5, 2.0))
+    sc = Scenario.paper(t_final=4.0, dt=4e-5).replace(friction=fr, disturbance=dist)
+    res = simulate(sc)
+    assert res.status is RunStatus.COMPLETED, res.reason
+    expect = np.array([np.add(dist(t), fr(v1, v2)) for t, v1, v2 in
+                       zip(res.t, res["v1"], res["v2"], strict=True)])
+    np.testing.assert_allclose(res["tau_dist1"], expect[:, 0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(res["tau_dist2"], expect[:, 1], rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(res["d"][res.t >= 3.0])) < 0.02
+
+
+def test_user_disturbance_and_frames_agree_with_it():
+    def bias(t, beta, v1, v2):
+        return 0.5, -0.1
+
+    sc = Scenario.paper(t_final=0.2, dt=2e-5)
+    w = simulate(sc, disturbance=bias)
+    p = simulate(sc.replace(integration=dict(frame=Frame.PATH)), disturbance=bias)
+    np.testing.assert_array_equal(w["tau_dist1"], 0.5)
+    np.testing.assert_array_equal(p["tau_dist2"], -0.1)
+    assert frame_agreement(w, p)["d"] < 1e-9  # smooth part of the transient: RK4 accuracy
+
+
+def test_time_varying_speed_reference_is_fed():
+    sc = Scenario.paper(t_final=0.5, dt=1e-4).replace(
+        speed=SpeedProfile(kind="sinusoid", v=3.0, amplitude=0.5, period=0.4))
+    res = simulate(sc)
+    assert res.status is RunStatus.COMPLETED, res.reason
+    w = 2 * math.pi / 0.4
+    np.testing.assert_allclose(res["v1_ref"], 3.0 + 0.5 * np.sin(w * res.t), atol=1e-12)
+    np.testing.assert_allclose(res["v1_ref_dot"], 0.5 * w * np.cos(w * res.t), atol=1e-12)
+
+
+def test_prebuilt_objects_must_match_the_scenario():
+    sc = Scenario.paper(t_final=0.01, dt=1e-3)
+    ctrl, plant = Controller(sc.controller), Plant(sc.robot)
+    assert simulate(sc, controller=ctrl, plant=plant).ok
+    with pytest.raises(ValueError, match="robot"):
+        simulate(sc, plant=Plant(RobotParams(m=2.0, I=1.0, l=1.3, r=0.4)))
+    with pytest.raises(ValueError, match="controller"):
+        simulate(sc.replace(controller=dict(k2=2.0)), controller=ctrl)
+
+
+def test_initial_pose_in_the_world_frame():
+    """pose = (x, y, psi) with beta: the same start as the paper's q(0)."""
+    sc = Scenario.paper(t_final=0.05, dt=1e-4)
+    by_pose = sc.replace(initial=InitialState(pose=(4.0, 0.0, math.pi / 2 - 0.7328),
+                                              beta=-0.041, bhat=0.91, chat=2.0))
+    a, b = simulate(sc), simulate(by_pose)
+    for name in ("x", "y", "psi", "d", "theta", "beta", "v1"):
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-12)
