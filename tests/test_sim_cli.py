@@ -73,9 +73,28 @@ def test_coarse_step_warns(tmp_path, capsys):
     assert "does not resolve the robust term's boundary layer" in capsys.readouterr().err
 
 
-def test_module_entry_point(tmp_path):
+# `python -m runtime.sim` with SymPy and derive/ unimportable: the simulation is runtime only.
+_CHILD = """
+import runpy, sys
+
+class Blocker:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("sympy", "derive"):
+            raise ImportError(f"{name} is blocked in this test")
+
+sys.meta_path.insert(0, Blocker())
+sys.argv = ["runtime.sim", *sys.argv[1:]]
+try:
+    runpy.run_module("runtime.sim", run_name="__main__")
+finally:
+    bad = sorted(m for m in sys.modules if m.split(".")[0] in ("sympy", "derive"))
+    assert not bad, bad
+"""
+
+
+def test_module_entry_point_without_sympy(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), *sys.path]))
-    proc = subprocess.run([sys.executable, "-m", "runtime.sim", "run",
+    proc = subprocess.run([sys.executable, "-c", _CHILD, "run",
                            str(ROOT / "scenarios" / "straight_line.toml"), "--out",
                            str(tmp_path), "--t-final", "0.2", "--dt", "1e-4", "--no-progress"],
                           capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
