@@ -199,8 +199,13 @@ nhtrack_status nhtrack_validate(const nhtrack_params *prm, const char **why)
         bad = "delta1, delta2 must be > 0";
     } else if (!(prm->l_min > 0 && prm->l_min <= prm->l_max)) {
         bad = "wheelbase bounds must satisfy 0 < l_min <= l_max";
+    } else if (!isfinite(NHTRACK_R(1.0) / prm->l_min)) {
+        /* A subnormal l_min passes > 0, but b_u = 1/l_min would be inf. */
+        bad = "l_min too small: 1/l_min (the bound b_u of bhat) must be finite";
     } else if (!(prm->r_min > 0 && prm->r_min <= prm->r_max)) {
         bad = "wheel radius bounds must satisfy 0 < r_min <= r_max";
+    } else if (!isfinite(NHTRACK_R(1.0) / prm->r_min)) {
+        bad = "r_min too small: 1/r_min (the bound c_u of chat) must be finite";
     } else if (!(prm->b0 >= NHTRACK_R(1.0) / prm->l_max
                  && prm->b0 <= NHTRACK_R(1.0) / prm->l_min)) {
         bad = "b0 must lie in [1/l_max, 1/l_min]";

@@ -61,8 +61,8 @@ typedef struct nhtrack_params {
     nhtrack_real gamma1, gamma2;     /**< adaptation gains of bhat (10) and chat (14), > 0 */
     nhtrack_real delta1, delta2;     /**< leakage of (10), (14) and robust-term width, > 0 */
     nhtrack_real b0, c0;             /**< leakage centres, b0 in [b_l, b_u], c0 in [c_l, c_u] */
-    nhtrack_real l_min, l_max;       /**< wheelbase bounds, 0 < l_min <= l_max [m] */
-    nhtrack_real r_min, r_max;       /**< wheel radius bounds, 0 < r_min <= r_max [m] */
+    nhtrack_real l_min, l_max;       /**< wheelbase bounds, 0 < l_min <= l_max, 1/l_min finite [m] */
+    nhtrack_real r_min, r_max;       /**< wheel radius bounds, 0 < r_min <= r_max, 1/r_min finite [m] */
     nhtrack_real R;                  /**< |d| < R is required, R > 0 [m] */
     nhtrack_real eps_v;              /**< v1* >= eps_v > 0 is required [m/s] */
     nhtrack_real lambda_paper;       /**< in [0, 1]: 1 = printed Lambda_1, 0 = derived one */
