@@ -103,6 +103,16 @@ static int all_finite(const nhtrack_real *x, int n)
     return 1;
 }
 
+/* Index of the first NaN or Inf in x[0..n-1], or n if there is none. */
+static int first_nonfinite(const nhtrack_real *x, int n)
+{
+    int i = 0;
+    while (i < n && isfinite(x[i])) {
+        ++i;
+    }
+    return i;
+}
+
 static void pack_params(const nhtrack_params *prm, nhtrack_real p[NHTRACK_SIZE_P])
 {
     p[NHTRACK_P_K2] = prm->k2;
@@ -175,10 +185,38 @@ static void safe_output(nhtrack_output *out, const nhtrack_state *state, int kee
     }
 }
 
+/* The message for a NaN or Inf parameter: its name and its allowed range. */
+static const char *const nonfinite_why[NHTRACK_SIZE_P] = {
+    [NHTRACK_P_K2] = "k2 is not finite (must be > 0)",
+    [NHTRACK_P_K3] = "k3 is not finite (must be > 0)",
+    [NHTRACK_P_K4] = "k4 is not finite (must be > 0)",
+    [NHTRACK_P_KP11] = "kp11 is not finite (Kp must be positive definite)",
+    [NHTRACK_P_KP12] = "kp12 is not finite (Kp must be positive definite)",
+    [NHTRACK_P_KP22] = "kp22 is not finite (Kp must be positive definite)",
+    [NHTRACK_P_GAMMA1] = "gamma1 is not finite (must be > 0)",
+    [NHTRACK_P_GAMMA2] = "gamma2 is not finite (must be > 0)",
+    [NHTRACK_P_DELTA1] = "delta1 is not finite (must be > 0)",
+    [NHTRACK_P_DELTA2] = "delta2 is not finite (must be > 0)",
+    [NHTRACK_P_B0] = "b0 is not finite (must lie in [1/l_max, 1/l_min])",
+    [NHTRACK_P_C0] = "c0 is not finite (must lie in [1/r_max, 1/r_min])",
+    [NHTRACK_P_L_MIN] = "l_min is not finite (must satisfy 0 < l_min <= l_max)",
+    [NHTRACK_P_L_MAX] = "l_max is not finite (must satisfy 0 < l_min <= l_max)",
+    [NHTRACK_P_R_MIN] = "r_min is not finite (must satisfy 0 < r_min <= r_max)",
+    [NHTRACK_P_R_MAX] = "r_max is not finite (must satisfy 0 < r_min <= r_max)",
+    [NHTRACK_P_R] = "R is not finite (must be > 0)",
+    [NHTRACK_P_EPS_V] = "eps_v is not finite (must be > 0)",
+    [NHTRACK_P_LAMBDA_PAPER] = "lambda_paper is not finite (must lie in [0, 1])",
+    [NHTRACK_P_M_MAX] = "m_max is not finite (must be >= 0)",
+    [NHTRACK_P_I_MAX] = "I_max is not finite (must be >= 0)",
+    [NHTRACK_P_IS_MAX] = "Is_max is not finite (must be >= 0)",
+    [NHTRACK_P_G_SLOPE_MAX] = "g_slope_max is not finite (must be >= 0)",
+};
+
 nhtrack_status nhtrack_validate(const nhtrack_params *prm, const char **why)
 {
     const char *bad = NULL;
     nhtrack_real p[NHTRACK_SIZE_P];
+    int i;
     if (prm == NULL) {
         if (why != NULL) {
             *why = "params is NULL";
@@ -186,9 +224,10 @@ nhtrack_status nhtrack_validate(const nhtrack_params *prm, const char **why)
         return NHTRACK_ERR_NULL_POINTER;
     }
     pack_params(prm, p);
+    i = first_nonfinite(p, NHTRACK_SIZE_P);
     /* The negated comparisons also reject NaN. */
-    if (!all_finite(p, NHTRACK_SIZE_P)) {
-        bad = "every parameter must be finite";
+    if (i < NHTRACK_SIZE_P) {
+        bad = nonfinite_why[i];
     } else if (!(prm->k2 > 0 && prm->k3 > 0 && prm->k4 > 0)) {
         bad = "k2, k3, k4 must be > 0";
     } else if (!(prm->kp11 > 0 && prm->kp11 * prm->kp22 - prm->kp12 * prm->kp12 > 0)) {
