@@ -6,14 +6,22 @@ the circle, the straight line and the varying-curvature path of the simulations:
 
     curv(s) = k0 + a sin(2 pi s / lambda)
 
-The scheme is the one of ``runtime.simulate`` (path frame, continuous mode):
-state X = (s, d, theta, beta, v1, v2, bhat, chat), the controller evaluated at
-every RK4 stage with Ts = 0, the estimates integrated with est_dot and clamped to
-[1/l_max, 1/l_min] x [1/r_max, 1/r_min] after the step. A sampled-data variant
-holds the torques and advances the estimates once per step with est_next (the
-controller runs once per step, as on a robot with a 1/dt control rate).
+The schemes are those of ``runtime.simulate`` in the path frame, operation for
+operation (the compiled rollout must reproduce its trajectories to rounding):
 
-``mapaccum`` chains CHUNK steps into one generated C function with a loop.
+* continuous: state X = (s, d, theta, beta, v1, v2, bhat, chat), the controller
+  evaluated at every RK4 stage with Ts = 0 on the stage's estimates clamped onto
+  [1/l_max, 1/l_min] x [1/r_max, 1/r_min] (the RK4 state itself is not clamped
+  within the step), the estimates integrated with est_dot and clamped after it;
+* sampled data: the controller once per step with Ts = dt, the torques held over
+  the step, the estimates advanced by est_next (the controller runs once per
+  step, as on a robot with a 1/dt control rate).
+
+Both combine the stages as ``x + (dt/6) (k1 + 2 (k2 + k3) + k4)`` with the stage
+points ``x + (dt/2) k``, as the Python loop does.  A hand-written C loop
+(``runtime/csrc/nhtrack_rollout_driver.c``) calls the step function: it writes
+each step straight into the trajectory and stops at the first domain exit,
+which a fixed-length ``mapaccum`` could not (and measured ~10% slower per step).
 """
 
 from __future__ import annotations
@@ -22,7 +30,6 @@ import casadi as ca
 
 from derive.controller import ControllerBuild
 
-CHUNK = 1000
 STATE = ("s", "d", "theta", "beta", "v1", "v2", "bhat", "chat")
 PATH_COEFS = ("k0", "a", "lam")
 
@@ -36,8 +43,8 @@ def curvature_family(s: ca.MX, coef: ca.MX) -> ca.MX:
 
 
 def rollout_functions(build: ControllerBuild, plant_path: ca.Function
-                      ) -> tuple[ca.Function, ...]:
-    """Step functions (continuous and sampled-data) and their CHUNK-step mapaccums."""
+                      ) -> tuple[ca.Function, ca.Function]:
+    """One RK4 step of the closed loop: continuous and sampled-data."""
     ctrl = build.controller
     X = ca.MX.sym("x", len(STATE))
     p = ca.MX.sym("p", ctrl.size1_in("p"))
@@ -46,30 +53,37 @@ def rollout_functions(build: ControllerBuild, plant_path: ca.Function
     ref = ca.MX.sym("ref", 2)
     dt = ca.MX.sym("dt")
     zero2 = ca.MX.zeros(2)
+    h2, h6 = dt / 2, dt / 6
     pn = {name: p[i] for i, name in enumerate(build.params)}
     lo = ca.vertcat(1 / pn["l_max"], 1 / pn["r_max"])
     hi = ca.vertcat(1 / pn["l_min"], 1 / pn["r_min"])
 
-    def control(x, Ts):
+    def control(x, Ts, est):
         path = curvature_family(x[0], coef)
-        return ctrl(q=x[0:4], v=x[4:6], est=x[6:8], ref=ref, path=path, p=p, Ts=Ts), path
+        return ctrl(q=x[0:4], v=x[4:6], est=est, ref=ref, path=path, p=p, Ts=Ts), path
+
+    def clamp(est):
+        return ca.fmin(ca.fmax(est, lo), hi)
+
+    def rk4(k1, k2, k3, k4):
+        return k1 + 2 * (k2 + k3) + k4
 
     def rhs(x, tau, est_dot, path):
         qdot, vdot = plant_path(x[0:4], x[4:6], tau, zero2, path[0], theta_plant)
         return ca.vertcat(qdot, vdot, est_dot)
 
-    # Continuous: the controller at each RK4 stage.
+    # Continuous: the controller at each RK4 stage, on clamped stage estimates.
     def f(x):
-        out, path = control(x, 0)
+        out, path = control(x, 0, clamp(x[6:8]))
         return rhs(x, out["tau"], out["est_dot"], path)
 
-    out0, path0 = control(X, 0)
+    out0, path0 = control(X, 0, clamp(X[6:8]))
     k1 = rhs(X, out0["tau"], out0["est_dot"], path0)
-    k2 = f(X + dt / 2 * k1)
-    k3 = f(X + dt / 2 * k2)
+    k2 = f(X + h2 * k1)
+    k3 = f(X + h2 * k2)
     k4 = f(X + dt * k3)
-    xn = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    xn = ca.vertcat(xn[0:6], ca.fmin(ca.fmax(xn[6:8], lo), hi))
+    xn = X + h6 * rk4(k1, k2, k3, k4)
+    xn = ca.vertcat(xn[0:6], clamp(xn[6:8]))
     margins = build.domain(q=X[0:4], est=X[6:8], ref=ref, path=path0, p=p)["margins"]
     ins = [X, p, theta_plant, coef, ref, dt]
     names_in = ["x", "p", "theta_plant", "path_coef", "ref", "dt"]
@@ -78,7 +92,7 @@ def rollout_functions(build: ControllerBuild, plant_path: ca.Function
                        names_in, names_out)
 
     # Sampled-data: torques held over the step, estimates advanced by est_next.
-    outs, path_s = control(X, dt)
+    outs, path_s = control(X, dt, X[6:8])
     tau_h = outs["tau"]
 
     def g(x):
@@ -87,20 +101,13 @@ def rollout_functions(build: ControllerBuild, plant_path: ca.Function
 
     y = X[0:6]
     j1 = rhs(X, tau_h, zero2, path_s)[0:6]
-    j2 = g(ca.vertcat(y + dt / 2 * j1, X[6:8]))
-    j3 = g(ca.vertcat(y + dt / 2 * j2, X[6:8]))
+    j2 = g(ca.vertcat(y + h2 * j1, X[6:8]))
+    j3 = g(ca.vertcat(y + h2 * j2, X[6:8]))
     j4 = g(ca.vertcat(y + dt * j3, X[6:8]))
-    yn = y + dt / 6 * (j1 + 2 * j2 + 2 * j3 + j4)
+    yn = y + h6 * rk4(j1, j2, j3, j4)
     margins_s = build.domain(q=X[0:4], est=X[6:8], ref=ref, path=path_s, p=p)["margins"]
     step_zoh = ca.Function("rollout_step_zoh", ins,
                            [ca.vertcat(yn, outs["est_next"]), tau_h, margins_s, outs["diag"]],
                            names_in, names_out)
 
-    chunks = []
-    for fn in (step, step_zoh):
-        acc = fn.mapaccum(f"{fn.name()}_acc", CHUNK, ["x"], ["x_next"])
-        # Everything but the state is constant over the chunk: broadcast it.
-        args = [X] + [ca.repmat(a, 1, CHUNK) for a in ins[1:]]
-        chunks.append(ca.Function(f"{fn.name()}_chunk", ins, acc.call(args),
-                                  names_in, names_out))
-    return step, step_zoh, *chunks
+    return step, step_zoh
