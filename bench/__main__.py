@@ -1,0 +1,307 @@
+"""``make bench``: every layer of nhtrack timed side by side in one run.
+
+``python -m bench --out out/bench`` writes ``bench.json`` (each figure a median
+over repeated runs, the issue's targets with pass/miss, the machine, the tool
+versions and the compiler flags) and prints a table.  See ``docs/performance.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+import timeit
+from pathlib import Path
+
+import numpy as np
+
+from bench import call_overhead, rollout_profile, sympy_baselines
+from runtime import ControllerParams, build
+
+PAPER_DT = 1e-3
+
+
+def _median_time(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def machine() -> dict:
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = os.getloadavg()
+    except OSError:
+        load = (float("nan"),) * 3
+    return {"cpu": cpu, "cores": os.cpu_count(), "cores_available": len(os.sched_getaffinity(0)),
+            "platform": platform.platform(), "loadavg_at_start": list(load)}
+
+
+def versions() -> dict:
+    import casadi
+    import sympy
+
+    out = {"python": sys.version.split()[0], "numpy": np.__version__,
+           "casadi": casadi.__version__, "sympy": sympy.__version__}
+    try:
+        import dask
+        import distributed
+
+        out["dask"], out["distributed"] = dask.__version__, distributed.__version__
+    except ImportError:
+        pass
+    try:
+        out["cc"] = build.find_compiler().version.splitlines()[0]
+    except build.BuildError as exc:
+        out["cc"] = f"unavailable: {exc}"
+    return out
+
+
+_DERIVE_CHILD = """
+import sys, tempfile, time
+from pathlib import Path
+t0 = time.perf_counter()
+from derive.emit import generate
+t1 = time.perf_counter()
+with tempfile.TemporaryDirectory(prefix="nhtrack-derive-") as tmp:
+    generate(Path(tmp) / "generated")
+print(time.perf_counter() - t1, t1 - t0)
+"""
+
+
+def bench_derive(repeat: int) -> dict:
+    """``derive.emit.generate`` into a temporary directory, each time in a fresh
+    interpreter (the derivation caches within a process)."""
+    gen, imp, wall = [], [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = subprocess.run([sys.executable, "-c", _DERIVE_CHILD], check=True,
+                             capture_output=True, text=True, cwd=Path(__file__).parent.parent)
+        wall.append(time.perf_counter() - t0)
+        g, i = (float(x) for x in out.stdout.split())
+        gen.append(g)
+        imp.append(i)
+    return {"derive_s": statistics.median(gen), "derive_import_s": statistics.median(imp),
+            "derive_process_wall_s": statistics.median(wall)}
+
+
+def bench_sympy(repeat: int) -> dict:
+    prog = sympy_baselines.law_program()
+    p = ControllerParams.paper().to_vector()
+    point = np.concatenate([np.concatenate([np.asarray(v, float)
+                                            for v in call_overhead.FIXED_POINT.values()]),
+                            p, [0.0]])
+    ns, out_c, compile_s = sympy_baselines.ccode_kernel_ns(prog, point, repeat=repeat)
+    f = sympy_baselines.numpy_function(prog)
+    args = tuple(float(x) for x in point)
+    out_np = np.array(f(*args), dtype=float)
+    us = statistics.median(t / 200 for t in timeit.repeat(lambda: f(*args), number=200,
+                                                          repeat=repeat)) * 1e6
+    # The generated kernel at the same point: the baselines must be the same law.
+    from runtime import Controller
+
+    k = Controller(ControllerParams.paper()).kernel()
+    for name, value in call_overhead.FIXED_POINT.items():
+        getattr(k, name)[:] = value
+    k()
+    ref = np.concatenate([k.tau, k.est_dot, k.est_next, k.diag])
+    scale = np.maximum(np.abs(ref), 1e-12)
+    return {"kernel_sympy_ccode_ns": ns, "numpy_reference_us": us,
+            "sympy_program_build_s": prog.build_s, "sympy_program_ops": prog.n_ops,
+            "sympy_program_assignments": len(prog.assignments),
+            "sympy_ccode_compile_s": compile_s,
+            "sympy_ccode_max_rel_diff": float(np.max(np.abs(out_c - ref) / scale)),
+            "numpy_reference_max_rel_diff": float(np.max(np.abs(out_np - ref) / scale))}
+
+
+def bench_rollout(repeat: int) -> dict:
+    from runtime.rollout import CompiledRollout, RolloutCase, Scheme, Workspace
+
+    runner = CompiledRollout()
+    ws = Workspace()
+    res = {}
+    for key, case in (
+            ("rollout_compiled_steps_per_s", RolloutCase.paper(scheme=Scheme.ZOH, dt=PAPER_DT)),
+            ("rollout_compiled_diag_steps_per_s", None),
+            ("rollout_continuous_1e-4_steps_per_s",
+             RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=1e-4, t_final=2.0)),
+            ("rollout_continuous_1ms_steps_per_s",
+             RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=PAPER_DT))):
+        diag = case is None
+        case = RolloutCase.paper() if diag else case
+        runner.run(case, workspace=ws, diag=diag)  # warm up (and grow the workspace)
+        t = _median_time(lambda c=case, g=diag: runner.run(c, workspace=ws, diag=g), repeat)
+        res[key] = case.n_steps / t
+    out = runner.run(RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=PAPER_DT))
+    res["rollout_continuous_1ms_peak_abs_tau"] = float(np.abs(out.tau).max())
+    ref = runner.run(RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=1e-4))
+    res["rollout_continuous_1e-4_peak_abs_tau"] = float(np.abs(ref.tau).max())
+    return res
+
+
+def bench_python_loop(repeat: int) -> dict:
+    """runtime.simulate on the paper's scenario, sampled data at 1 kHz (dt = Ts = 1 ms)."""
+    try:
+        from runtime import simulate
+        from runtime.scenario import Frame, Mode, Scenario
+    except ImportError as exc:
+        return {"loop_python_steps_per_s": None, "loop_python_note": f"unavailable: {exc}"}
+    res = {}
+    for key, frame in (("loop_python_steps_per_s", Frame.WORLD),
+                       ("loop_python_path_frame_steps_per_s", Frame.PATH)):
+        sc = Scenario.paper(t_final=2.0, dt=PAPER_DT, frame=frame).replace(
+            integration=dict(mode=Mode.SAMPLED, Ts=PAPER_DT, record_interval=PAPER_DT))
+        simulate.simulate(sc)
+        runs = [simulate.simulate(sc) for _ in range(repeat)]
+        if not all(run.ok for run in runs):
+            raise RuntimeError(f"runtime.simulate failed: {runs[0].reason}")
+        res[key] = statistics.median(run.metadata["steps_per_s"] for run in runs)
+    return res
+
+
+def bench_monte_carlo(repeat: int) -> dict:
+    from runtime.montecarlo import run_batch, sample_cases
+
+    cases = sample_cases(1000, seed=0)
+    walls, last = [], None
+    for _ in range(repeat):
+        last = run_batch(cases, progress=False)
+        walls.append(last.wall_s)
+    agg = last.aggregate()
+    return {"monte_carlo_1000_s": statistics.median(walls),
+            "monte_carlo_executor": last.executor,
+            "monte_carlo_completed": agg["completed"],
+            "monte_carlo_steps_per_s": 1000 * 20_000 / statistics.median(walls)}
+
+
+TARGETS = (
+    ("kernel_ns <= 1.0 x kernel_sympy_ccode_ns",
+     lambda r: r["kernel_ns"] / r["kernel_sympy_ccode_ns"], "<=", 1.0),
+    ("kernel_ns >= 100x faster than numpy_reference_us",
+     lambda r: r["numpy_reference_us"] * 1e3 / r["kernel_ns"], ">=", 100.0),
+    ("python_call_us <= 1.0", lambda r: r["python_call_us"], "<=", 1.0),
+    # Same inputs on both sides: the batch's random points, also timed in a C loop.
+    ("batch_ns_per_point <= 1.5 x kernel_ns (same points)",
+     lambda r: r["batch_ns_per_point"] / r["kernel_random_points_ns"], "<=", 1.5),
+    ("rollout_compiled_steps_per_s >= 1e6", lambda r: r["rollout_compiled_steps_per_s"],
+     ">=", 1e6),
+    ("loop_python_steps_per_s >= 1e5", lambda r: r["loop_python_steps_per_s"], ">=", 1e5),
+    ("monte_carlo_1000_s <= 10", lambda r: r["monte_carlo_1000_s"], "<=", 10.0),
+    ("derive_s <= 15", lambda r: r["derive_s"], "<=", 15.0),
+)
+
+
+def evaluate_targets(r: dict) -> list[dict]:
+    out = []
+    for name, value, op, bound in TARGETS:
+        try:
+            v = float(value(r))
+        except (TypeError, KeyError, ZeroDivisionError):
+            out.append({"target": name, "value": None, "pass": False})
+            continue
+        ok = v <= bound if op == "<=" else v >= bound
+        out.append({"target": name, "value": v, "bound": bound, "op": op, "pass": ok,
+                    "margin": v / bound})
+    return out
+
+
+def table(r: dict) -> str:
+    rows = [
+        ("derive_s", "s", "derivation (derive.emit.generate)"),
+        ("kernel_ns", "ns", "generated law, C loop, paper's initial state"),
+        ("kernel_random_points_ns", "ns", "  the same over the batch's random points"),
+        ("kernel_sympy_ccode_ns", "ns", "sympy.ccode of the same law, C loop"),
+        ("numpy_reference_us", "us", "lambdify(numpy, cse) of the same law"),
+        ("python_call_us", "us", "Kernel.run() from Python"),
+        ("evaluate_us", "us", "Controller.evaluate (named fields)"),
+        ("casadi_call_us", "us", "casadi Function.__call__(DM), same .so"),
+        ("batch_ns_per_point", "ns", "Controller.batch N=1e5, 1 thread"),
+        ("batch_all_cores_ns_per_point", "ns", "Controller.batch N=1e5, all cores"),
+        ("loop_python_steps_per_s", "1/s", "runtime.simulate, ZOH 1 kHz, world frame"),
+        ("loop_python_path_frame_steps_per_s", "1/s", "runtime.simulate, path frame"),
+        ("rollout_compiled_steps_per_s", "1/s", "compiled rollout, ZOH dt=1 ms"),
+        ("rollout_compiled_diag_steps_per_s", "1/s", "  the same, recording diag"),
+        ("rollout_continuous_1e-4_steps_per_s", "1/s", "compiled rollout, continuous 0.1 ms"),
+        ("rollout_continuous_1ms_steps_per_s", "1/s", "compiled rollout, continuous 1 ms"),
+        ("monte_carlo_1000_s", "s", "1000 runs x 20 s ZOH 1 ms, sampled robots"),
+    ]
+    prof = r.get("rollout_profile", {})
+    lines = [f"{'key':<38} {'value':>12}  what", "-" * 90]
+    for key, unit, what in rows:
+        v = r.get(key)
+        text = "n/a" if v is None else (f"{v:,.0f}" if unit == "1/s" else f"{v:.3f}")
+        lines.append(f"{key:<38} {text:>12} {unit:<4} {what}")
+    if prof:
+        lines.append(f"{'rollout step breakdown (C loop)':<38} step {prof['step_ns']:.0f} ns = "
+                     f"controller {prof['controller_ns']:.0f} + plant x4 "
+                     f"{prof['plant_4x_ns']:.0f} + rest {prof['rest_ns']:.0f}")
+    lines.append("")
+    lines.append("targets:")
+    for t in r["targets"]:
+        v = "n/a" if t["value"] is None else f"{t['value']:.4g}"
+        lines.append(f"  [{'PASS' if t['pass'] else 'MISS'}] {t['target']:<52} value {v}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("out/bench"))
+    ap.add_argument("--repeat", type=int, default=15, help="repeats of the short timings")
+    ap.add_argument("--slow-repeat", type=int, default=3,
+                    help="repeats of the long timings (derive, Monte Carlo, Python loop)")
+    args = ap.parse_args(argv)
+    t_start = time.perf_counter()
+    r: dict = {"machine": machine(), "versions": versions(),
+               "compiler_flags": list(build.FLAGS), "libs": list(build.LIBS),
+               "repeat": args.repeat, "slow_repeat": args.slow_repeat}
+
+    def stage(name, fn):
+        t0 = time.perf_counter()
+        print(f"bench: {name} ...", file=sys.stderr, flush=True)
+        out = fn()
+        print(f"bench: {name} done in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        return out
+
+    r.update(stage("derive", lambda: bench_derive(args.slow_repeat)))
+    co = stage("call overhead", lambda: call_overhead.measure(n_batch=100_000,
+                                                              repeat=args.repeat))
+    r["call_overhead"] = co
+    r["kernel_ns"] = co["c_kernel_fixed_ns"]
+    r["kernel_random_points_ns"] = co["c_kernel_random_ns"]
+    r["python_call_us"] = co["kernel_run_us"]
+    r["evaluate_us"] = co["evaluate_us"]
+    r["casadi_call_us"] = co["casadi_external_call_dm_us"]
+    r["batch_ns_per_point"] = co["batch_ns_per_point"]
+    r["batch_all_cores_ns_per_point"] = co["batch_all_cores_ns_per_point"]
+    r.update(stage("sympy baselines", lambda: bench_sympy(args.repeat)))
+    r.update(stage("python loop", lambda: bench_python_loop(args.slow_repeat)))
+    r.update(stage("compiled rollout", lambda: bench_rollout(args.repeat)))
+    r["rollout_profile"] = stage("rollout profile", lambda: rollout_profile.measure(
+        repeat=args.repeat))
+    r.update(stage("monte carlo", lambda: bench_monte_carlo(args.slow_repeat)))
+    r["targets"] = evaluate_targets(r)
+    r["bench_wall_s"] = time.perf_counter() - t_start
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "bench.json").write_text(json.dumps(r, indent=1, sort_keys=True) + "\n")
+    print(table(r))
+    print(f"\nwrote {args.out / 'bench.json'} in {r['bench_wall_s']:.0f} s", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

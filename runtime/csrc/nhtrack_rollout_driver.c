@@ -1,0 +1,119 @@
+/* Fixed-step closed-loop rollout: a C loop around the generated RK4 step.
+ *
+ * Hand-written; compiled together with generated/nhtrack_rollout.c by
+ * runtime/rollout.py (through runtime/build.py's cache).  One call runs a whole
+ * trajectory: no allocation per step, the state of step k+1 is written by the
+ * step function straight into row k+1 of the caller's trajectory array, and
+ * the loop stops at the first step whose start lies outside the controller's
+ * domain (a failed margin) or whose result is not finite.
+ *
+ * nht_rollout_run(scheme, n_steps, x0, p, theta_plant, path_coef, ref, dt,
+ *                 strict, xs, tau, margins, diag, done)
+ *   scheme   0: continuous (rollout_step), 1: sampled-data (rollout_step_zoh)
+ *   xs       (n_steps + 1) x NX, row k = state at t = k dt (row 0 = x0)
+ *   tau      n_steps x NTAU, torques applied in step k (computed at its start)
+ *   margins  (n_steps + 1) x NMARGIN, domain margins at state k
+ *   diag     n_steps x NDIAG (diagnostics at the start of step k) or NULL
+ *   done     on return: the loop stopped at state *done; rows 0..*done of xs
+ *            and margins and 0..*done-1 of tau and diag are valid
+ *   returns  0: every state inside the domain (*done == n_steps);
+ *            NHT_DOMAIN_BASE + i: margin i fails at state *done;
+ *            NHT_NONFINITE (3): step *done gave a non-finite state or torque;
+ *            -1: the step function needs more work space than provided.
+ *
+ * The generated step functions use no static state, so threads may run
+ * rollouts concurrently (the caller gives each its own arrays).
+ */
+#include <math.h>
+#include <stdlib.h>
+
+#include "nhtrack_rollout.h"
+
+#define NHT_EXPORT __attribute__((visibility("default")))
+/* Status codes shared with runtime/errors.py (Status, DOMAIN_STATUS_BASE). */
+#define NHT_NONFINITE 3
+#define NHT_DOMAIN_BASE 16
+#define NHT_MAX_WORK 4096
+
+typedef int (*nht_step_fn)(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+                           casadi_real* w, int mem);
+
+enum { NX = 8, NTAU = 2, NMARGIN = 9, NDIAG = 19, N_IN = 6, N_OUT = 4 };
+
+static long numel(const casadi_int* sp) { return (long)(sp[0] * sp[1]); }
+
+/* Sizes of inputs then outputs of the step of `scheme`, for the Python side to
+ * check against the manifest; returns the number written (N_IN + N_OUT). */
+NHT_EXPORT int nht_rollout_sizes(int scheme, long* sizes) {
+  int i;
+  for (i = 0; i < N_IN; ++i)
+    sizes[i] = numel(scheme ? rollout_step_zoh_sparsity_in(i) : rollout_step_sparsity_in(i));
+  for (i = 0; i < N_OUT; ++i)
+    sizes[N_IN + i] =
+        numel(scheme ? rollout_step_zoh_sparsity_out(i) : rollout_step_sparsity_out(i));
+  return N_IN + N_OUT;
+}
+
+static int all_finite(const casadi_real* x, int n) {
+  int i;
+  for (i = 0; i < n; ++i)
+    if (!isfinite(x[i])) return 0;
+  return 1;
+}
+
+/* The first failed margin of m (status), or 0. */
+static int failed_margin(const casadi_real* m, const int* strict) {
+  int i;
+  for (i = 0; i < NMARGIN; ++i)
+    if (!(strict[i] ? m[i] > 0 : m[i] >= 0)) return NHT_DOMAIN_BASE + i;
+  return 0;
+}
+
+NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
+                               const casadi_real* p, const casadi_real* theta_plant,
+                               const casadi_real* path_coef, const casadi_real* ref,
+                               casadi_real dt, const int* strict, casadi_real* xs,
+                               casadi_real* tau, casadi_real* margins, casadi_real* diag,
+                               long* done) {
+  nht_step_fn step = scheme ? rollout_step_zoh : rollout_step;
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  const casadi_real* arg[64];
+  casadi_real* res[64];
+  casadi_int iw[64];
+  casadi_real w[NHT_MAX_WORK], scratch[NX + NTAU];
+  long k;
+  int i, status;
+  if (scheme)
+    rollout_step_zoh_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  else
+    rollout_step_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  *done = 0;
+  if (sz_arg > 64 || sz_res > 64 || sz_iw > 64 || sz_w > NHT_MAX_WORK) return -1;
+  for (i = 0; i < NX; ++i) xs[i] = x0[i];
+  arg[1] = p;
+  arg[2] = theta_plant;
+  arg[3] = path_coef;
+  arg[4] = ref;
+  arg[5] = &dt;
+  for (k = 0; k < n_steps; ++k) {
+    arg[0] = xs + k * NX;
+    res[0] = xs + (k + 1) * NX;
+    res[1] = tau + k * NTAU;
+    res[2] = margins + k * NMARGIN;
+    res[3] = diag ? diag + k * NDIAG : 0;
+    step(arg, res, iw, w, 0);
+    *done = k;
+    if ((status = failed_margin(res[2], strict))) return status;
+    if (!all_finite(res[0], NX) || !all_finite(res[1], NTAU)) return NHT_NONFINITE;
+  }
+  /* The final state's margins (one more step into scratch), so that every state
+   * row has its margins and a final state outside the domain is reported too. */
+  *done = n_steps;
+  arg[0] = xs + n_steps * NX;
+  res[0] = scratch;
+  res[1] = scratch + NX;
+  res[2] = margins + n_steps * NMARGIN;
+  res[3] = 0;
+  step(arg, res, iw, w, 0);
+  return failed_margin(res[2], strict);
+}
