@@ -152,10 +152,14 @@ class ControllerParams:
         if not self.r_min < self.r_max:
             raise ValueError(f"r_max={self.r_max!r}: must be > r_min={self.r_min!r}")
         b_l, b_u = 1 / self.l_max, 1 / self.l_min
+        c_l, c_u = 1 / self.r_max, 1 / self.r_min
+        for name, bound in (("l_min", b_u), ("r_min", c_u)):
+            if not math.isfinite(bound):  # a subnormal passes > 0
+                raise ValueError(f"{name}={getattr(self, name)!r}: too small, 1/{name} (the "
+                                 "upper bound of the estimate) must be finite")
         if not b_l < self.b0 < b_u:
             raise ValueError(f"b0={self.b0!r}: must be in (1/l_max, 1/l_min) = "
                              f"({b_l:.6g}, {b_u:.6g})")
-        c_l, c_u = 1 / self.r_max, 1 / self.r_min
         if not c_l < self.c0 < c_u:
             raise ValueError(f"c0={self.c0!r}: must be in (1/r_max, 1/r_min) = "
                              f"({c_l:.6g}, {c_u:.6g})")
