@@ -157,7 +157,11 @@ class Kernel:
     @property
     def status(self) -> int:
         """Status of the last call (:class:`runtime.errors.Status`, or a domain margin)."""
-        return int(self._out[-1])
+        status = self._out[-1]
+        if status != status:  # NaN: the output arrays as allocated
+            raise RuntimeError("the kernel has not been run: call kernel() or kernel.run() "
+                               "before reading its status, error or output")
+        return int(status)
 
     def error(self) -> errors.ControllerError | None:
         """The error the last call's status stands for, or None."""
@@ -545,8 +549,10 @@ def _batch_inputs(values) -> tuple[dict[str, np.ndarray], int]:
     arrays, n = {}, None
     for g, x in zip([*_CALL_INPUTS, _TS], values, strict=True):
         try:
+            if np.iscomplexobj(x):  # the cast would drop the imaginary part
+                raise TypeError("complex values")
             a = np.ascontiguousarray(x, dtype=float)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:  # OverflowError: int > 1e308
             raise ValueError(f"{g.name}: must be real numbers ({exc})") from None
         if g.size == 1 and a.ndim == 0:
             a = a.reshape(1)
