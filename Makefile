@@ -5,6 +5,8 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DEST   ?= out/embedded
+FUZZ_DEST    ?= out/fuzz
+FUZZ_SECONDS ?= 60
 
 .PHONY: all derive test lint sim c-export c-check bench robustness fuzz clean
 
@@ -17,7 +19,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 derive: $(STAMP)
-	$(PY) -m derive --out generated
+	$(PY) -m derive --out generated --report docs/derivation-report.md
 
 test: $(STAMP)
 	$(PY) -m pytest -q
@@ -39,6 +41,20 @@ bench: $(STAMP)
 
 robustness: $(STAMP)
 	$(PY) -m runtime.robustness --out out/robustness
+
+# The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
+# the double, float and h = identity builds in parallel, FUZZ_SECONDS each
+# (the corpus in $(FUZZ_DEST)/build/fuzz/ is kept, so a rerun continues); then
+# the sanitizer builds replay the corpus and run the example; coverage last.
+# runtime.export does not ship embedded/fuzz/ in the bundle: it is copied here.
+fuzz: $(STAMP)
+	$(PY) -m runtime.export --dest $(FUZZ_DEST) --no-measure
+	rm -rf $(FUZZ_DEST)/fuzz && cp -R embedded/fuzz $(FUZZ_DEST)/fuzz
+	$(MAKE) -C $(FUZZ_DEST) -j3 fuzz FUZZ_SECONDS=$(FUZZ_SECONDS)
+	$(MAKE) -C $(FUZZ_DEST) -j2 sanitize
+	@if command -v llvm-cov >/dev/null && command -v llvm-profdata >/dev/null; then \
+	  $(MAKE) -s -C $(FUZZ_DEST) fuzz-coverage; \
+	else echo "fuzz: llvm-cov not found, no coverage report (apt-get install llvm)"; fi
 
 clean:
 	rm -rf out build .nhtrack-cache .pytest_cache
