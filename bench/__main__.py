@@ -106,7 +106,8 @@ def bench_sympy(repeat: int) -> dict:
     point = np.concatenate([np.concatenate([np.asarray(v, float)
                                             for v in call_overhead.FIXED_POINT.values()]),
                             p, [0.0]])
-    ns, out_c, compile_s = sympy_baselines.ccode_kernel_ns(prog, point, repeat=repeat)
+    paired = sympy_baselines.ccode_kernel_ns(prog, point, repeat=repeat)
+    ns, out_c, compile_s = paired["ccode_ns"], paired["outputs"], paired["compile_s"]
     f = sympy_baselines.numpy_function(prog)
     args = tuple(float(x) for x in point)
     out_np = np.array(f(*args), dtype=float)
@@ -121,7 +122,8 @@ def bench_sympy(repeat: int) -> dict:
     k()
     ref = np.concatenate([k.tau, k.est_dot, k.est_next, k.diag])
     scale = np.maximum(np.abs(ref), 1e-12)
-    return {"kernel_sympy_ccode_ns": ns, "numpy_reference_us": us,
+    return {"kernel_sympy_ccode_ns": ns, "kernel_paired_ns": paired["kernel_ns"],
+            "numpy_reference_us": us,
             "sympy_program_build_s": prog.build_s, "sympy_program_ops": prog.n_ops,
             "sympy_program_assignments": len(prog.assignments),
             "sympy_ccode_compile_s": compile_s,
@@ -171,6 +173,25 @@ def bench_python_loop(repeat: int) -> dict:
         if not all(run.ok for run in runs):
             raise RuntimeError(f"runtime.simulate failed: {runs[0].reason}")
         res[key] = statistics.median(run.metadata["steps_per_s"] for run in runs)
+    # What the compiled calls of one step cost from Python: 1 controller + 4 plant
+    # evaluations (the rest of a step is the interpreter).
+    from runtime import Controller
+    from runtime.plant import Plant, RobotParams
+
+    k = Controller(ControllerParams.paper()).kernel()
+    for name, value in call_overhead.FIXED_POINT.items():
+        getattr(k, name)[:] = value
+    pk = Plant(RobotParams.paper()).kernel("plant_world")
+    pk["x"][:] = (4.0, 0.0, 0.84, -0.041, 0.5, 0.1)
+    med = statistics.median
+    ctrl_us = med(t / 20_000 for t in timeit.repeat(k.run, number=20_000, repeat=repeat)) * 1e6
+    plant_us = med(t / 20_000 for t in timeit.repeat(pk.run, number=20_000, repeat=repeat)) * 1e6
+    step_us = 1e6 / res["loop_python_steps_per_s"]
+    res["loop_python_profile"] = {
+        "step_us": step_us, "controller_call_us": ctrl_us, "plant_call_us": plant_us,
+        "compiled_calls_us": ctrl_us + 4 * plant_us,
+        "compiled_share": (ctrl_us + 4 * plant_us) / step_us,
+        "steps_per_s_if_only_compiled_calls": 1e6 / (ctrl_us + 4 * plant_us)}
     return res
 
 
@@ -190,8 +211,9 @@ def bench_monte_carlo(repeat: int) -> dict:
 
 
 TARGETS = (
-    ("kernel_ns <= 1.0 x kernel_sympy_ccode_ns",
-     lambda r: r["kernel_ns"] / r["kernel_sympy_ccode_ns"], "<=", 1.0),
+    # Both from one C loop with interleaved blocks (the same machine load).
+    ("kernel_ns <= 1.0 x kernel_sympy_ccode_ns (paired)",
+     lambda r: r["kernel_paired_ns"] / r["kernel_sympy_ccode_ns"], "<=", 1.0),
     ("kernel_ns >= 100x faster than numpy_reference_us",
      lambda r: r["numpy_reference_us"] * 1e3 / r["kernel_ns"], ">=", 100.0),
     ("python_call_us <= 1.0", lambda r: r["python_call_us"], "<=", 1.0),
@@ -226,6 +248,7 @@ def table(r: dict) -> str:
         ("kernel_ns", "ns", "generated law, C loop, paper's initial state"),
         ("kernel_random_points_ns", "ns", "  the same over the batch's random points"),
         ("kernel_sympy_ccode_ns", "ns", "sympy.ccode of the same law, C loop"),
+        ("kernel_paired_ns", "ns", "  generated law in the same loop, interleaved"),
         ("numpy_reference_us", "us", "lambdify(numpy, cse) of the same law"),
         ("python_call_us", "us", "Kernel.run() from Python"),
         ("evaluate_us", "us", "Controller.evaluate (named fields)"),

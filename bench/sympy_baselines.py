@@ -32,12 +32,13 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
-from runtime import build
+from runtime import artifacts, build
 
 _HARNESS = r"""
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
+#include "nhtrack_controller.h"
 void nht_sympy_law(const double* in, double* out);
 static double now(void) {
   struct timespec t;
@@ -48,16 +49,29 @@ static int cmp(const void* a, const void* b) {
   double x = *(const double*)a, y = *(const double*)b;
   return (x > y) - (x < y);
 }
-/* argv: n_in, then the inputs, then repeat and calls per block. Prints the
- * median ns per call and the outputs at that point. */
+static const int in_size[] = NHT_IN_SIZES;
+static const int out_size[] = NHT_OUT_SIZES;
+/* argv: n_in, then the inputs, then repeat and calls per block.  Blocks of the
+ * sympy.ccode law and of the generated kernel alternate, so that both see the
+ * same machine load.  Prints both medians (ns per call), then the ccode
+ * law's outputs at that point. */
 int main(int argc, char** argv) {
-  int n_in = atoi(argv[1]), i, r, repeat;
+  int n_in = atoi(argv[1]), i, r, repeat, off;
   long c, calls;
-  double in[64], out[64], sink = 0, *block;
+  double in[64], out[64], out_k[64], sink = 0, *block_s, *block_k;
+  const double* arg[NHT_SZ_ARG];
+  double* res[NHT_SZ_RES];
+  casadi_int iw[NHT_SZ_IW + 1];
+  double w[NHT_SZ_W + 1];
   for (i = 0; i < n_in; ++i) in[i] = atof(argv[2 + i]);
   repeat = atoi(argv[2 + n_in]);
   calls = atol(argv[3 + n_in]);
-  block = malloc(sizeof(double) * repeat);
+  block_s = malloc(sizeof(double) * repeat);
+  block_k = malloc(sizeof(double) * repeat);
+  for (i = 0, off = 0; i < (int)(sizeof in_size / sizeof *in_size); off += in_size[i++])
+    arg[i] = in + off;
+  for (i = 0, off = 0; i < (int)(sizeof out_size / sizeof *out_size); off += out_size[i++])
+    res[i] = out_k + off;
   for (r = 0; r < repeat; ++r) {
     double t0 = now();
     for (c = 0; c < calls; ++c) {
@@ -65,10 +79,18 @@ int main(int argc, char** argv) {
       nht_sympy_law(in, out);
       sink += out[0];
     }
-    block[r] = (now() - t0) / calls * 1e9;
+    block_s[r] = (now() - t0) / calls * 1e9;
+    t0 = now();
+    for (c = 0; c < calls; ++c) {
+      in[0] += 1e-300;
+      NHT_KERNEL(arg, res, iw, w, 0);
+      sink += out_k[0];
+    }
+    block_k[r] = (now() - t0) / calls * 1e9;
   }
-  qsort(block, repeat, sizeof(double), cmp);
-  printf("%.3f %g\n", block[repeat / 2], sink);
+  qsort(block_s, repeat, sizeof(double), cmp);
+  qsort(block_k, repeat, sizeof(double), cmp);
+  printf("%.3f %.3f %g\n", block_s[repeat / 2], block_k[repeat / 2], sink);
   for (i = 0; i < NHT_N_OUT; ++i) printf("%.17g\n", out[i]);
   return 0;
 }
@@ -217,24 +239,46 @@ def c_source(prog: Program) -> str:
 
 
 def ccode_kernel_ns(prog: Program, point: np.ndarray, repeat: int = 15,
-                    calls: int = 200_000) -> tuple[float, np.ndarray, float]:
-    """Median ns per call of the ccode law from a C loop, its outputs, compile seconds."""
+                    calls: int = 200_000) -> dict:
+    """The ccode law and the generated kernel from one C loop, blocks interleaved.
+
+    Returns the median ns per call of each (``ccode_ns``, ``kernel_ns``), the
+    ccode law's outputs at ``point`` and its compile time.
+    """
+    lay = artifacts.layout()
+    name = lay.controllers["tan"]
+    fn = artifacts.manifest()["functions"][name]
     compiler = build.find_compiler()
     flags = [f for f in build.FLAGS if f not in ("-shared", "-fPIC")]
+
+    def arr(values) -> str:
+        return "{" + ", ".join(str(int(v)) for v in values) + "}"
+
+    defs = [f"-DNHT_N_OUT={len(prog.outputs)}", f"-DNHT_KERNEL={name}",
+            f"-DNHT_IN_SIZES={arr(e['size'] for e in fn['inputs'])}",
+            f"-DNHT_OUT_SIZES={arr(e['size'] for e in fn['outputs'])}",
+            f"-DNHT_SZ_ARG={name}_SZ_ARG", f"-DNHT_SZ_RES={name}_SZ_RES",
+            f"-DNHT_SZ_IW={name}_SZ_IW", f"-DNHT_SZ_W={name}_SZ_W"]
+    c_file = fn["c_file"]
     with tempfile.TemporaryDirectory(prefix="nhtrack-ccode-") as tmp:
         dd = Path(tmp)
         (dd / "law.c").write_text(c_source(prog))
         (dd / "main.c").write_text(_HARNESS)
+        for f in (c_file, c_file.replace(".c", ".h")):
+            (dd / f).write_bytes(artifacts.read_bytes(f))
         exe = dd / "law"
         t0 = time.perf_counter()
-        subprocess.run([*compiler.argv, *flags, f"-DNHT_N_OUT={len(prog.outputs)}", "-o",
-                        str(exe), str(dd / "main.c"), str(dd / "law.c"), *build.LIBS],
-                       check=True, capture_output=True)
+        subprocess.run([*compiler.argv, *flags, "-c", "-o", str(dd / "law.o"),
+                        str(dd / "law.c")], check=True, capture_output=True)
         compile_s = time.perf_counter() - t0
+        subprocess.run([*compiler.argv, *flags, *defs, "-I", str(dd), "-o", str(exe),
+                        str(dd / "main.c"), str(dd / "law.o"), str(dd / c_file), *build.LIBS],
+                       check=True, capture_output=True)
         args = [str(exe), str(len(point)), *[repr(float(x)) for x in point], str(repeat),
                 str(calls)]
         lines = subprocess.run(args, check=True, capture_output=True, text=True).stdout.split()
-    return float(lines[0]), np.array([float(x) for x in lines[2:]]), compile_s
+    return {"ccode_ns": float(lines[0]), "kernel_ns": float(lines[1]),
+            "outputs": np.array([float(x) for x in lines[3:]]), "compile_s": compile_s}
 
 
 def numpy_function(prog: Program):
