@@ -438,8 +438,8 @@ class Controller:
         try:
             _PACK_CALL.pack_into(self._in_mv, 0, *q, *v, *est, *ref, *path)
             _PACK_TS.pack_into(self._in_mv, _TS_BYTE_OFFSET, Ts)
-        except struct.error as exc:
-            raise ValueError(f"inputs must be real numbers: {exc}") from None
+        except struct.error:
+            raise _number_error((q, v, est, ref, path), Ts) from None
         k.run()
         out = _UNPACK_OUT.unpack_from(self._out_mv)
         if out[-1] != errors.Status.OK:
@@ -542,6 +542,18 @@ def _shape_error(values) -> ValueError:
             return ValueError(f"{g.name}={x!r}: must be a sequence of {g.size} numbers "
                               f"({', '.join(g.entries)})")
     return ValueError("inputs have the wrong sizes")
+
+
+def _number_error(values, Ts) -> ValueError:
+    """The entry that is not a real number (struct cannot pack it as a double)."""
+    for g, x in zip(_CALL_INPUTS, values, strict=True):
+        for entry, xi in zip(g.entries, x, strict=True):
+            try:
+                _PACK_TS.pack(xi)
+            except struct.error as exc:
+                return ValueError(f"{g.name}.{entry}={xi!r}: not a real number (inputs must be "
+                                  f"real numbers; {exc})")
+    return ValueError(f"Ts={Ts!r}: not a real number (inputs must be real numbers)")
 
 
 def _batch_inputs(values) -> tuple[dict[str, np.ndarray], int]:
