@@ -116,9 +116,9 @@ def law_program() -> Program:
     """The paper's law (tan h, derived Lambda) as a SymPy straight-line program."""
     from derive.backstepping import bhat, v1r
     from derive.config import CONTROLLER_PARAMS, DeriveConfig, v1, v2
-    from derive.controller import DIAG_NAMES, Ts, build_controller, sampled_update
+    from derive.controller import Ts, build_controller, diag_expressions, law_expressions
     from derive.model import CURV_ORDER, beta, curv, curv_syms, d, s, theta
-    from derive.step4 import b_l, b_u, c_l, c_u, chat, eta_dot_bound, psi_dot_bound, v1r_dot
+    from derive.step4 import b_l, b_u, chat, eta_dot_bound, psi_dot_bound, v1r_dot
 
     t0 = time.perf_counter()
     cfg = DeriveConfig()
@@ -133,19 +133,9 @@ def law_program() -> Program:
         with sp.evaluate(False):
             return sp.sympify(e).xreplace(subs)
 
-    diag = {
-        "z2": bs.z2, "z3": bs.z3, "z4": bs.z4, "alpha5": bs.alpha5, "u1": tl.u1,
-        "u_tilde1": tl.u_tilde[0], "u_tilde2": tl.u_tilde[1], "chi": tl.chi,
-        "V_known": tl.V4_known, "Pi": bs.Pi, "zeta2": bs.zeta2,
-        "Lambda1": tl.Lambda[0], "Lambda2": tl.Lambda[1],
-        "Delta1": tl.Delta[0], "Delta2": tl.Delta[1],
-        "eta_dot_bound": eta_dot_bound, "psi_dot_bound": psi_dot_bound,
-        "bhat_cut": tl.bhat_cut, "chat_cut": tl.chat_cut,
-    }
-    assert tuple(diag) == DIAG_NAMES
-    outputs = [tl.tau[0], tl.tau[1], tl.bhat_dot, tl.chat_dot,
-               sampled_update(bhat, tl.bhat_dot, b_l, b_u),
-               sampled_update(chat, tl.chat_dot, c_l, c_u), *diag.values()]
+    diag = diag_expressions(bs, tl)
+    law = law_expressions(tl)
+    outputs = [*law["tau"], *law["est_dot"], *law["est_next"], *diag.values()]
     # alpha5 and Psi11 join the CSE so that their pieces are shared with the law.
     extra = [tl.Psi11]
     exprs = [plain(e) for e in outputs + extra]

@@ -142,6 +142,32 @@ def _alpha5_and_psi_rates(conv: SympyToCasADi, bs: Backstepping, tl: TorqueLaw,
     return eta_dot, psi_dot
 
 
+def law_expressions(tl: TorqueLaw) -> dict[str, sp.Matrix]:
+    """The controller's outputs tau, est_dot and est_next as SymPy matrices."""
+    return {
+        "tau": tl.tau,
+        "est_dot": sp.Matrix([tl.bhat_dot, tl.chat_dot]),
+        "est_next": sp.Matrix([sampled_update(bhat, tl.bhat_dot, b_l, b_u),
+                               sampled_update(chat, tl.chat_dot, c_l, c_u)]),
+    }
+
+
+def diag_expressions(bs: Backstepping, tl: TorqueLaw) -> dict[str, sp.Expr]:
+    """The diagnostics output, in the order of DIAG_NAMES."""
+    diag = {
+        "z2": bs.z2, "z3": bs.z3, "z4": bs.z4, "alpha5": bs.alpha5, "u1": tl.u1,
+        "u_tilde1": tl.u_tilde[0], "u_tilde2": tl.u_tilde[1], "chi": tl.chi,
+        "V_known": tl.V4_known, "Pi": bs.Pi, "zeta2": bs.zeta2,
+        "Lambda1": tl.Lambda[0], "Lambda2": tl.Lambda[1],
+        "Delta1": tl.Delta[0], "Delta2": tl.Delta[1],
+        "eta_dot_bound": eta_dot_bound, "psi_dot_bound": psi_dot_bound,
+        "bhat_cut": tl.bhat_cut, "chat_cut": tl.chat_cut,
+    }
+    if tuple(diag) != DIAG_NAMES:
+        raise ValueError("diag expressions out of step with DIAG_NAMES")
+    return diag
+
+
 def _joint_cse(outputs: list[ca.SX]) -> list[ca.SX]:
     """Common-subexpression elimination across all outputs at once.
 
@@ -170,22 +196,8 @@ def build_controller(cfg: DeriveConfig) -> ControllerBuild:
     conv.bind(eta_dot_bound, eta_dot)
     conv.bind(psi_dot_bound, psi_dot)
 
-    exprs = {
-        "tau": tl.tau,
-        "est_dot": sp.Matrix([tl.bhat_dot, tl.chat_dot]),
-        "est_next": sp.Matrix([sampled_update(bhat, tl.bhat_dot, b_l, b_u),
-                               sampled_update(chat, tl.chat_dot, c_l, c_u)]),
-    }
-    diag_exprs = {
-        "z2": bs.z2, "z3": bs.z3, "z4": bs.z4, "alpha5": bs.alpha5, "u1": tl.u1,
-        "u_tilde1": tl.u_tilde[0], "u_tilde2": tl.u_tilde[1], "chi": tl.chi,
-        "V_known": tl.V4_known, "Pi": bs.Pi, "zeta2": bs.zeta2,
-        "Lambda1": tl.Lambda[0], "Lambda2": tl.Lambda[1],
-        "Delta1": tl.Delta[0], "Delta2": tl.Delta[1],
-        "eta_dot_bound": eta_dot_bound, "psi_dot_bound": psi_dot_bound,
-        "bhat_cut": tl.bhat_cut, "chat_cut": tl.chat_cut,
-    }
-    assert tuple(diag_exprs) == DIAG_NAMES
+    exprs = law_expressions(tl)
+    diag_exprs = diag_expressions(bs, tl)
     conv.check_free_symbols([*exprs.values(), *diag_exprs.values()], "the controller")
     outs = {k: conv.matrix(m) for k, m in exprs.items()}
     outs["diag"] = ca.vertcat(*[conv(e) for e in diag_exprs.values()])
