@@ -36,23 +36,33 @@ HDRS := nhtrack.h nhtrack_layout.h nhtrack_controller.h nhtrack_controller_f32.h
 
 # Tolerance of `make check` for the double build on target (relative to the largest
 # magnitude of each column group; see README.md). The float build on target is held
-# to the deviation of the host float build from the host double build.
+# to the deviation of the host float build from the host double build on the same
+# run: the law (replay) to that deviation, a closed loop to F32_LOOP_FACTOR times it
+# (newlib's and glibc's float libms differ in the last bit, and the closed loop
+# amplifies that as much as it amplifies float-vs-double rounding: up to 2.2x seen).
 TOL_F64 := 1e-9
+F32_LOOP_FACTOR := 4
 
-# The closed-loop runs: STEPS steps of DT (the paper's 20 s at 1 ms), every EVERY-th
-# step printed. The ARM examples run the closed loop for ARM_STEPS only: from
-# t ~ 0.107 s on, switching events of the law (projection cut, chattering robust
-# term) turn last-bit differences between newlib's and glibc's libm into jumps of
-# 1e-11..1e-8 (README.md). The replay compares the law along the whole trajectory.
+# The closed-loop runs (the schemes of runtime.simulate in the path frame, README.md):
+# - zoh, the sampled-data loop of a firmware (nhtrack_step once per period): STEPS
+#   periods Ts = DT (the paper's 20 s at 1 kHz), every EVERY-th printed;
+# - rk4, the continuous-time loop: CT_STEPS RK4 steps of CT_DT (the robust term is
+#   stiff: RK4 needs dt < ~48 us here; 20 us as in Scenario.paper()), for 2 s.
+# The ARM examples run the closed loops for ARM_STEPS (zoh) and ARM_CT_STEPS (rk4)
+# only: switching events of the law (projection cut, chattering robust term) turn
+# last-bit differences between newlib's and glibc's libm into jumps of up to 1e-8
+# (zoh from t ~ 0.06 s, rk4 in the transient's chatter from t ~ 0.3 s; README.md).
+# The replay compares the law along the whole 20 s zoh trajectory.
 STEPS ?= 20000
 EVERY ?= 1
 DT    ?= 1e-3
-ARM_STEPS ?= 100
+CT_DT    ?= 2e-5
+CT_STEPS ?= 100000
+CT_EVERY ?= 50
+ARM_STEPS ?= 50
 ARM_EVERY ?= 1
-# Float-vs-double figure also on a run that completes the 20 s: dt = 0.1 ms.
-FIG_DT    ?= 1e-4
-FIG_STEPS ?= 200000
-FIG_EVERY ?= 100
+ARM_CT_STEPS ?= 12000
+ARM_CT_EVERY ?= 50
 
 .PHONY: all host arm arm-replay figures check warnings run-m7 run-m4f clean
 all: host
@@ -116,7 +126,9 @@ $(B)/$(1)/$($(2)_CTRL).o: $($(2)_CTRL).c $(HDRS) | $(B)/$(1)
 $(B)/$(1)/nhtrack_plant.o: nhtrack_plant.c $(HDRS) | $(B)/$(1)
 	$(ARM_CC) $(STD) $(GEN_WARN) $($(2)_CPU) -$(3) $(ARM_SECT) -c $$< -o $$@
 $(B)/$(1)/main.o: main.c $(HDRS) | $(B)/$(1)
-	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) -DNHTRACK_EXAMPLE_STEPS=$(ARM_STEPS) -DNHTRACK_EXAMPLE_EVERY=$(ARM_EVERY) -DNHTRACK_EXAMPLE_DT=$(DT) -c $$< -o $$@
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_EXAMPLE_MODE="zoh"' -DNHTRACK_EXAMPLE_STEPS=$(ARM_STEPS) -DNHTRACK_EXAMPLE_EVERY=$(ARM_EVERY) -DNHTRACK_EXAMPLE_DT=$(DT) -c $$< -o $$@
+$(B)/$(1)/main_ct.o: main.c $(HDRS) | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_EXAMPLE_MODE="rk4"' -DNHTRACK_EXAMPLE_STEPS=$(ARM_CT_STEPS) -DNHTRACK_EXAMPLE_EVERY=$(ARM_CT_EVERY) -DNHTRACK_EXAMPLE_DT=$(CT_DT) -c $$< -o $$@
 $(B)/$(1)/main_replay.o: main.c $(HDRS) $(B)/replay_table.h | $(B)/$(1)
 	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_EXAMPLE_MODE="replay"' '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
 $(B)/$(1)/startup.o: arm/startup.c | $(B)/$(1)
@@ -126,6 +138,8 @@ $(B)/$(1)/probe.o: arm/probe.c $(HDRS) | $(B)/$(1)
 $(B)/$(1)/probe_empty.o: arm/probe.c $(HDRS) | $(B)/$(1)
 	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) -DNHTRACK_PROBE_EMPTY -c $$< -o $$@
 $(B)/$(1)/example.elf: $(addprefix $(B)/$(1)/,startup.o main.o nhtrack.o $($(2)_CTRL).o nhtrack_plant.o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+$(B)/$(1)/example-ct.elf: $(addprefix $(B)/$(1)/,startup.o main_ct.o nhtrack.o $($(2)_CTRL).o nhtrack_plant.o) arm/mps2.ld
 	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
 $(B)/$(1)/replay.elf: $(addprefix $(B)/$(1)/,startup.o main_replay.o nhtrack.o $($(2)_CTRL).o nhtrack_plant.o) arm/mps2.ld
 	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
@@ -143,12 +157,14 @@ $(B)/$(1)/figures.txt: $(B)/$(1)/probe.elf $(B)/$(1)/probe_empty.elf $(B)/$(1)/e
 	} > $$@
 $(B)/qemu/$(1).txt: $(B)/$(1)/example.elf | $(B)/qemu
 	$(call QEMU_RUN,$($(2)_BOARD),$$<) > $$@ || [ $$$$? -eq 3 ]
+$(B)/qemu/$(1)-ct.txt: $(B)/$(1)/example-ct.elf | $(B)/qemu
+	$(call QEMU_RUN,$($(2)_BOARD),$$<) > $$@ || [ $$$$? -eq 3 ]
 $(B)/qemu/$(1)-replay.txt: $(B)/$(1)/replay.elf | $(B)/qemu
 	$(call QEMU_RUN,$($(2)_BOARD),$$<) > $$@ || [ $$$$? -eq 3 ]
 endef
 $(foreach c,$(ARM_CONFIGS),$(eval $(call ARM_RULES,$(c),$(word 1,$(subst -, ,$(c))),$(word 2,$(subst -, ,$(c))))))
 
-arm: $(foreach c,$(ARM_CONFIGS),$(B)/$(c)/example.elf $(B)/$(c)/probe.elf)
+arm: $(foreach c,$(ARM_CONFIGS),$(B)/$(c)/example.elf $(B)/$(c)/example-ct.elf $(B)/$(c)/probe.elf)
 arm-replay: $(foreach c,$(ARM_CONFIGS),$(B)/$(c)/replay.elf)
 
 run-m7: $(B)/m7-O2/example.elf
@@ -161,25 +177,20 @@ HAVE_ARM  := $(shell command -v $(ARM_CC) >/dev/null 2>&1 && echo yes)
 HAVE_QEMU := $(shell command -v $(QEMU) >/dev/null 2>&1 && echo yes)
 
 # Host trajectories (exit code 3: the run ended on a controller status, printed).
-$(B)/host/f64.txt: $(B)/host/f64/example
-	$< $(STEPS) $(EVERY) rk4 $(DT) > $@ || [ $$? -eq 3 ]
-$(B)/host/f32.txt: $(B)/host/f32/example
-	$< $(STEPS) $(EVERY) rk4 $(DT) > $@ || [ $$? -eq 3 ]
-$(B)/host/f64-arm.txt: $(B)/host/f64/example
-	$< $(ARM_STEPS) $(ARM_EVERY) rk4 $(DT) > $@ || [ $$? -eq 3 ]
-$(B)/host/f32-arm.txt: $(B)/host/f32/example
-	$< $(ARM_STEPS) $(ARM_EVERY) rk4 $(DT) > $@ || [ $$? -eq 3 ]
-$(B)/host/fig-f64.txt: $(B)/host/f64/example
-	$< $(FIG_STEPS) $(FIG_EVERY) rk4 $(FIG_DT) > $@ || [ $$? -eq 3 ]
-$(B)/host/fig-f32.txt: $(B)/host/f32/example
-	$< $(FIG_STEPS) $(FIG_EVERY) rk4 $(FIG_DT) > $@ || [ $$? -eq 3 ]
-$(B)/host/fig-replay-%.txt: $(B)/host/%/example $(B)/host/fig-f64.txt
-	$< 0 1 replay < $(B)/host/fig-f64.txt > $@
-# The law along the double trajectory, on the host and (from this table) on ARM.
-$(B)/host/replay-f64.txt: $(B)/host/f64/example $(B)/host/f64.txt
+# f64/f32: zoh, 20 s; -ct: rk4 at CT_DT; -arm, -arm-ct: the ARM runs' lengths.
+$(B)/host/%.txt: $(B)/host/%/example
+	$< $(STEPS) $(EVERY) zoh $(DT) > $@ || [ $$? -eq 3 ]
+$(B)/host/%-ct.txt: $(B)/host/%/example
+	$< $(CT_STEPS) $(CT_EVERY) rk4 $(CT_DT) > $@ || [ $$? -eq 3 ]
+$(B)/host/%-arm.txt: $(B)/host/%/example
+	$< $(ARM_STEPS) $(ARM_EVERY) zoh $(DT) > $@ || [ $$? -eq 3 ]
+$(B)/host/%-arm-ct.txt: $(B)/host/%/example
+	$< $(ARM_CT_STEPS) $(ARM_CT_EVERY) rk4 $(CT_DT) > $@ || [ $$? -eq 3 ]
+# The law along the double trajectories, on the host and (zoh, from the table) on ARM.
+$(B)/host/replay-%.txt: $(B)/host/%/example $(B)/host/f64.txt
 	$< 0 1 replay < $(B)/host/f64.txt > $@
-$(B)/host/replay-f32.txt: $(B)/host/f32/example $(B)/host/f64.txt
-	$< 0 1 replay < $(B)/host/f64.txt > $@
+$(B)/host/replay-ct-%.txt: $(B)/host/%/example $(B)/host/f64-ct.txt
+	$< 0 1 replay < $(B)/host/f64-ct.txt > $@
 $(B)/replay_table.h: $(B)/host/f64.txt
 	$(AWK) 'BEGIN { print "/* written by make from $(B)/host/f64.txt: k bhat chat s d theta beta v1 v2 */"; \
 	  print "static const double replay_table[][9] = {" } \
@@ -188,7 +199,7 @@ $(B)/replay_table.h: $(B)/host/f64.txt
 
 FIG_ROWS := $(if $(HAVE_ARM),$(foreach c,$(ARM_CONFIGS),$(B)/$(c)/figures.txt))
 
-$(B)/figures.md: $(B)/host/f64.txt $(B)/host/f32.txt $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt $(B)/host/fig-f64.txt $(B)/host/fig-f32.txt $(B)/host/fig-replay-f64.txt $(B)/host/fig-replay-f32.txt $(FIG_ROWS) tools/compare.awk tools/figure_row.awk
+$(B)/figures.md: $(addprefix $(B)/host/,f64.txt f32.txt replay-f64.txt replay-f32.txt f64-ct.txt f32-ct.txt replay-ct-f64.txt replay-ct-f32.txt) $(FIG_ROWS) tools/compare.awk tools/figure_row.awk
 	{ echo "| target | build | opt | flash (text+rodata) | RAM (data+bss) | stack, worst case | heap |"; \
 	  echo "|---|---|---|---|---|---|---|"; \
 	  if [ -n "$(HAVE_ARM)" ]; then for c in $(ARM_CONFIGS); do \
@@ -199,10 +210,10 @@ $(B)/figures.md: $(B)/host/f64.txt $(B)/host/f32.txt $(B)/host/replay-f64.txt $(
 	    printf -- "- stack chain %s: " $$c; grep '^chain' $(B)/$$c/figures.txt | cut -d' ' -f2-; done; echo; fi; \
 	  echo "Float build vs double build (host), as errors relative to each group's scale:"; \
 	  echo; \
-	  $(AWK) -v label="law along the double trajectory, dt = $(FIG_DT) s, $(FIG_STEPS) steps (replay: tau; bhat_dot, chat_dot; state)" -f tools/compare.awk $(B)/host/fig-replay-f64.txt $(B)/host/fig-replay-f32.txt; \
-	  $(AWK) -v label="closed loop, dt = $(FIG_DT) s, $(FIG_STEPS) steps (tau; bhat, chat; state)" -f tools/compare.awk $(B)/host/fig-f64.txt $(B)/host/fig-f32.txt; \
-	  $(AWK) -v label="law along the double trajectory, dt = $(DT) s, $(STEPS) steps (replay)" -f tools/compare.awk $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt; \
-	  $(AWK) -v label="closed loop, dt = $(DT) s, $(STEPS) steps" -f tools/compare.awk $(B)/host/f64.txt $(B)/host/f32.txt; \
+	  $(AWK) -v label="law along the double zoh trajectory, Ts = $(DT) s, $(STEPS) periods (replay: tau; bhat_dot, chat_dot; state)" -f tools/compare.awk $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt; \
+	  $(AWK) -v label="zoh closed loop, Ts = $(DT) s, $(STEPS) periods (tau; bhat, chat; state)" -f tools/compare.awk $(B)/host/f64.txt $(B)/host/f32.txt; \
+	  $(AWK) -v label="law along the double rk4 trajectory, dt = $(CT_DT) s, $(CT_STEPS) steps (replay)" -f tools/compare.awk $(B)/host/replay-ct-f64.txt $(B)/host/replay-ct-f32.txt; \
+	  $(AWK) -v label="rk4 closed loop, dt = $(CT_DT) s, $(CT_STEPS) steps" -f tools/compare.awk $(B)/host/f64-ct.txt $(B)/host/f32-ct.txt; \
 	} > $@
 
 figures: $(B)/figures.md
@@ -210,18 +221,20 @@ figures: $(B)/figures.md
 	@$(AWK) -v tag=figures -v file=$< -f tools/fill_readme.awk README.md > README.md.tmp && mv README.md.tmp README.md
 
 # ---------------------------------------------------------------- check
-QEMU_OUT := $(foreach c,$(ARM_CONFIGS),$(B)/qemu/$(c).txt $(B)/qemu/$(c)-replay.txt)
+QEMU_OUT := $(foreach c,$(ARM_CONFIGS),$(B)/qemu/$(c).txt $(B)/qemu/$(c)-ct.txt $(B)/qemu/$(c)-replay.txt)
 
-check: warnings figures $(B)/host/f64-arm.txt $(B)/host/f32-arm.txt
+check: warnings figures $(addprefix $(B)/host/,f64-arm.txt f32-arm.txt f64-arm-ct.txt f32-arm-ct.txt)
 	@test -n "$(HAVE_ARM)" || { echo "check: $(ARM_CC) not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)"; exit 1; }
 	@test -n "$(HAVE_QEMU)" || { echo "check: $(QEMU) not found (apt-get install qemu-system-arm)"; exit 1; }
 	@$(MAKE) --no-print-directory $(QEMU_OUT)
-	@{ tolc=$$($(AWK) -v emit=1 -f tools/compare.awk $(B)/host/f64-arm.txt $(B)/host/f32-arm.txt); \
+	@{ tolc=$$($(AWK) -v emit=1 -v factor=$(F32_LOOP_FACTOR) -f tools/compare.awk $(B)/host/f64-arm.txt $(B)/host/f32-arm.txt); \
+	  tolk=$$($(AWK) -v emit=1 -v factor=$(F32_LOOP_FACTOR) -f tools/compare.awk $(B)/host/f64-arm-ct.txt $(B)/host/f32-arm-ct.txt); \
 	  tolr=$$($(AWK) -v emit=1 -f tools/compare.awk $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt); \
 	  for c in $(ARM_CONFIGS); do \
-	    case $$c in m7*) p=f64 tc=$(TOL_F64) tr=$(TOL_F64);; *) p=f32 tc="$$tolc" tr="$$tolr";; esac; \
-	    $(AWK) -v label="QEMU $$c vs host $$p, closed loop $(ARM_STEPS) steps" -v tol="$$tc" -f tools/compare.awk $(B)/host/$$p-arm.txt $(B)/qemu/$$c.txt || echo "FAIL"; \
-	    $(AWK) -v label="QEMU $$c vs host $$p, replay of the host trajectory" -v tol="$$tr" -f tools/compare.awk $(B)/host/replay-$$p.txt $(B)/qemu/$$c-replay.txt || echo "FAIL"; \
+	    case $$c in m7*) p=f64 tc=$(TOL_F64) tk=$(TOL_F64) tr=$(TOL_F64);; *) p=f32 tc="$$tolc" tk="$$tolk" tr="$$tolr";; esac; \
+	    $(AWK) -v label="QEMU $$c vs host $$p, zoh closed loop $(ARM_STEPS) periods of $(DT) s" -v tol="$$tc" -f tools/compare.awk $(B)/host/$$p-arm.txt $(B)/qemu/$$c.txt || echo "FAIL"; \
+	    $(AWK) -v label="QEMU $$c vs host $$p, rk4 closed loop $(ARM_CT_STEPS) steps of $(CT_DT) s" -v tol="$$tk" -f tools/compare.awk $(B)/host/$$p-arm-ct.txt $(B)/qemu/$$c-ct.txt || echo "FAIL"; \
+	    $(AWK) -v label="QEMU $$c vs host $$p, replay of the host zoh trajectory" -v tol="$$tr" -f tools/compare.awk $(B)/host/replay-$$p.txt $(B)/qemu/$$c-replay.txt || echo "FAIL"; \
 	  done; \
 	  echo; for c in $(ARM_CONFIGS); do grep -h '^# stack_measured' $(B)/qemu/$$c.txt | sed "s/^# /- $$c: /"; done; \
 	} > $(B)/check.md

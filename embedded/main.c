@@ -5,15 +5,27 @@
  * The plant is the generated path-frame model plant_path (nhtrack_plant.c), in
  * double precision in every build: it stands for the real robot.
  *
- * usage: example [steps [every [rk4|zoh|replay [dt]]]]   (ARM builds: the defaults)
+ * usage: example [steps [every [zoh|rk4|replay [dt]]]]   (ARM builds: the defaults)
  *
- * rk4 (default), the continuous-time scheme: state x = (s, d, theta, beta, v1, v2,
- *   bhat, chat); one fixed RK4 step of length dt per k, with the law evaluated by
- *   nhtrack_evaluate() (Ts = 0) at every stage; the estimates are part of the RK4
- *   state and are clamped to [1/l_max, 1/l_min] x [1/r_max, 1/r_min] after each step.
- * zoh, the sampled-data scheme: at t_k, nhtrack_step(Ts = dt) gives tau_k and
- *   advances the estimates; tau_k is held over [t_k, t_k + dt] while one RK4 step
- *   integrates the plant.
+ * Both closed loops are the path-frame schemes of the Python simulation
+ * (runtime.simulate, frame = path), operation for operation, so that the double
+ * build reproduces it to rounding (tests/test_embedded.py):
+ *
+ * zoh (default), the sampled-data scheme (runtime.simulate mode = sampled, Ts = dt):
+ *   at t_k, nhtrack_step(Ts = dt) gives tau_k from (q_k, v_k, bhat_k, chat_k) and
+ *   the next estimates (bhat, chat)_{k+1} = clamp(est_k + dt est_dot_k); tau_k is
+ *   held over [t_k, t_k + dt] while one RK4 step integrates the plant alone. This
+ *   is the firmware use: one nhtrack_step per control period.
+ * rk4, the continuous-time scheme (mode = continuous): state x = (s, d, theta,
+ *   beta, v1, v2, bhat, chat); one RK4 step of length dt per k, with the law
+ *   evaluated by nhtrack_evaluate() (Ts = 0) at every stage on the stage's
+ *   estimates clamped to [1/l_max, 1/l_min] x [1/r_max, 1/r_min] (the RK4 state
+ *   itself is not clamped within the step); the estimates are integrated with
+ *   est_dot and clamped after each step. The robust term is stiff: this scheme
+ *   needs dt < ~41 us on the paper's scenario (RK4's 2.785 over the boundary-layer
+ *   rate ~6.9e4 1/s; e.g. 2e-5, as Scenario.paper()); at 1 ms it limit-cycles.
+ * Both RK4 steps are written as in runtime.simulate: stage points x + (dt/2) k1,
+ *   x + (dt/2) k2, x + dt k3, then x + (dt/6) ((k1 + 2 (k2 + k3)) + k4).
  * replay, the open-loop check: the law (nhtrack_evaluate) at the states of a
  *   trajectory printed by this program, read from stdin, or from the table
  *   NHTRACK_REPLAY_TABLE compiled in (ARM); prints k tau1 tau2 bhat_dot chat_dot
@@ -22,7 +34,7 @@
  *   k tau1 tau2 bhat chat s d theta beta v1 v2
  * where everything is at t_k = k dt (tau_k from the state printed on that line).
  * A status other than NHTRACK_OK ends the run with "# stopped at step k: ..." and
- * exit code 3 (with dt = 1 ms the paper's scenario leaves the domain at t ~ 0.34 s).
+ * exit code 3.
  */
 #include "nhtrack.h"
 #include "nhtrack_plant.h"
@@ -41,7 +53,7 @@
 #define NHTRACK_EXAMPLE_DT 1e-3
 #endif
 #ifndef NHTRACK_EXAMPLE_MODE
-#define NHTRACK_EXAMPLE_MODE "rk4"
+#define NHTRACK_EXAMPLE_MODE "zoh"
 #endif
 
 #define NX 8 /* s d theta beta v1 v2 bhat chat */
@@ -52,6 +64,7 @@ typedef struct scenario {
     nhtrack_path_sample path;
     double theta_plant[6]; /* m, I, I_s, l, r, slope */
     double curv;
+    double b_l, b_u, c_l, c_u; /* estimate intervals, 1.0 / l_max etc. in double */
 } scenario;
 
 static void section_v(scenario *sc)
@@ -76,6 +89,15 @@ static void section_v(scenario *sc)
     sc->theta_plant[3] = 1.3;  /* l */
     sc->theta_plant[4] = 0.4;  /* r */
     sc->theta_plant[5] = 0.0;  /* slope */
+    sc->b_l = 1.0 / (double)p->l_max;
+    sc->b_u = 1.0 / (double)p->l_min;
+    sc->c_l = 1.0 / (double)p->r_max;
+    sc->c_u = 1.0 / (double)p->r_min;
+}
+
+static double clamp(double x, double lo, double hi)
+{
+    return x < lo ? lo : (x > hi ? hi : x);
 }
 
 /* qdot, vdot of the plant at (q, v) = x[0..5] under the torques tau. */
@@ -107,7 +129,8 @@ static void to_measurement(const double *x, nhtrack_measurement *m)
     m->v2 = (nhtrack_real)x[5];
 }
 
-/* Closed-loop right-hand side of the rk4 scheme; tau receives the torques. */
+/* Closed-loop right-hand side of the rk4 scheme at a stage x; tau receives the
+ * torques. The law sees the stage's estimates clamped onto their intervals. */
 static nhtrack_status closed_loop(const scenario *sc, const double x[NX], double xdot[NX],
                                   double tau[2])
 {
@@ -116,8 +139,8 @@ static nhtrack_status closed_loop(const scenario *sc, const double x[NX], double
     nhtrack_output out;
     nhtrack_status st;
     to_measurement(x, &m);
-    est.bhat = (nhtrack_real)x[6];
-    est.chat = (nhtrack_real)x[7];
+    est.bhat = (nhtrack_real)clamp(x[6], sc->b_l, sc->b_u);
+    est.chat = (nhtrack_real)clamp(x[7], sc->c_l, sc->c_u);
     st = nhtrack_evaluate(&est, &sc->prm, &m, &sc->ref, &sc->path, &out);
     tau[0] = (double)out.tau1;
     tau[1] = (double)out.tau2;
@@ -133,16 +156,9 @@ static void print_line(long k, const double tau[2], double bhat, double chat, co
            tau[1], bhat, chat, x[0], x[1], x[2], x[3], x[4], x[5]);
 }
 
-static double clamp(double x, double lo, double hi)
-{
-    return x < lo ? lo : (x > hi ? hi : x);
-}
-
 static int run_rk4(const scenario *sc, long steps, long every, double h)
 {
-    const double h2 = 0.5 * h, h6 = h / 6.0;
-    const double b_l = 1.0 / (double)sc->prm.l_max, b_u = 1.0 / (double)sc->prm.l_min;
-    const double c_l = 1.0 / (double)sc->prm.r_max, c_u = 1.0 / (double)sc->prm.r_min;
+    const double h2 = h / 2.0, h6 = h / 6.0;
     double x[NX] = {0.0, 1.0, -0.7328, -0.041, 0.0, 0.0, 0.0, 0.0};
     double k1[NX], k2[NX], k3[NX], k4[NX], xs[NX], tau[2], tau_s[2];
     nhtrack_state st0;
@@ -180,16 +196,16 @@ static int run_rk4(const scenario *sc, long steps, long every, double h)
             return 0;
         }
         for (i = 0; i < NX; ++i) {
-            x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            x[i] = x[i] + h6 * ((k1[i] + 2.0 * (k2[i] + k3[i])) + k4[i]);
         }
-        x[6] = clamp(x[6], b_l, b_u);
-        x[7] = clamp(x[7], c_l, c_u);
+        x[6] = clamp(x[6], sc->b_l, sc->b_u);
+        x[7] = clamp(x[7], sc->c_l, sc->c_u);
     }
 }
 
 static int run_zoh(const scenario *sc, long steps, long every, double h)
 {
-    const double h2 = 0.5 * h, h6 = h / 6.0;
+    const double h2 = h / 2.0, h6 = h / 6.0;
     double x[6] = {0.0, 1.0, -0.7328, -0.041, 0.0, 0.0};
     double k1[6], k2[6], k3[6], k4[6], xs[6], tau[2];
     nhtrack_state state;
@@ -228,7 +244,7 @@ static int run_zoh(const scenario *sc, long steps, long every, double h)
         for (i = 0; i < 6; ++i) xs[i] = x[i] + h * k3[i];
         plant(sc, xs, tau, k4);
         for (i = 0; i < 6; ++i) {
-            x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            x[i] = x[i] + h6 * ((k1[i] + 2.0 * (k2[i] + k3[i])) + k4[i]);
         }
     }
 }
@@ -354,7 +370,7 @@ int main(int argc, char **argv)
     if (steps < 0 || every < 1 || !(dt > 0)
         || (strcmp(mode, "rk4") != 0 && strcmp(mode, "zoh") != 0
             && strcmp(mode, "replay") != 0)) {
-        printf("usage: example [steps >= 0 [every >= 1 [rk4|zoh|replay [dt > 0]]]]\n");
+        printf("usage: example [steps >= 0 [every >= 1 [zoh|rk4|replay [dt > 0]]]]\n");
         return 2;
     }
 #if defined(__arm__)

@@ -1,11 +1,14 @@
 """Embedded C bundle (`make c-export`): layout, API contract, host build vs Python.
 
 The bundle is exported once per session (without the ARM figures) and built with
-its own Makefile. The closed loop of its example is compared with a Python
-reference of the same scheme, written here with numpy RK4 around the serialized
-CasADi functions of ``generated/`` (the C and the CasADi virtual machine use the
-same glibc libm, so they agree to the last bit; the tolerance is the issue's 1e-9).
-ARM cross-builds and QEMU runs are in ``test_embedded_arm.py``.
+its own Makefile. The closed loops of its example are compared with the Python
+simulation itself, ``runtime.simulate(Scenario.paper(frame=PATH, ...))``, whose
+path-frame schemes the example follows operation for operation: the sampled-data
+loop at Ts = dt = 1 ms over the paper's 20 s (every step), and the continuous-time
+loop at dt = 20 us over 2 s (every 1 ms). Both sides run the same generated C with
+the same glibc libm and no fused multiply-add, so they agree to the last bit; the
+tolerance is the issue's 1e-9. ARM cross-builds and QEMU runs are in
+``test_embedded_arm.py``.
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ import numpy as np
 import pytest
 
 from runtime.export import c_ident, export
+from runtime.scenario import Frame, Mode, Scenario
+from runtime.simulate import simulate
 
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = REPO / "generated"
@@ -32,18 +37,15 @@ HAVE_CC = shutil.which("cc") is not None and shutil.which("make") is not None
 needs_cc = pytest.mark.skipif(not HAVE_CC, reason="needs a host C compiler (cc) and make: "
                               "apt-get install build-essential")
 
-# The example's scenario (embedded/main.c, Section V of the paper).
-PARAMS = dict(k2=1.0, k3=1.0, k4=1.0, kp11=1.0, kp12=0.0, kp22=1.0, gamma1=1.0, gamma2=1.0,
-              delta1=0.1, delta2=0.1, b0=0.91, c0=2.0, l_min=0.8, l_max=1.4, r_min=0.2,
-              r_max=0.6, R=5.0, eps_v=0.1, lambda_paper=0.0, m_max=2.0, I_max=2.0,
-              Is_max=0.1, g_slope_max=0.0)
-THETA_PLANT = (1.0, 1.0, 0.05, 1.3, 0.4, 0.0)  # m, I, I_s, l, r, slope
-CURV = 0.2
-REF = (3.0, 0.0)
-X0 = (0.0, 1.0, -0.7328, -0.041, 0.0, 0.0)
-DT = 1e-3
-STEPS = 20000
+# The example's closed loops (embedded/main.c; Section V of the paper, as
+# Scenario.paper()): zoh, the firmware's sampled-data loop, over the 20 s; rk4, the
+# continuous-time loop at a step that resolves the robust term, over 2 s.
+ZOH_DT, ZOH_STEPS = 1e-3, 20000
+CT_DT, CT_T, CT_EVERY = 2e-5, 2.0, 50
+CT_STEPS = round(CT_T / CT_DT)
 TOL = 1e-9
+#: SimResult channels in the order of the example's columns after k.
+COLUMNS = ("tau1", "tau2", "bhat", "chat", "s", "d", "theta", "beta", "v1", "v2")
 
 
 @pytest.fixture(scope="session")
@@ -90,99 +92,24 @@ def group_errors(ref: np.ndarray, test: np.ndarray) -> dict[str, float]:
     return out
 
 
-class Reference:
-    """The bundle's example schemes in numpy around the serialized CasADi functions."""
-
-    def __init__(self) -> None:
-        fns = json.loads((GENERATED / "functions.casadi.json").read_text())["functions"]
-        self.law = ca.Function.deserialize(fns[MANIFEST["controllers"]["tan"]])
-        self.domain = ca.Function.deserialize(fns[MANIFEST["domain_function"]])
-        self.plant = ca.Function.deserialize(fns["plant_path"])
-        self.p = np.array([PARAMS[n] for n in MANIFEST["params"]])
-        self.path = np.array([CURV, 0.0, 0.0, 0.0])
-        self.ref = np.array(REF)
-        margins = MANIFEST["domain_margins"]
-        self.strict = np.array([m["strict"] for m in margins])
-        self.estimate_margin = np.array([m["name"].startswith(("bhat_", "chat_"))
-                                         for m in margins])
-
-    def law_at(self, x: np.ndarray, Ts: float, enforce_estimates: bool):
-        """(tau, est_dot, est_next) or None where the C API returns an error status."""
-        q, v, est = x[:4], x[4:6], x[6:8]
-        if not np.all(np.isfinite(x)):
-            return None
-        margins = np.array(self.domain(q, est, self.ref, self.path, self.p)).ravel()
-        ok = np.where(self.strict, margins > 0, margins >= 0)
-        if not np.all(ok | (self.estimate_margin & (not enforce_estimates))):
-            return None
-        outs = [np.array(o).ravel() for o in self.law(q, v, est, self.ref, self.path, self.p, Ts)]
-        if not all(np.all(np.isfinite(o)) for o in outs):
-            return None
-        return outs[0], outs[1], outs[2]
-
-    def plant_rhs(self, x6: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        qd, vd = self.plant(x6[:4], x6[4:6], tau, np.zeros(2), CURV, THETA_PLANT)
-        return np.concatenate([np.array(qd).ravel(), np.array(vd).ravel()])
-
-    def rk4(self, steps: int, every: int, dt: float):
-        """The rk4 scheme of embedded/main.c (documented in the bundle README)."""
-        h2, h6 = 0.5 * dt, dt / 6.0
-        b_l, b_u = 1.0 / PARAMS["l_max"], 1.0 / PARAMS["l_min"]
-        c_l, c_u = 1.0 / PARAMS["r_max"], 1.0 / PARAMS["r_min"]
-        x = np.array([*X0, PARAMS["b0"], PARAMS["c0"]])
-
-        def f(xs):
-            r = self.law_at(xs, 0.0, enforce_estimates=False)
-            if r is None:
-                return None, None
-            return np.concatenate([self.plant_rhs(xs[:6], r[0]), r[1]]), r[0]
-
-        rows = []
-        for k in range(steps + 1):
-            k1, tau = f(x)
-            if k1 is None:
-                return np.array(rows), k
-            if k % every == 0 or k == steps:
-                rows.append([k, *tau, x[6], x[7], *x[:6]])
-            if k == steps:
-                return np.array(rows), None
-            k2, _ = f(x + h2 * k1)
-            k3, _ = f(x + h2 * k2) if k2 is not None else (None, None)
-            k4, _ = f(x + dt * k3) if k3 is not None else (None, None)
-            if k4 is None:
-                return np.array(rows), k
-            x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            x[6] = min(max(x[6], b_l), b_u)
-            x[7] = min(max(x[7], c_l), c_u)
-        raise AssertionError("unreachable")
-
-    def zoh(self, steps: int, every: int, dt: float):
-        """The zoh scheme: nhtrack_step with Ts = dt, torque held over one RK4 step."""
-        h2, h6 = 0.5 * dt, dt / 6.0
-        x = np.array(X0)
-        est = np.array([PARAMS["b0"], PARAMS["c0"]])
-        rows = []
-        for k in range(steps + 1):
-            r = self.law_at(np.concatenate([x, est]), dt, enforce_estimates=True)
-            if r is None:
-                return np.array(rows), k
-            tau = r[0]
-            if k % every == 0 or k == steps:
-                rows.append([k, *tau, *est, *x])
-            if k == steps:
-                return np.array(rows), None
-            est = r[2]
-            k1 = self.plant_rhs(x, tau)
-            k2 = self.plant_rhs(x + h2 * k1, tau)
-            k3 = self.plant_rhs(x + h2 * k2, tau)
-            k4 = self.plant_rhs(x + dt * k3, tau)
-            x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        raise AssertionError("unreachable")
+def simulated(mode: Mode, dt: float, t_final: float):
+    """runtime.simulate on the paper's scenario in the path frame (Ts = dt if sampled)."""
+    integ = dict(mode=mode, Ts=dt if mode is Mode.SAMPLED else None)
+    sc = Scenario.paper(frame=Frame.PATH, dt=dt, t_final=t_final).replace(integration=integ)
+    res = simulate(sc)
+    assert res.ok, res.reason
+    rows = np.column_stack([np.round(res.t / dt)] + [res[c] for c in COLUMNS])
+    return rows, res
 
 
 @pytest.fixture(scope="session")
-def reference() -> Reference:
-    return Reference()
+def python_zoh():
+    return simulated(Mode.SAMPLED, ZOH_DT, ZOH_STEPS * ZOH_DT)
+
+
+@pytest.fixture(scope="session")
+def python_rk4():
+    return simulated(Mode.CONTINUOUS, CT_DT, CT_T)
 
 
 # ---------------------------------------------------------------- bundle layout
@@ -262,36 +189,58 @@ def test_warnings_gcc_and_clang(bundle):
     assert "clang clean" in proc.stdout
 
 
-@needs_cc
-def test_host_rk4_matches_python(host_build, reference):
-    c_rows, c_stop = parse_output(run_example(host_build, "f64", str(STEPS), "1", "rk4"))
-    py_rows, py_stop = reference.rk4(STEPS, 1, DT)
-    assert c_stop == py_stop, f"C stopped at {c_stop}, Python at {py_stop}"
-    assert len(c_rows) > 100
+def _compare_with_simulate(c_text: str, py_rows: np.ndarray, label: str) -> dict:
+    c_rows, c_stop = parse_output(c_text)
+    assert c_stop is None, f"the C example stopped at step {c_stop}"
     errs = group_errors(py_rows, c_rows)
+    identical = int(np.all(c_rows == py_rows, axis=1).sum())
+    print(f"\n{label}: host double vs runtime.simulate over {len(c_rows)} rows: "
+          f"max rel error {max(errs.values()):.3g} {errs}; {identical} rows bit-identical")
     assert max(errs.values()) <= TOL, errs
+    return errs
 
 
 @needs_cc
-def test_host_zoh_matches_python(host_build, reference):
-    steps = 2000
-    c_rows, c_stop = parse_output(run_example(host_build, "f64", str(steps), "1", "zoh"))
-    py_rows, py_stop = reference.zoh(steps, 1, DT)
-    assert c_stop == py_stop
-    errs = group_errors(py_rows, c_rows)
-    assert max(errs.values()) <= TOL, errs
+def test_host_zoh_matches_simulate(host_build, python_zoh):
+    """The firmware loop (nhtrack_step once per 1 ms) over the paper's 20 s, every step."""
+    py_rows, res = python_zoh
+    assert len(py_rows) == ZOH_STEPS + 1
+    # Ts = 1 ms does not resolve the robust term (lambda Ts >> 2): the torques
+    # chatter, boundedly, for the whole run; the comparison still holds to rounding.
+    assert not res.metadata["stiffness"]["resolved"]
+    text = run_example(host_build, "f64", str(ZOH_STEPS), "1", "zoh", repr(ZOH_DT))
+    _compare_with_simulate(text, py_rows, "zoh, Ts = 1 ms, 20 s")
+
+
+@needs_cc
+def test_host_rk4_matches_simulate(host_build, python_rk4):
+    """The continuous-time loop (stage-clamped estimates) at dt = 20 us over 2 s."""
+    py_rows, res = python_rk4
+    assert len(py_rows) == CT_STEPS // CT_EVERY + 1
+    assert res.metadata["stiffness"]["resolved"]  # lambda dt < 2.785 at 20 us
+    text = run_example(host_build, "f64", str(CT_STEPS), str(CT_EVERY), "rk4", repr(CT_DT))
+    _compare_with_simulate(text, py_rows, "rk4, dt = 20 us, 2 s")
 
 
 @needs_cc
 def test_float_law_close_to_double_law(host_build):
-    """The float law along the double trajectory (open loop): README's float figure."""
-    traj = run_example(host_build, "f64", str(STEPS), "1", "rk4")
+    """The float law along the double zoh trajectory (open loop): README's float figure."""
+    traj = run_example(host_build, "f64", str(ZOH_STEPS), "1", "zoh", repr(ZOH_DT))
+    t64, _ = parse_output(traj)
     r64, _ = parse_output(run_example(host_build, "f64", "0", "1", "replay", stdin=traj))
     r32, _ = parse_output(run_example(host_build, "f32", "0", "1", "replay", stdin=traj))
+    # The replay evaluates the law where the loop did: the same torques, bit for bit.
+    assert np.array_equal(r64[:, :3], t64[:, :3])
     errs = group_errors(r64, r32)
+    late = r64[:, 0] >= 1000  # after the transient (t >= 1 s)
+    tau_scale = np.abs(r64[:, 1:3]).max()
+    late_tau = float(np.abs(r32[late, 1:3] - r64[late, 1:3]).max() / tau_scale)
+    print(f"\nfloat vs double law along the zoh trajectory: {errs}; tau after 1 s {late_tau:.3g}")
     # Float carries ~6e-8 relative rounding; the law amplifies it (high-gain robust
-    # term on a difference of nearly equal terms): measured ~1e-6 of the torque scale.
-    assert errs["tau"] < 1e-4 and errs["est"] < 1e-4 and errs["state"] == 0, errs
+    # term on a difference of nearly equal terms): measured 6.8e-5 of the torque
+    # scale at worst, in the transient's chatter (t ~ 0.26 s), 1.5e-6 after 1 s.
+    assert errs["tau"] < 2e-4 and errs["est"] < 1e-5 and errs["state"] == 0, errs
+    assert late_tau < 1e-5
 
 
 # ---------------------------------------------------------------- API contract

@@ -2,11 +2,17 @@
 
 Cross-compiles for Cortex-M7 (double FPU, QEMU mps2-an500) and Cortex-M4F (single
 FPU, mps2-an386) at -O2 and -Os, runs the examples under QEMU with semihosting and
-compares with the host builds: the double build to 1e-9, the float build to the
-deviation of the host float build from the host double build. The closed loop runs
-0.1 s on target (ARM_STEPS = 100; beyond that the law's switching events turn
-last-bit libm differences into 1e-11..1e-8 jumps, see the bundle README); the
-law is compared along the whole host trajectory by the replay.
+compares with the host builds (which test_embedded.py holds to runtime.simulate):
+the double build to 1e-9, the float build to the deviation of the host float build
+from the host double build (the law), or 4 times it (closed loops: two float libms
+differ in the last bit too). Three runs per build: the sampled-data loop for 50
+periods of 1 ms (ARM_STEPS), the continuous-time loop for 0.24 s at 20 us
+(ARM_CT_STEPS), and the replay of the law at every state of the host's 20 s
+sampled-data trajectory. The closed loops are short because the law's switching
+events (projection cut, chattering robust term) turn last-bit differences between
+newlib's and glibc's libm into jumps of up to 1e-8: at 1 ms from t ~ 0.06 s, at
+20 us in the transient's chatter from t ~ 0.3 s (see the bundle README); the
+replay, which does not amplify, covers the whole run.
 """
 
 from __future__ import annotations
@@ -53,7 +59,7 @@ def _errors(line: str) -> dict[str, float]:
 def test_qemu_double_matches_host(checked):
     _, report = checked
     lines = [s for s in report.splitlines() if s.startswith("- QEMU m7")]
-    assert len(lines) == 4, report
+    assert len(lines) == 6, report  # zoh, rk4, replay for -O2 and -Os
     for line in lines:
         assert line.endswith("(tol 1e-9)") and "-> pass" in line, line
         assert max(_errors(line).values()) <= 1e-9, line
@@ -62,11 +68,13 @@ def test_qemu_double_matches_host(checked):
 def test_qemu_float_within_float_vs_double(checked):
     dest, report = checked
     lines = [s for s in report.splitlines() if s.startswith("- QEMU m4f")]
-    assert len(lines) == 4, report
+    assert len(lines) == 6, report
     for line in lines:
         assert "-> pass" in line, line
         tol = [float(v) for v in re.search(r"\(tol ([^)]*)\)", line).group(1).split()]
         assert len(tol) == 3 and max(tol) < 0.1, line  # the host float-vs-double deviation
+        if "replay" in line:  # the law: the README's float figure, a few 1e-5
+            assert max(tol) < 1e-3, line
         for (group, err), t in zip(_errors(line).items(), tol, strict=True):
             assert err <= t, (group, line)
 

@@ -1,12 +1,13 @@
 # Compare two example outputs: awk -v label=L [-v tol="T" | tol="Ttau Test Tstate"] \
-#                                   [-v emit=1] -f compare.awk ref.txt test.txt
+#                                   [-v emit=1 [-v factor=F]] -f compare.awk ref.txt test.txt
 # Lines: k tau1 tau2 bhat chat s d theta beta v1 v2 (comment lines start with #;
 # in replay output columns 4-5 are bhat_dot, chat_dot).
 # For each column group (tau: 2-3, est: 4-5, state: 6-11) the error is
 # max |test - ref| over the common lines divided by the group's scale max |ref|
 # (for tau1, tau2: the torque scale). Prints one line; with tol (one number, or one
 # per group), exits 1 when an error exceeds it, lines differ or only one run
-# stopped early. emit=1 prints just the three errors (to be used as a tol).
+# stopped early. emit=1 prints just the three errors (to be used as a tol), each
+# multiplied by `factor` when given.
 function absv(x) { return x < 0 ? -x : x }
 function group(c) { return c <= 3 ? "tau" : (c <= 5 ? "est" : "state") }
 FNR == NR {
@@ -37,6 +38,7 @@ END {
     if (emit) {
         for (i = 1; i <= 3; i++) {
             r = (scale[gs[i]] > 0) ? err[gs[i]] / scale[gs[i]] : err[gs[i]]
+            if (factor != "") r *= factor
             printf("%.17g%s", r, (i < 3) ? " " : "\n")
         }
         exit 0
