@@ -8,6 +8,13 @@
 #   make check     warnings (gcc, clang), figures, QEMU runs vs host; fails on a
 #                  tolerance violation; writes build/check.md into README.md
 #   make run-m7 / run-m4f   run one ARM example under QEMU
+#   make fuzz      libFuzzer + ASan + UBSan on the API (fuzz/fuzz_nhtrack.c): the
+#                  double, float and h = identity builds, FUZZ_SECONDS each (-j3 runs
+#                  them at once); fails on a finding (needs clang and libFuzzer)
+#   make sanitize  the example (rk4, zoh, replay; double and float) and the fuzz
+#                  target on its seeds and corpus, built with ASan + UBSan by gcc and
+#                  clang (each found); fails on any sanitizer report
+#   make fuzz-coverage   line/branch coverage of nhtrack.c and the law by the corpus
 
 CC       ?= cc
 CLANG    ?= clang
@@ -64,7 +71,8 @@ ARM_EVERY ?= 1
 ARM_CT_STEPS ?= 12000
 ARM_CT_EVERY ?= 50
 
-.PHONY: all host arm arm-replay figures check warnings run-m7 run-m4f clean
+.PHONY: all host arm arm-replay figures check warnings run-m7 run-m4f clean \
+        fuzz sanitize fuzz-coverage $(foreach b,f64 f32 lin,fuzz-$(b))
 all: host
 
 # ---------------------------------------------------------------- host
@@ -241,6 +249,138 @@ check: warnings figures $(addprefix $(B)/host/,f64-arm.txt f32-arm.txt f64-arm-c
 	@cat $(B)/check.md
 	@$(AWK) -v tag=check -v file=$(B)/check.md -f tools/fill_readme.awk README.md > README.md.tmp && mv README.md.tmp README.md
 	@! grep -q FAIL $(B)/check.md
+
+# ---------------------------------------------------------------- fuzz, sanitizers
+# The fuzz target (fuzz/fuzz_nhtrack.c) checks the contract of nhtrack.h on every
+# call and abort()s on a violation; ASan and UBSan (no recovery) make memory errors
+# and undefined behaviour findings too. Three builds: double (f64), float (f32) and
+# double with h(d) = d (lin). Each keeps its corpus in build/fuzz/<build>/corpus,
+# seeded from fuzz/ by fuzz_standalone --seeds, so a rerun continues from there.
+FUZZ_SECONDS ?= 60
+FUZZ_MAX_LEN ?= 512
+FUZZ_ARGS    ?=
+FUZZ_BUILDS  := f64 f32 lin
+SAN_FLAGS    := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all
+LLVM_COV      ?= llvm-cov
+LLVM_PROFDATA ?= llvm-profdata
+f64_DEFS :=
+f64_CTRL := nhtrack_controller
+f32_DEFS := -DNHTRACK_SINGLE_PRECISION
+f32_CTRL := nhtrack_controller_f32
+lin_DEFS := -DNHTRACK_H_IDENTITY
+lin_CTRL := nhtrack_controller
+export ASAN_OPTIONS  ?= detect_leaks=1
+export UBSAN_OPTIONS ?= print_stacktrace=1:halt_on_error=1
+
+# Probed only by the targets that need them (recursive variables).
+HAVE_FUZZ = $(shell printf 'int LLVMFuzzerTestOneInput(const unsigned char *d, unsigned long n) { (void)d; (void)n; return 0; }\n' \
+  | $(CLANG) -x c -fsanitize=fuzzer,address,undefined -o /dev/null - >/dev/null 2>&1 && echo yes)
+can_sanitize = $(shell printf 'int main(void) { return 0; }\n' \
+  | $(1) -x c -fsanitize=address,undefined -o /dev/null - >/dev/null 2>&1 && echo yes)
+NEED_FUZZ := clang with libFuzzer and the sanitizer runtimes (apt-get install clang libclang-rt-14-dev, or the libclang-rt-NN-dev of your clang)
+
+GEN_OBJS := nhtrack_controller.o nhtrack_controller_f32.o nhtrack_plant.o
+
+# The generated files in $(1) by compiler $(2) with flags $(3); their objects do not
+# depend on the build options, so f64, f32 and lin share them.
+define GEN_OBJECTS
+$(1)/gen:
+	mkdir -p $$@
+$(addprefix $(1)/gen/,$(GEN_OBJS)): $(1)/gen/%.o: %.c $(HDRS) | $(1)/gen
+	$(2) $(STD) $(GEN_WARN) $(3) -c $$< -o $$@
+endef
+
+# The API objects of build $(3) in $(1)/$(3) by compiler $(2) with flags $(4), and
+# the fuzz target linked to standalone.c: $(1)/$(3)/fuzz_standalone.
+define BUILD_OBJECTS
+$(1)/$(3):
+	mkdir -p $$@
+$(1)/$(3)/fuzz_nhtrack.o: fuzz/fuzz_nhtrack.c fuzz/fuzz_nhtrack.h $(HDRS) | $(1)/$(3)
+	$(2) $(STD) $(API_WARN) $($(3)_DEFS) $(4) -c $$< -o $$@
+$(1)/$(3)/%.o: %.c $(HDRS) | $(1)/$(3)
+	$(2) $(STD) $(API_WARN) $($(3)_DEFS) $(4) -c $$< -o $$@
+$(1)/$(3)/standalone.o: fuzz/standalone.c fuzz/fuzz_nhtrack.h $(HDRS) | $(1)/$(3)
+	$(2) $(STD) $(API_WARN) $($(3)_DEFS) $(4) -c $$< -o $$@
+$(1)/$(3)/fuzz_standalone: $(addprefix $(1)/$(3)/,fuzz_nhtrack.o standalone.o nhtrack.o) $(1)/gen/$($(3)_CTRL).o
+	$(2) $(4) $$^ -lm -o $$@
+endef
+
+# Sanitizer builds with each host compiler that links ASan + UBSan:
+# build/san/<compiler>/<build>/. The fuzz target replays its seeds and, when
+# `make fuzz` ran, its whole corpus; the example runs its three schemes (exit 3:
+# the run ended on a controller status).
+SAN_CCS := $(sort $(CC) $(CLANG))
+SAN_WORKING = $(foreach c,$(SAN_CCS),$(if $(call can_sanitize,$(c)),$(c)))
+SAN_EXAMPLE_BUILDS := f64 f32
+define SAN_RULES
+$(B)/san/$(1)/$(2)/example: $(addprefix $(B)/san/$(1)/$(2)/,main.o nhtrack.o) $(addprefix $(B)/san/$(1)/gen/,$($(2)_CTRL).o nhtrack_plant.o)
+	$(1) $(SAN_FLAGS) $$^ -lm -o $$@
+sanitize-fuzz-$(1)-$(2): $(B)/san/$(1)/$(2)/fuzz_standalone
+	@rm -rf $(B)/san/$(1)/$(2)/seeds; mkdir -p $(B)/san/$(1)/$(2)/seeds
+	@$$< --seeds $(B)/san/$(1)/$(2)/seeds > /dev/null
+	@find $(B)/san/$(1)/$(2)/seeds $(B)/fuzz/$(2)/corpus -type f 2>/dev/null \
+	  | xargs $$< > $(B)/san/$(1)/$(2)/fuzz.txt 2>&1 \
+	  || { cat $(B)/san/$(1)/$(2)/fuzz.txt; echo "sanitize $(1) $(2): fuzz target FAILED"; exit 1; }
+	@$(AWK) '/inputs, no contract violation/ { n += $$$$2 } END { printf "sanitize $(1) $(2): fuzz target clean on %d inputs\n", n }' $(B)/san/$(1)/$(2)/fuzz.txt
+sanitize-example-$(1)-$(2): $(B)/san/$(1)/$(2)/example
+	@$$< $(STEPS) 100 rk4 $(DT) > $(B)/san/$(1)/$(2)/rk4.txt || [ $$$$? -eq 3 ]
+	@$$< 2000 1 zoh $(DT) > $(B)/san/$(1)/$(2)/zoh.txt || [ $$$$? -eq 3 ]
+	@$$< 2000 1 rk4 $(DT) > $(B)/san/$(1)/$(2)/rk4-2000.txt || [ $$$$? -eq 3 ]
+	@$$< 0 1 replay < $(B)/san/$(1)/$(2)/rk4-2000.txt > $(B)/san/$(1)/$(2)/replay.txt
+	@echo "sanitize $(1) $(2): example clean (rk4 $(STEPS) steps, zoh, replay)"
+endef
+$(foreach c,$(SAN_CCS),$(eval $(call GEN_OBJECTS,$(B)/san/$(c),$(c),$(SAN_FLAGS))) \
+  $(foreach b,$(FUZZ_BUILDS),$(eval $(call BUILD_OBJECTS,$(B)/san/$(c),$(c),$(b),$(SAN_FLAGS))) \
+    $(eval $(call SAN_RULES,$(c),$(b)))))
+
+sanitize:
+	@$(eval SAN_RUN := $(SAN_WORKING))
+	@test -n "$(SAN_RUN)" || { echo "sanitize: none of $(SAN_CCS) links -fsanitize=address,undefined (apt-get install gcc, or clang libclang-rt-NN-dev)"; exit 1; }
+	@$(foreach c,$(filter-out $(SAN_RUN),$(SAN_CCS)),echo "sanitize: $(c) cannot link -fsanitize=address,undefined: skipped";)
+	@$(MAKE) --no-print-directory $(foreach c,$(SAN_RUN),$(addprefix sanitize-fuzz-$(c)-,$(FUZZ_BUILDS)) \
+	  $(addprefix sanitize-example-$(c)-,$(SAN_EXAMPLE_BUILDS)))
+
+# libFuzzer builds: build/fuzz/<build>/fuzzer (coverage-instrumented objects); the
+# seeds are written by the clang sanitizer build of the same fuzz target.
+$(eval $(call GEN_OBJECTS,$(B)/fuzz,$(CLANG),$(SAN_FLAGS) -fsanitize=fuzzer-no-link))
+define FUZZ_RULES
+$(eval $(call BUILD_OBJECTS,$(B)/fuzz,$(CLANG),$(1),$(SAN_FLAGS) -fsanitize=fuzzer-no-link))
+$(B)/fuzz/$(1)/corpus:
+	mkdir -p $$@
+$(B)/fuzz/$(1)/fuzzer: $(addprefix $(B)/fuzz/$(1)/,fuzz_nhtrack.o nhtrack.o) $(B)/fuzz/gen/$($(1)_CTRL).o
+	$(CLANG) $(SAN_FLAGS) -fsanitize=fuzzer $$^ -lm -o $$@
+fuzz-$(1): $(B)/fuzz/$(1)/fuzzer $(B)/san/$(CLANG)/$(1)/fuzz_standalone | $(B)/fuzz/$(1)/corpus
+	@$(B)/san/$(CLANG)/$(1)/fuzz_standalone --seeds $(B)/fuzz/$(1)/corpus > /dev/null
+	@echo "fuzz $(1): $(FUZZ_SECONDS) s, corpus $(B)/fuzz/$(1)/corpus"
+	@$$< -max_total_time=$(FUZZ_SECONDS) -max_len=$(FUZZ_MAX_LEN) -timeout=10 \
+	  -print_final_stats=1 -artifact_prefix=$(B)/fuzz/$(1)/ $(FUZZ_ARGS) $(B)/fuzz/$(1)/corpus \
+	  > $(B)/fuzz/$(1)/fuzz.log 2>&1 \
+	  || { grep -A60 -m1 'contract violated\|ERROR: \|runtime error' $(B)/fuzz/$(1)/fuzz.log; \
+	       echo "fuzz $(1): FINDING (log $(B)/fuzz/$(1)/fuzz.log; replay: $(B)/san/$(CLANG)/$(1)/fuzz_standalone $(B)/fuzz/$(1)/crash-*)"; \
+	       exit 1; }
+	@$(AWK) -v b=$(1) '/DONE /{ for (i = 1; i <= NF; ++i) if ($$$$i == "cov:") cov = $$$$(i+1); else if ($$$$i == "ft:") ft = $$$$(i+1); else if ($$$$i == "corp:") corp = $$$$(i+1) } \
+	  /^stat::number_of_executed_units:/ { n = $$$$2 } /^stat::average_exec_per_sec:/ { r = $$$$2 } \
+	  END { printf "fuzz %s: no finding; %s executions (%s/s), coverage %s edges, %s features, corpus %s\n", b, n, r, cov, ft, corp }' \
+	  $(B)/fuzz/$(1)/fuzz.log
+endef
+$(foreach b,$(FUZZ_BUILDS),$(eval $(call FUZZ_RULES,$(b))))
+
+fuzz:
+	@test -n "$(HAVE_FUZZ)" || { echo "fuzz: $(CLANG) cannot link -fsanitize=fuzzer: needs $(NEED_FUZZ)"; exit 1; }
+	@$(MAKE) --no-print-directory $(addprefix fuzz-,$(FUZZ_BUILDS))
+
+# Source coverage of the f64 corpus (clang's -fprofile-instr-generate).
+COV_FLAGS := -O1 -fprofile-instr-generate -fcoverage-mapping
+$(eval $(call GEN_OBJECTS,$(B)/cov,$(CLANG),$(COV_FLAGS)))
+$(eval $(call BUILD_OBJECTS,$(B)/cov,$(CLANG),f64,$(COV_FLAGS)))
+fuzz-coverage: $(B)/cov/f64/fuzz_standalone
+	@test -d $(B)/fuzz/f64/corpus || { echo "fuzz-coverage: no corpus yet: run make fuzz"; exit 1; }
+	@rm -f $(B)/cov/run-*.profraw
+	@find $(B)/fuzz/f64/corpus -type f | LLVM_PROFILE_FILE=$(B)/cov/run-%p.profraw xargs $< > $(B)/cov/run.txt
+	@$(LLVM_PROFDATA) merge -o $(B)/cov/corpus.profdata $(B)/cov/run-*.profraw
+	@$(LLVM_COV) report $< -instr-profile=$(B)/cov/corpus.profdata -show-functions nhtrack.c nhtrack_controller.c \
+	  | grep -E '^(Name|nhtrack_(validate|init|step|evaluate|margin|status)|nhtrack.c:|nhtrack_controller.c:nhtrack_controller_f[02] |File)' \
+	  > $(B)/cov/coverage.txt; cat $(B)/cov/coverage.txt
 
 clean:
 	rm -rf $(B)
