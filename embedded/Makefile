@@ -11,7 +11,7 @@
 #   make fuzz      libFuzzer + ASan + UBSan on the API (fuzz/fuzz_nhtrack.c): the
 #                  double, float and h = identity builds, FUZZ_SECONDS each (-j3 runs
 #                  them at once); fails on a finding (needs clang and libFuzzer)
-#   make sanitize  the example (rk4, zoh, replay; double and float) and the fuzz
+#   make sanitize  the example (zoh, rk4, replay; double and float) and the fuzz
 #                  target on its seeds and corpus, built with ASan + UBSan by gcc and
 #                  clang (each found); fails on any sanitizer report
 #   make fuzz-coverage   line/branch coverage of nhtrack.c and the law by the corpus
@@ -312,6 +312,7 @@ endef
 SAN_CCS := $(sort $(CC) $(CLANG))
 SAN_WORKING = $(foreach c,$(SAN_CCS),$(if $(call can_sanitize,$(c)),$(c)))
 SAN_EXAMPLE_BUILDS := f64 f32
+SAN_CT_STEPS ?= 5000
 define SAN_RULES
 $(B)/san/$(1)/$(2)/example: $(addprefix $(B)/san/$(1)/$(2)/,main.o nhtrack.o) $(addprefix $(B)/san/$(1)/gen/,$($(2)_CTRL).o nhtrack_plant.o)
 	$(1) $(SAN_FLAGS) $$^ -lm -o $$@
@@ -323,11 +324,10 @@ sanitize-fuzz-$(1)-$(2): $(B)/san/$(1)/$(2)/fuzz_standalone
 	  || { cat $(B)/san/$(1)/$(2)/fuzz.txt; echo "sanitize $(1) $(2): fuzz target FAILED"; exit 1; }
 	@$(AWK) '/inputs, no contract violation/ { n += $$$$2 } END { printf "sanitize $(1) $(2): fuzz target clean on %d inputs\n", n }' $(B)/san/$(1)/$(2)/fuzz.txt
 sanitize-example-$(1)-$(2): $(B)/san/$(1)/$(2)/example
-	@$$< $(STEPS) 100 rk4 $(DT) > $(B)/san/$(1)/$(2)/rk4.txt || [ $$$$? -eq 3 ]
-	@$$< 2000 1 zoh $(DT) > $(B)/san/$(1)/$(2)/zoh.txt || [ $$$$? -eq 3 ]
-	@$$< 2000 1 rk4 $(DT) > $(B)/san/$(1)/$(2)/rk4-2000.txt || [ $$$$? -eq 3 ]
-	@$$< 0 1 replay < $(B)/san/$(1)/$(2)/rk4-2000.txt > $(B)/san/$(1)/$(2)/replay.txt
-	@echo "sanitize $(1) $(2): example clean (rk4 $(STEPS) steps, zoh, replay)"
+	@$$< $(STEPS) 1 zoh $(DT) > $(B)/san/$(1)/$(2)/zoh.txt || [ $$$$? -eq 3 ]
+	@$$< $(SAN_CT_STEPS) 50 rk4 $(CT_DT) > $(B)/san/$(1)/$(2)/rk4.txt || [ $$$$? -eq 3 ]
+	@$$< 0 1 replay < $(B)/san/$(1)/$(2)/zoh.txt > $(B)/san/$(1)/$(2)/replay.txt
+	@echo "sanitize $(1) $(2): example clean (zoh $(STEPS) steps, rk4 $(SAN_CT_STEPS) steps, replay)"
 endef
 $(foreach c,$(SAN_CCS),$(eval $(call GEN_OBJECTS,$(B)/san/$(c),$(c),$(SAN_FLAGS))) \
   $(foreach b,$(FUZZ_BUILDS),$(eval $(call BUILD_OBJECTS,$(B)/san/$(c),$(c),$(b),$(SAN_FLAGS))) \
