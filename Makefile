@@ -46,10 +46,8 @@ robustness: $(STAMP)
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each
 # (the corpus in $(FUZZ_DEST)/build/fuzz/ is kept, so a rerun continues); then
 # the sanitizer builds replay the corpus and run the example; coverage last.
-# runtime.export does not ship embedded/fuzz/ in the bundle: it is copied here.
 fuzz: $(STAMP)
 	$(PY) -m runtime.export --dest $(FUZZ_DEST) --no-measure
-	rm -rf $(FUZZ_DEST)/fuzz && cp -R embedded/fuzz $(FUZZ_DEST)/fuzz
 	$(MAKE) -C $(FUZZ_DEST) -j3 fuzz FUZZ_SECONDS=$(FUZZ_SECONDS)
 	$(MAKE) -C $(FUZZ_DEST) -j2 sanitize
 	@if command -v llvm-cov >/dev/null && command -v llvm-profdata >/dev/null; then \

@@ -40,6 +40,7 @@ EMBEDDED_FILES = (
     "arm/startup.c", "arm/mps2.ld", "arm/probe.c",
     "tools/compare.awk", "tools/stack.awk", "tools/sizes.awk", "tools/figure_row.awk",
     "tools/fill_readme.awk",
+    "fuzz/fuzz_nhtrack.c", "fuzz/fuzz_nhtrack.h", "fuzz/standalone.c",
 )
 #: Controller functions the API needs, and the plant function of the example.
 CONTROLLER, CONTROLLER_LIN, DOMAIN, PLANT = (

@@ -1,8 +1,7 @@
 """The fuzz target of the C API and the sanitizer builds of the bundle, for a bounded time.
 
-The bundle is exported with ``embedded/fuzz/`` (``runtime.export`` does not ship it;
-the top-level ``make fuzz`` copies it the same way). Then, with the bundle's own
-Makefile:
+The bundle is exported with its ``fuzz/`` sources (``runtime.export`` ships them).
+Then, with the bundle's own Makefile:
 
 - ``make fuzz FUZZ_SECONDS=10``: libFuzzer with ASan and UBSan on the double, float
   and h = identity builds at once (``fuzz/fuzz_nhtrack.c`` aborts on any breach of
@@ -50,7 +49,6 @@ SANITIZERS = [cc for cc in ("cc", "clang")
 @pytest.fixture(scope="module")
 def bundle(tmp_path_factory) -> Path:
     dest = export(tmp_path_factory.mktemp("fuzz") / "bundle", measure=False)
-    shutil.copytree(REPO / "embedded" / "fuzz", dest / "fuzz")
     return dest
 
 
