@@ -151,10 +151,7 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None) -> dict:
         # Float build of the controller for single-precision FPUs (Cortex-M4F).
         f32_stem = f"{cfg.name}{SUFFIX}"
         write_float_c(tmp, f32_stem, c_files[0].functions, stamp)
-        # The CHUNK-step mapaccums only exist for the compiled path; serialized they
-        # would weigh megabytes (the step function they repeat is serialized).
-        serialized = {f.name(): f.serialize() for cf in c_files for f in cf.functions
-                      if not f.name().endswith("_chunk")}
+        serialized = {f.name(): f.serialize() for cf in c_files for f in cf.functions}
         (tmp / "functions.casadi.json").write_text(
             json.dumps({"_stamp": stamp, "functions": serialized}, indent=1, sort_keys=True)
             + "\n")
