@@ -22,6 +22,8 @@ import sympy as sp
 
 from derive.config import DeriveConfig, HFunction
 from derive.controller import DIAG_NAMES, DOMAIN_MARGINS, INPUTS, ControllerBuild, build_controller
+from derive.plant import plant_functions
+from derive.rollout import rollout_functions
 
 DERIVE_DIR = Path(__file__).resolve().parent
 C_OPTIONS = {"with_header": True, "casadi_real": "double"}
@@ -110,12 +112,8 @@ def _write_c(tmp: Path, cf: CFile, stamp: str) -> None:
         p.write_text(f"/* {stamp} */\n" + p.read_text())
 
 
-def plant_c_file() -> CFile | None:
+def plant_c_file() -> CFile:
     """The reference plant (derive/plant.py), emitted beside the controller."""
-    try:
-        from derive.plant import plant_functions
-    except ImportError:
-        return None
     return CFile("nhtrack_plant", tuple(plant_functions()))
 
 
@@ -133,13 +131,9 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None) -> dict:
     c_files = [CFile(cfg.name, (*[b.controller for b in builds.values()],
                                 builds[HFunction.TAN].domain))]
     plant = plant_c_file()
-    if plant is not None:
-        c_files.append(plant)
-        from derive.rollout import rollout_functions
-
-        plant_path = next(f for f in plant.functions if f.name() == "plant_path")
-        c_files.append(CFile("nhtrack_rollout",
-                             tuple(rollout_functions(builds[HFunction.TAN], plant_path))))
+    plant_path = next(f for f in plant.functions if f.name() == "plant_path")
+    c_files += [plant, CFile("nhtrack_rollout",
+                             tuple(rollout_functions(builds[HFunction.TAN], plant_path)))]
     src_hash = source_hash()
     stamp = stamp_text(src_hash)
     out_dir = Path(out_dir)
