@@ -27,9 +27,25 @@ eps_v = sp.symbols("eps_v", positive=True)
 #: 1 selects the paper's printed Lambda_1 = k2 z2^2 + k3 z3^2 + k4 z4^2, 0 the derived one.
 lambda_paper = sp.symbols("lambda_paper", real=True)
 
+# Beyond the paper (Step 4 variants, all inert at their "paper" values: kappa_ts = 0
+# or Ts = 0, k_b = 0, tau_max = +inf). See derive/step4.py and docs/sampled-data.md.
+#: Sampled-data boundary layer: delta2_eff,i = max(delta2, kappa_ts chi^2 Ts / J_lo,i).
+kappa_ts = sp.symbols("kappa_ts", nonnegative=True)
+#: Known lower bounds of the inertia: body mass (drive channel) and steering inertia.
+m_min, Is_min = sp.symbols("m_min Is_min", positive=True)
+#: Nonlinear damping that dominates R_b = (b - bhat) u~1 L_g3 V4 (Young's inequality).
+k_b = sp.symbols("k_b", nonnegative=True)
+#: Per-channel torque limits |tau_i| <= tau_max_i (+inf: no limit).
+tau_max1, tau_max2 = sp.symbols("tau_max1 tau_max2", positive=True)
+#: Plausibility threshold: a demanded |tau_i| above it raises the ``implausible`` flag.
+tau_plausible = sp.symbols("tau_plausible", positive=True)
+#: Sample period of a sampled-data controller (0: continuous time), a run-time input.
+Ts = sp.Symbol("Ts", nonnegative=True)
+
 CONTROLLER_PARAMS: tuple[sp.Symbol, ...] = (
     k2, k3, k4, kp11, kp12, kp22, gamma1, gamma2, delta1, delta2, b0, c0,
     l_min, l_max, r_min, r_max, R, eps_v, lambda_paper,
+    kappa_ts, m_min, Is_min, k_b, tau_max1, tau_max2, tau_plausible,
 )
 
 # Measured velocities (quasi-velocities of (2)); q_dot = S(q) v.

@@ -25,6 +25,7 @@ from derive.config import (
     DeriveConfig,
     HFunction,
     R,
+    Ts,
     eps_v,
     v1,
     v2,
@@ -44,8 +45,6 @@ from derive.step4 import (
 )
 from derive.sym2casadi import SympyToCasADi
 
-Ts = sp.Symbol("Ts", nonnegative=True)
-
 #: Input blocks of the generated controller, in call order, with their entries.
 INPUTS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("q", ("s", "d", "theta", "beta")),
@@ -59,7 +58,8 @@ INPUTS: tuple[tuple[str, tuple[str, ...]], ...] = (
 DIAG_NAMES: tuple[str, ...] = (
     "z2", "z3", "z4", "alpha5", "u1", "u_tilde1", "u_tilde2", "chi", "V_known", "Pi",
     "zeta2", "Lambda1", "Lambda2", "Delta1", "Delta2", "eta_dot_bound", "psi_dot_bound",
-    "bhat_cut", "chat_cut",
+    "bhat_cut", "chat_cut", "tau_raw1", "tau_raw2", "limited1", "limited2", "implausible",
+    "delta2_eff1", "delta2_eff2", "damping_b",
 )
 #: Domain margins; a margin must be > 0 (strict) or >= 0 for the state to be valid.
 DOMAIN_MARGINS: tuple[tuple[str, bool, str], ...] = (
@@ -162,6 +162,10 @@ def diag_expressions(bs: Backstepping, tl: TorqueLaw) -> dict[str, sp.Expr]:
         "Delta1": tl.Delta[0], "Delta2": tl.Delta[1],
         "eta_dot_bound": eta_dot_bound, "psi_dot_bound": psi_dot_bound,
         "bhat_cut": tl.bhat_cut, "chat_cut": tl.chat_cut,
+        "tau_raw1": tl.tau_raw[0], "tau_raw2": tl.tau_raw[1],
+        "limited1": tl.limited[0], "limited2": tl.limited[1], "implausible": tl.implausible,
+        "delta2_eff1": tl.delta2_eff[0], "delta2_eff2": tl.delta2_eff[1],
+        "damping_b": tl.damping_b,
     }
     if tuple(diag) != DIAG_NAMES:
         raise ValueError("diag expressions out of step with DIAG_NAMES")
@@ -191,7 +195,8 @@ def build_controller(cfg: DeriveConfig) -> ControllerBuild:
     xs = {name: ca.SX.sym(name, n) for name, n in sizes.items()}
     conv = SympyToCasADi(_symbol_table(cfg, xs))
 
-    bhat_dot = conv(tl.bhat_dot)
+    # chi bounds d(alpha5)/dt along (10) as printed: the torque is the paper's law.
+    bhat_dot = conv(tl.bhat_dot_printed)
     eta_dot, psi_dot = _alpha5_and_psi_rates(conv, bs, tl, xs, bhat_dot)
     conv.bind(eta_dot_bound, eta_dot)
     conv.bind(psi_dot_bound, psi_dot)

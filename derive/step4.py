@@ -1,5 +1,21 @@
 """Step 4 of the design (Section III): the torque law (13) and update laws (10), (14).
 
+One torque law with three run-time extensions beyond the paper, each inert at its
+"paper" value, so the paper's law is one point of the same generated function:
+
+* sampled-data boundary layer (``kappa_ts``, ``Ts``, ``m_min``, ``Is_min``): the
+  robust term's width per channel is delta2_eff,i = max(delta2, kappa_ts chi^2 Ts / J_lo,i),
+  so the robust gain chi^2/delta2_eff never exceeds J_lo/(kappa_ts Ts), what one
+  sample can resolve (Ts = 0 or kappa_ts = 0: the paper's Delta);
+* nonlinear damping (``k_b``): -k_b (b_u - b_l)^2 (L_g3 V4)^2 u~1 in the first
+  channel dominates R_b = (b - bhat) u~1 L_g3 V4, the term (15) leaves uncovered
+  (k_b = 0: the paper's law);
+* per-channel torque limits (``tau_max1``, ``tau_max2``, +inf: none) with the
+  update laws held while a channel is limited (conditional adaptation).
+
+The update laws are emitted in the sliding (Filippov) form of the projection:
+the estimate stays on a bound while the unprojected rate points outward.
+
 All of it stays symbolic except the time derivative of alpha_5 that chi needs:
 that one is obtained by automatic differentiation in ``derive.controller``
 (``sympy.diff`` of alpha_5 grows past gigabytes, see shared/NOTES.md). It enters
@@ -15,6 +31,8 @@ import sympy as sp
 from derive.backstepping import Backstepping, bhat, v1r
 from derive.config import (
     BoundFunctions,
+    Is_min,
+    Ts,
     b0,
     c0,
     delta1,
@@ -23,14 +41,20 @@ from derive.config import (
     k2,
     k3,
     k4,
+    k_b,
+    kappa_ts,
     kp11,
     kp12,
     kp22,
     l_max,
     l_min,
     lambda_paper,
+    m_min,
     r_max,
     r_min,
+    tau_max1,
+    tau_max2,
+    tau_plausible,
     v1,
     v2,
 )
@@ -62,8 +86,24 @@ class TorqueLaw:
     Lambda: sp.Matrix
     eta_norm: sp.Expr
     chi: sp.Expr
+    #: Inertia lower bounds of the two channels in u-coordinates (M1 = Psi' M Psi).
+    J_lo: sp.Matrix
+    #: Boundary-layer widths of the robust term per channel (delta2 at Ts = 0).
+    delta2_eff: sp.Matrix
     Delta: sp.Matrix
+    #: L_g3 V4: the coefficient of (b - bhat) u~1 in dV5/dt that (15) leaves uncovered.
+    Lg3V4: sp.Expr
+    #: Nonlinear damping of R_b in the first channel (zero at k_b = 0).
+    damping_b: sp.Expr
+    #: Torque demanded by (13) before the limits, and the applied (limited) torque.
+    tau_raw: sp.Matrix
     tau: sp.Matrix
+    limited: sp.Matrix
+    implausible: sp.Expr
+    #: 1 while any channel is limited: the update laws are held.
+    hold: sp.Expr
+    #: The update laws as printed, (10) and (14): they feed the bound chi needs.
+    bhat_dot_printed: sp.Expr
     bhat_dot: sp.Expr
     bhat_cut: sp.Expr
     chat_dot: sp.Expr
@@ -90,9 +130,96 @@ def projection_update(estimate: sp.Expr, drive: sp.Expr, gain_drive: sp.Expr,
     return rate, cut
 
 
+def sliding_projection_update(estimate: sp.Expr, drive: sp.Expr, gain_drive: sp.Expr,
+                              leak: sp.Expr, center: sp.Expr, lo: sp.Expr, hi: sp.Expr,
+                              hold: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    """The Filippov (sliding) solution of the projection (10)/(14), and a hold.
+
+    As printed, (10) keeps the leakage on a bound while cutting the drive: at
+    bhat = b_u with zeta2 > 0 the rate -delta1 (b_u - b0) points inward, just
+    inside the full rate zeta2 - delta1 (bhat - b0) may point outward, and the
+    solution slides along the bound. Its Filippov solution is rate = 0 while the
+    unprojected rate points outward at (or beyond) a bound, the unprojected rate
+    otherwise; the two laws differ only on the bound itself, a set of measure
+    zero for the interior solution. This form has no switching on a bound, which
+    is what a stiff (implicit) integrator needs, and it is what fixed-step RK4
+    with a clamp converges to.
+
+    ``hold`` = 1 sets the rate to zero (conditional adaptation while a torque is
+    limited). Returns (rate, cut) where cut = 1 on a bound with the rate held there.
+    """
+    full = gain_drive * drive - leak * (estimate - center)
+    # evaluate=False throughout: SymPy would query the sign of the huge rate.
+    cut = sp.Piecewise(
+        (1, sp.And(sp.Le(estimate, lo), sp.Lt(full, 0, evaluate=False), evaluate=False)),
+        (1, sp.And(sp.Ge(estimate, hi), sp.Gt(full, 0, evaluate=False), evaluate=False)),
+        (0, True), evaluate=False,
+    )
+    return (1 - hold) * (1 - cut) * full, cut
+
+
 def update_law_bhat(bs: Backstepping) -> tuple[sp.Expr, sp.Expr]:
     """Update law (10) of bhat: zeta2 - delta1 (bhat - b0), projected onto [b_l, b_u]."""
     return projection_update(bhat, bs.zeta2, 1, delta1, b0, b_l, b_u)
+
+
+def inertia_lower_bounds(Psi11: sp.Expr) -> sp.Matrix:
+    """Lower bounds of the diagonal of M1 = Psi' M Psi, per channel.
+
+    M1_11 = Psi11^2 M_11 with M_11 = m + (I + I_s) tan^2(beta)/l^2 >= m >= m_min;
+    M1_22 = M_22 = I_s >= Is_min (the car of docs/plant.md; for another plant
+    these are the known lower bounds of M's diagonal, as (2) already assumes M
+    bounded and positive definite).
+    """
+    return sp.Matrix([Psi11**2 * m_min, Is_min])
+
+
+def robust_term(chi: sp.Expr, u_tilde: sp.Matrix, J_lo: sp.Matrix
+                ) -> tuple[sp.Matrix, sp.Matrix]:
+    """Robust term Delta of (13), with a sampled-data boundary layer per channel.
+
+    Delta_i = -chi^2 u~_i / (chi ||u~|| + delta2_eff,i) with
+    delta2_eff,i = max(delta2, kappa_ts chi^2 Ts / J_lo,i). Its gain on u~_i is at
+    most chi^2/delta2_eff,i <= J_lo,i / (kappa_ts Ts): one sample period of the
+    channel's error dynamics J u~_dot = -gain u~ then contracts by a factor
+    1 - Ts gain/J in [1 - 1/kappa_ts, 1] for every J >= J_lo,i, so a
+    zero-order-hold loop cannot overshoot (kappa_ts = 2: at most half the error
+    per sample). Since u~' Delta <= -chi^2 ||u~||^2 / (chi ||u~|| + max_i delta2_eff,i),
+    u~' (Delta - w) <= max_i delta2_eff,i for ||w|| <= chi: the budget delta2 of
+    (15) becomes max_i delta2_eff,i, and the ultimate bound grows with Ts.
+    """
+    ut_norm = sp.sqrt(u_tilde[0] ** 2 + u_tilde[1] ** 2)
+    widths = sp.Matrix([sp.Max(delta2, kappa_ts * chi**2 * Ts / J_lo[i], evaluate=False)
+                        for i in range(2)])
+    Delta = sp.Matrix([-chi**2 * u_tilde[i] / (chi * ut_norm + widths[i]) for i in range(2)])
+    return Delta, widths
+
+
+def damping_R_b(Lg3V4: sp.Expr, ut1: sp.Expr) -> sp.Expr:
+    """Nonlinear damping that dominates R_b = (b - bhat) u~1 L_g3 V4 for every state.
+
+    The projection keeps bhat in [b_l, b_u] and b lies there too, so
+    |b - bhat| <= b_u - b_l. With x = u~1 L_g3 V4 (b_u - b_l), Young's inequality
+    gives |R_b| <= |x| <= k_b x^2 + 1/(4 k_b); adding -k_b (b_u - b_l)^2 (L_g3 V4)^2 u~1
+    to the first channel of (13) contributes -k_b x^2 to dV5/dt, so
+    R_b - k_b x^2 <= 1/(4 k_b): (15) holds with 1/(4 k_b) added to its constant.
+    """
+    return -k_b * (b_u - b_l) ** 2 * Lg3V4**2 * ut1
+
+
+def torque_limit(tau_raw: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
+    """Per-channel limits |tau_i| <= tau_max_i; returns (applied torque, limited flags)."""
+    limits = (tau_max1, tau_max2)
+    tau = sp.Matrix([sp.Min(sp.Max(tau_raw[i], -limits[i], evaluate=False), limits[i],
+                            evaluate=False) for i in range(2)])
+    limited = sp.Matrix([sp.Piecewise((1, _exceeds(tau_raw[i], limits[i])), (0, True),
+                                      evaluate=False) for i in range(2)])
+    return tau, limited
+
+
+def _exceeds(x: sp.Expr, limit: sp.Expr) -> sp.Basic:
+    """|x| > limit, unevaluated (SymPy would otherwise query the sign of a huge x)."""
+    return sp.Gt(sp.Abs(x, evaluate=False), limit, evaluate=False)
 
 
 def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
@@ -127,17 +254,34 @@ def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
     eta_norm = sp.sqrt(v1r**2 + bs.alpha5**2)
     chi = (bounds.f_M * Psi_norm**2 * eta_dot_bound + bounds.f_G * Psi_norm
            + (bounds.f_C + bounds.f_M * psi_dot_bound) * Psi_norm**2 * eta_norm)
-    ut_norm = sp.sqrt(u_tilde[0] ** 2 + u_tilde[1] ** 2)
-    Delta = -chi**2 * u_tilde / (chi * ut_norm + delta2)
+    J_lo = inertia_lower_bounds(Psi11)
+    Delta, delta2_eff = robust_term(chi, u_tilde, J_lo)
+    damping_b = damping_R_b(Lg3V4, u_tilde[0])
     Kp = sp.Matrix([[kp11, kp12], [kp12, kp22]])
-    tau = B1_hat.inv() * (-Kp * u_tilde + Delta + Lambda)
+    tau_raw = B1_hat.inv() * (-Kp * u_tilde + Delta + Lambda + sp.Matrix([damping_b, 0]))
+    tau, limited = torque_limit(tau_raw)
+    implausible = sp.Piecewise(
+        (1, sp.Or(_exceeds(tau_raw[0], tau_plausible), _exceeds(tau_raw[1], tau_plausible),
+                  evaluate=False)),
+        (0, True), evaluate=False)
+    hold = sp.Max(limited[0], limited[1], evaluate=False)
 
-    bhat_dot, bhat_cut = update_law_bhat(bs)
+    # (10) as printed feeds chi's bound of d(alpha5)/dt (so the torques are those of
+    # the paper's law); the estimates themselves move by its sliding form.
+    bhat_dot_printed, _ = update_law_bhat(bs)
+    bhat_dot, bhat_cut = sliding_projection_update(bhat, bs.zeta2, 1, delta1, b0, b_l, b_u,
+                                                   hold)
+    # (14) with the applied torque: the cross term of dV5/dt is u~' (B1 - B1_hat) tau
+    # for the torque the robot receives.
     xi_c = u_tilde[0] * tau[0] * one_minus / (sp.cos(theta) * sp.cos(beta))
-    chat_dot, chat_cut = projection_update(chat, xi_c, gamma2, delta1, c0, c_l, c_u)
+    chat_dot, chat_cut = sliding_projection_update(chat, xi_c, gamma2, delta1, c0, c_l, c_u,
+                                                   hold)
     return TorqueLaw(
         u1=u1, u_tilde=u_tilde, Psi11=Psi11, Psi_norm=Psi_norm, B1=B1, B1_hat=B1_hat,
         Lambda_derived=Lambda_derived, Lambda_paper=Lambda_paper, Lambda=Lambda,
-        eta_norm=eta_norm, chi=chi, Delta=Delta, tau=tau, bhat_dot=bhat_dot,
-        bhat_cut=bhat_cut, chat_dot=chat_dot, chat_cut=chat_cut, xi_c=xi_c, V4_known=V4,
+        eta_norm=eta_norm, chi=chi, J_lo=J_lo, delta2_eff=delta2_eff, Delta=Delta,
+        Lg3V4=Lg3V4, damping_b=damping_b, tau_raw=tau_raw, tau=tau, limited=limited,
+        implausible=implausible, hold=hold, bhat_dot_printed=bhat_dot_printed,
+        bhat_dot=bhat_dot, bhat_cut=bhat_cut, chat_dot=chat_dot, chat_cut=chat_cut,
+        xi_c=xi_c, V4_known=V4,
     )

@@ -32,12 +32,12 @@ from runtime.errors import (
     Status,
     SteeringError,
 )
-from runtime.params import ControllerParams, HFunction, LambdaForm
+from runtime.params import ControllerParams, HFunction, LambdaForm, LawVariant
 
 __all__ = [
     "Backend", "BatchOutput", "ControlOutput", "Controller", "ControllerError",
     "ControllerParams", "CurvatureError", "DomainError", "EstimateOutOfBoundsError",
-    "HFunction", "HeadingError", "Kernel", "LambdaForm", "MarginError", "NonFiniteInputError",
+    "HFunction", "HeadingError", "Kernel", "LambdaForm", "LawVariant", "MarginError", "NonFiniteInputError",
     "NonFiniteOutputError", "OutsideTubeError", "SamplePeriodError", "SpeedReferenceError",
     "Status", "SteeringError", "random_inputs",
 ]

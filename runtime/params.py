@@ -35,19 +35,43 @@ class LambdaForm(enum.Enum):
     PAPER = 1
 
 
+class LawVariant(enum.Enum):
+    """Named points of the one generated Step 4 law (see ``derive/step4.py``).
+
+    A variant only sets ``kappa_ts`` and ``k_b``; every other field is kept.
+    """
+
+    #: The paper's law at every sample period: kappa_ts = 0, k_b = 0.
+    PAPER = "paper"
+    #: Sampled-data robust term (kappa_ts = 2), the paper's law at Ts = 0: the default.
+    SAMPLED = "sampled"
+    #: Sampled-data robust term plus the damping k_b = 1 that dominates R_b.
+    CORRECTED = "corrected"
+
+    @property
+    def fields(self) -> dict[str, float]:
+        return {LawVariant.PAPER: dict(kappa_ts=0.0, k_b=0.0),
+                LawVariant.SAMPLED: dict(kappa_ts=2.0, k_b=0.0),
+                LawVariant.CORRECTED: dict(kappa_ts=2.0, k_b=1.0)}[self]
+
+
 _BOUND_DEFAULTS = artifacts.layout().bound_param_defaults
 
 
-def _real(name: str, value) -> float:
+def _real(name: str, value, allow_inf: bool = False) -> float:
     if isinstance(value, bool):
         raise ValueError(f"{name}={value!r}: must be a real number, not a bool")
     try:
         x = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name}={value!r}: must be a real number") from None
-    if not math.isfinite(x):
-        raise ValueError(f"{name}={value!r}: must be finite")
+    if math.isnan(x) or (math.isinf(x) and not (allow_inf and x > 0)):
+        raise ValueError(f"{name}={value!r}: must be finite" + (" or +inf" if allow_inf else ""))
     return x
+
+
+#: Fields that may be +inf (no limit).
+_MAY_BE_INF = ("tau_plausible",)
 
 
 def _kp_matrix(value) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -106,6 +130,23 @@ class ControllerParams:
         Lower bound of the speed reference, v1* >= eps_v > 0 (Theorem 1 needs one).
     lambda_form : LambdaForm
         ``Lambda`` of (13): derived (default) or the paper's printed one.
+    kappa_ts : float
+        Sampled-data boundary layer of the robust term, >= 0: at a sample period
+        Ts > 0 the width per channel is max(delta2, kappa_ts chi^2 Ts / J_lo), so the
+        robust gain stays below J_lo / (kappa_ts Ts).  0 gives the paper's Delta at
+        any Ts; at Ts = 0 (continuous time) it has no effect.  Default 2.
+    m_min, Is_min : float
+        Known lower bounds of the body mass and of the steering inertia, > 0 (J_lo of
+        the drive channel is Psi11^2 m_min, of the steering channel Is_min).
+    k_b : float
+        Nonlinear damping that dominates the term (b - bhat) u~1 L_g3 V4 that (15)
+        leaves uncovered, >= 0; 0 is the paper's law (default), > 0 the corrected law
+        whose bound (15) gains 1/(4 k_b).
+    tau_max : (float, float)
+        Per-channel torque limits, > 0, +inf for none (default).  While a channel is
+        limited the update laws are held (conditional adaptation).
+    tau_plausible : float
+        A demanded |tau_i| above it raises the ``implausible`` flag, > 0 or +inf.
     m_max, I_max, Is_max, g_slope_max : float
         Parameters of the known bound functions f_M, f_C, f_G (assumption 2):
         m_max > 0, the others >= 0.
@@ -132,15 +173,32 @@ class ControllerParams:
     I_max: float = _BOUND_DEFAULTS["I_max"]
     Is_max: float = _BOUND_DEFAULTS["Is_max"]
     g_slope_max: float = _BOUND_DEFAULTS["g_slope_max"]
+    kappa_ts: float = 2.0
+    m_min: float = 0.5
+    Is_min: float = 0.025
+    k_b: float = 0.0
+    tau_max: tuple[float, float] = (math.inf, math.inf)
+    tau_plausible: float = 1e6
 
     def __post_init__(self) -> None:
         positive = ("k2", "k3", "k4", "gamma1", "gamma2", "delta1", "delta2", "l_min", "l_max",
-                    "r_min", "r_max", "R", "eps_v", "m_max")
-        nonnegative = ("I_max", "Is_max", "g_slope_max")
+                    "r_min", "r_max", "R", "eps_v", "m_max", "m_min", "Is_min", "tau_plausible")
+        nonnegative = ("I_max", "Is_max", "g_slope_max", "kappa_ts", "k_b")
         for f in dataclasses.fields(self):
-            if f.name in ("Kp", "lambda_form"):
+            if f.name in ("Kp", "lambda_form", "tau_max"):
                 continue
-            object.__setattr__(self, f.name, _real(f.name, getattr(self, f.name)))
+            object.__setattr__(self, f.name, _real(f.name, getattr(self, f.name),
+                                                   allow_inf=f.name in _MAY_BE_INF))
+        try:
+            limits = tuple(_real(f"tau_max[{i}]", x, allow_inf=True)
+                           for i, x in enumerate(self.tau_max))
+        except TypeError:
+            raise ValueError(f"tau_max={self.tau_max!r}: must be two limits (tau1, tau2), "
+                             "each > 0 or +inf") from None
+        if len(limits) != 2 or not all(x > 0 for x in limits):
+            raise ValueError(f"tau_max={self.tau_max!r}: must be two limits (tau1, tau2), "
+                             "each > 0 or +inf")
+        object.__setattr__(self, "tau_max", limits)
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be > 0")
@@ -151,6 +209,10 @@ class ControllerParams:
             raise ValueError(f"l_max={self.l_max!r}: must be > l_min={self.l_min!r}")
         if not self.r_min < self.r_max:
             raise ValueError(f"r_max={self.r_max!r}: must be > r_min={self.r_min!r}")
+        if not self.m_min <= self.m_max:
+            raise ValueError(f"m_min={self.m_min!r}: must be <= m_max={self.m_max!r}")
+        if self.Is_max > 0 and not self.Is_min <= self.Is_max:
+            raise ValueError(f"Is_min={self.Is_min!r}: must be <= Is_max={self.Is_max!r}")
         b_l, b_u = 1 / self.l_max, 1 / self.l_min
         c_l, c_u = 1 / self.r_max, 1 / self.r_min
         for name, bound in (("l_min", b_u), ("r_min", c_u)):
@@ -181,6 +243,15 @@ class ControllerParams:
                    gamma1=1.0, gamma2=1.0, delta1=0.1, delta2=0.1, b0=0.91, c0=2.0,
                    l_min=0.8, l_max=1.4, r_min=0.2, r_max=0.6, R=5.0, eps_v=0.1)
 
+    def with_variant(self, variant: LawVariant | str) -> ControllerParams:
+        """The same parameters with the law variant's ``kappa_ts`` and ``k_b``."""
+        try:
+            variant = LawVariant(variant)
+        except ValueError:
+            raise ValueError(f"variant={variant!r}: must be one of "
+                             f"{[v.value for v in LawVariant]}") from None
+        return dataclasses.replace(self, **variant.fields)
+
     @property
     def estimate_bounds(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """``((b_l, b_u), (c_l, c_u))``: the projection sets of (10) and (14)."""
@@ -189,9 +260,10 @@ class ControllerParams:
     def to_vector(self) -> np.ndarray:
         """The generated functions' ``p`` input, in the manifest's ``params`` order."""
         values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                  if f.name not in ("Kp", "lambda_form")}
+                  if f.name not in ("Kp", "lambda_form", "tau_max")}
         values.update(kp11=self.Kp[0][0], kp12=self.Kp[0][1], kp22=self.Kp[1][1],
-                      lambda_paper=float(self.lambda_form.value))
+                      lambda_paper=float(self.lambda_form.value),
+                      tau_max1=self.tau_max[0], tau_max2=self.tau_max[1])
         order: Sequence[str] = artifacts.layout().params
         missing = [n for n in order if n not in values]
         unused = [n for n in values if n not in order]
