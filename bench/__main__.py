@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from bench import call_overhead, rollout_profile, sympy_baselines
-from runtime import ControllerParams, build
+from runtime import ControllerParams
+from runtime.control import build
 
 PAPER_DT = 1e-3
 

@@ -29,8 +29,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from runtime import Backend, Controller, ControllerParams, HFunction, artifacts, build
-from runtime.controller import _default_threads, load_compiled, random_inputs
+from runtime import Backend, Controller, ControllerParams, HFunction
+from runtime.control import artifacts, build, default_threads, load_compiled, random_inputs
 
 # The paper's initial state (Section V) with a moving robot, on the ccw circle R = 5.
 FIXED_POINT = {"q": (0.0, 1.0, -0.7328, -0.041), "v": (0.5, 0.1), "est": (0.91, 2.0),
@@ -166,7 +166,7 @@ def measure(n_batch: int = 100_000, repeat: int = 15, h: HFunction = HFunction.T
     batch_repeat = max(3, repeat // 3)
     res["batch_ns_per_point"] = _median_per_call(
         lambda: ctrl.batch(**pts, threads=1), 1, batch_repeat) / n_batch * 1e9
-    threads = _default_threads()
+    threads = default_threads()
     res["threads"] = float(threads)
     res["batch_all_cores_ns_per_point"] = _median_per_call(
         lambda: ctrl.batch(**pts, threads=threads), 1, batch_repeat) / n_batch * 1e9

@@ -23,7 +23,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from runtime import ControllerParams, artifacts, build
+from runtime import ControllerParams
+from runtime.control import artifacts, build
 from runtime.plant import RobotParams
 
 _HARNESS = r"""

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
-from runtime import artifacts, build
+from runtime.control import artifacts, build
 
 _HARNESS = r"""
 #include <stdio.h>

@@ -20,8 +20,8 @@ import math
 
 import numpy as np
 
-from runtime.controller import Controller, Kernel
-from runtime.params import ControllerParams, HFunction
+from runtime.control.controller import Controller, Kernel
+from runtime.control.params import ControllerParams, HFunction
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import tqdm
 
-from runtime.controller import _default_threads
+from runtime.control import default_threads
 from runtime.plant import RobotParams
 from runtime.rollout import CompiledRollout, RolloutCase, RolloutResult, Scheme, Workspace
 
@@ -314,7 +314,7 @@ def run_batch(cases: Sequence[RolloutCase], *, workers: int | None = None, clien
         results = _collect(futures, as_completed, len(cases), progress, "monte carlo (dask)")
         executor = f"dask({client.scheduler.address})"
     else:
-        n = _default_threads() if workers is None else int(workers)
+        n = default_threads() if workers is None else int(workers)
         if n < 1:
             raise ValueError(f"workers={workers!r}: must be >= 1")
         size = chunk or max(1, min(50, math.ceil(len(cases) / (8 * n))))

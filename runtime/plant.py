@@ -22,8 +22,8 @@ from collections.abc import Sequence
 import casadi as ca
 import numpy as np
 
-from runtime import artifacts, build
-from runtime.controller import Backend
+from runtime.control import artifacts, build
+from runtime.control.controller import Backend
 
 #: Order of the ``theta_plant`` input of the generated plant functions
 #: (``derive.plant.THETA_PLANT_NAMES``; ``tests/test_sim_plant.py`` checks they agree).

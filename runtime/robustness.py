@@ -45,10 +45,10 @@ import numpy as np
 import tqdm
 
 from runtime import robustness_report as report
-from runtime.controller import Controller
+from runtime.control.controller import Controller
+from runtime.control.params import ControllerParams
 from runtime.hooks import HookedController, Hooks
 from runtime.montecarlo import Sampling, sample_cases
-from runtime.params import ControllerParams
 from runtime.plant import RobotParams
 from runtime.rollout import (
     CompiledRollout,

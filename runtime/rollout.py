@@ -41,9 +41,10 @@ from importlib import resources
 
 import numpy as np
 
-from runtime import artifacts, build, errors, paths
-from runtime.controller import Backend
-from runtime.params import ControllerParams
+from runtime import paths
+from runtime.control import artifacts, build, errors
+from runtime.control.controller import Backend
+from runtime.control.params import ControllerParams
 from runtime.plant import RobotParams
 
 #: State of the rollout (``derive.rollout.STATE``; tests check they agree).
@@ -211,7 +212,7 @@ class RolloutCase:
         ``q`` and, in sampled mode, ``Ts == dt``; the run is in the path frame
         (``runtime.simulate`` with ``frame = path`` is the same loop in Python).
         """
-        from runtime.params import HFunction
+        from runtime.control.params import HFunction
         from runtime.scenario import Mode
 
         sc, integ = scenario, scenario.integration

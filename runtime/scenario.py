@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from runtime import paths
-from runtime.params import ControllerParams, HFunction, LambdaForm
+from runtime.control.params import ControllerParams, HFunction, LambdaForm
 from runtime.plant import RobotParams
 
 #: Large tube half-width used for the controller when the path has none (a straight

@@ -39,8 +39,9 @@ from collections.abc import Callable
 import numpy as np
 import tqdm
 
-from runtime import artifacts, errors, paths
-from runtime.controller import Backend, Controller
+from runtime import paths
+from runtime.control import artifacts, errors
+from runtime.control.controller import Backend, Controller
 from runtime.geometry import NonFinitePose, fast_geometry
 from runtime.plant import Plant
 from runtime.result import BASE_CHANNELS, RunStatus, SimResult

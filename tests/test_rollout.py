@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from runtime import Backend, Controller, ControllerParams, artifacts
+from runtime import Backend, Controller, ControllerParams
+from runtime.control import artifacts
 from runtime.plant import Plant, RobotParams
 from runtime.rollout import (
     STATE,

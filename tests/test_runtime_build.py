@@ -13,8 +13,9 @@ import warnings
 
 import pytest
 
-from runtime import Backend, Controller, ControllerParams, build
-from runtime.controller import _open, load_compiled
+from runtime import Backend, Controller, ControllerParams
+from runtime.control import build, load_compiled
+from runtime.control._loading import _open
 
 POINT = {"q": (0.0, 1.0, -0.7328, -0.041), "v": (0.5, 0.1), "est": (0.91, 2.0),
          "ref": (3.0, 0.0), "path": (0.2, 0.0, 0.0, 0.0)}
@@ -92,8 +93,8 @@ def test_failed_compilation_is_a_build_error(tmp_path):
 
 _RACER = textwrap.dedent("""
     import json, os, sys, time
-    from runtime import build
-    from runtime.controller import _open
+    from runtime.control import build
+    from runtime.control._loading import _open
     cache, go, ready = sys.argv[1], sys.argv[2], sys.argv[3]
     open(ready, "w").close()
     while not os.path.exists(go):

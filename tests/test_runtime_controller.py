@@ -24,11 +24,10 @@ from runtime import (
     NonFiniteOutputError,
     SamplePeriodError,
     Status,
-    artifacts,
-    errors,
     random_inputs,
 )
-from runtime.controller import Controller
+from runtime.control import artifacts, errors
+from runtime.control.controller import Controller
 
 LAYOUT = artifacts.layout()
 PAPER = ControllerParams.paper()

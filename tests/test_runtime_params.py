@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from runtime import ControllerParams, LambdaForm, artifacts
+from runtime import ControllerParams, LambdaForm
+from runtime.control import artifacts
 
 PAPER = ControllerParams.paper()
 

@@ -28,10 +28,9 @@ from runtime import (
     NonFiniteOutputError,
     SamplePeriodError,
     Status,
-    artifacts,
-    errors,
 )
-from runtime.controller import Controller
+from runtime.control import artifacts, errors
+from runtime.control.controller import Controller
 
 LAYOUT = artifacts.layout()
 PAPER = ControllerParams.paper()

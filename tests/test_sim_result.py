@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from runtime import artifacts
+from runtime.control import artifacts
 from runtime.result import BASE_CHANNELS, RunStatus, SimResult
 from runtime.scenario import Scenario
 from runtime.simulate import CHANNELS, simulate

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from runtime.params import HFunction, LambdaForm
+from runtime.control.params import HFunction, LambdaForm
 from runtime.scenario import (
     Frame,
     Friction,

@@ -1,7 +1,7 @@
 /* Guarded evaluation and batch loop around the generated controller functions.
  *
  * Hand-written; compiled together with generated/nhtrack_controller.c by
- * runtime/build.py.  Sizes, orders and function names come from
+ * runtime/control/build.py.  Sizes, orders and function names come from
  * nhtrack_layout.h, which build.py writes from generated/manifest.json.
  *
  * nht_guarded_<h>: a CasADi-compatible external function (same signature and

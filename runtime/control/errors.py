@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from runtime import artifacts
+from runtime.control import artifacts
 
 
 class Status(enum.IntEnum):

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from runtime import artifacts
+from runtime.control import artifacts
 
 
 class HFunction(enum.Enum):

@@ -1,7 +1,7 @@
 """Compile the generated controller C into a shared library, cached on disk.
 
 The library holds the generated functions (``generated/*.c``) and the guard and
-batch loop of ``runtime/csrc/nhtrack_guard.c``.  It is built on first use into
+batch loop of ``runtime/control/csrc/nhtrack_guard.c``.  It is built on first use into
 ``$NHTRACK_CACHE_DIR`` (default ``$XDG_CACHE_HOME/nhtrack`` or ``~/.cache/nhtrack``)
 under a key that hashes every source byte, the flags, the compiler command and
 the compiler's ``--version``: any change gives a new key, so a stale library is
@@ -37,7 +37,7 @@ import tempfile
 from importlib import resources
 from pathlib import Path
 
-from runtime import artifacts, errors
+from runtime.control import artifacts, errors
 
 FLAGS: tuple[str, ...] = ("-O3", "-fPIC", "-shared", "-pthread", "-ffp-contract=off")
 LIBS: tuple[str, ...] = ("-lm",)
@@ -129,7 +129,7 @@ def layout_header(lay: artifacts.Layout, generated_headers: list[str]) -> str:
     funcs = [*lay.controllers.values(), lay.domain_function]
     names = [g.name for g in lay.inputs]
     lines = [
-        "/* Written by runtime/build.py from generated/manifest.json. Do not edit. */",
+        "/* Written by runtime/control/build.py from generated/manifest.json. Do not edit. */",
         "#ifndef NHTRACK_LAYOUT_H", "#define NHTRACK_LAYOUT_H",
         *[f'#include "{h}"' for h in generated_headers],
         "#ifndef NHT_EXPORT",
@@ -172,7 +172,7 @@ def controller_sources() -> Sources:
                     for f in [*lay.controllers.values(), lay.domain_function]})
     headers = [Path(u).with_suffix(".h").name for u in units]
     files = {name: artifacts.read_bytes(name) for name in [*units, *headers]}
-    csrc = resources.files("runtime").joinpath("csrc")
+    csrc = resources.files("runtime.control").joinpath("csrc")
     files[GUARD_SOURCE] = csrc.joinpath(GUARD_SOURCE).read_bytes()
     files[LAYOUT_HEADER] = layout_header(lay, headers).encode()
     return Sources(files, (*units, GUARD_SOURCE))
