@@ -133,7 +133,7 @@ def bench_sympy(repeat: int) -> dict:
 
 
 def bench_rollout(repeat: int) -> dict:
-    from runtime.rollout import CompiledRollout, RolloutCase, Scheme, Workspace
+    from runtime.sim.rollout import CompiledRollout, RolloutCase, Scheme, Workspace
 
     runner = CompiledRollout()
     ws = Workspace()
@@ -158,10 +158,10 @@ def bench_rollout(repeat: int) -> dict:
 
 
 def bench_python_loop(repeat: int) -> dict:
-    """runtime.simulate on the paper's scenario, sampled data at 1 kHz (dt = Ts = 1 ms)."""
+    """runtime.sim.loop on the paper's scenario, sampled data at 1 kHz (dt = Ts = 1 ms)."""
     try:
-        from runtime import simulate
-        from runtime.scenario import Frame, Mode, Scenario
+        from runtime.sim.loop import simulate
+        from runtime.sim.scenario import Frame, Mode, Scenario
     except ImportError as exc:
         return {"loop_python_steps_per_s": None, "loop_python_note": f"unavailable: {exc}"}
     res = {}
@@ -169,15 +169,15 @@ def bench_python_loop(repeat: int) -> dict:
                        ("loop_python_path_frame_steps_per_s", Frame.PATH)):
         sc = Scenario.paper(t_final=2.0, dt=PAPER_DT, frame=frame).replace(
             integration=dict(mode=Mode.SAMPLED, Ts=PAPER_DT, record_interval=PAPER_DT))
-        simulate.simulate(sc)
-        runs = [simulate.simulate(sc) for _ in range(repeat)]
+        simulate(sc)
+        runs = [simulate(sc) for _ in range(repeat)]
         if not all(run.ok for run in runs):
-            raise RuntimeError(f"runtime.simulate failed: {runs[0].reason}")
+            raise RuntimeError(f"runtime.sim.loop failed: {runs[0].reason}")
         res[key] = statistics.median(run.metadata["steps_per_s"] for run in runs)
     # What the compiled calls of one step cost from Python: 1 controller + 4 plant
     # evaluations (the rest of a step is the interpreter).
     from runtime import Controller
-    from runtime.plant import Plant, RobotParams
+    from runtime.sim.plant import Plant, RobotParams
 
     k = Controller(ControllerParams.paper()).kernel()
     for name, value in call_overhead.FIXED_POINT.items():
@@ -197,7 +197,7 @@ def bench_python_loop(repeat: int) -> dict:
 
 
 def bench_monte_carlo(repeat: int) -> dict:
-    from runtime.montecarlo import run_batch, sample_cases
+    from runtime.studies.montecarlo import run_batch, sample_cases
 
     cases = sample_cases(1000, seed=0)
     walls, last = [], None
@@ -256,8 +256,8 @@ def table(r: dict) -> str:
         ("casadi_call_us", "us", "casadi Function.__call__(DM), same .so"),
         ("batch_ns_per_point", "ns", "Controller.batch N=1e5, 1 thread"),
         ("batch_all_cores_ns_per_point", "ns", "Controller.batch N=1e5, all cores"),
-        ("loop_python_steps_per_s", "1/s", "runtime.simulate, ZOH 1 kHz, world frame"),
-        ("loop_python_path_frame_steps_per_s", "1/s", "runtime.simulate, path frame"),
+        ("loop_python_steps_per_s", "1/s", "runtime.sim.loop, ZOH 1 kHz, world frame"),
+        ("loop_python_path_frame_steps_per_s", "1/s", "runtime.sim.loop, path frame"),
         ("rollout_compiled_steps_per_s", "1/s", "compiled rollout, ZOH dt=1 ms"),
         ("rollout_compiled_diag_steps_per_s", "1/s", "  the same, recording diag"),
         ("rollout_continuous_1e-4_steps_per_s", "1/s", "compiled rollout, continuous 0.1 ms"),

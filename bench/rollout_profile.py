@@ -25,7 +25,7 @@ from pathlib import Path
 
 from runtime import ControllerParams
 from runtime.control import artifacts, build
-from runtime.plant import RobotParams
+from runtime.sim.plant import RobotParams
 
 _HARNESS = r"""
 #include <stdio.h>

@@ -37,8 +37,8 @@ import numpy as np
 import tqdm
 
 from runtime.control import default_threads
-from runtime.plant import RobotParams
-from runtime.rollout import CompiledRollout, RolloutCase, RolloutResult, Scheme, Workspace
+from runtime.sim.plant import RobotParams
+from runtime.sim.rollout import CompiledRollout, RolloutCase, RolloutResult, Scheme, Workspace
 
 #: Default radius of the ball of :attr:`RunSummary.time_to_ball`.
 BALL = 0.05
@@ -288,7 +288,7 @@ def run_batch(cases: Sequence[RolloutCase], *, workers: int | None = None, clien
         Run the chunks as tasks on this Dask cluster instead (``workers`` is
         then ignored).
     trajectories : bool
-        Also return every :class:`~runtime.rollout.RolloutResult` (memory:
+        Also return every :class:`~runtime.sim.rollout.RolloutResult` (memory:
         ~150 bytes per step and run).
     progress : bool
         A tqdm progress bar over the runs (on stderr).

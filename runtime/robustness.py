@@ -8,12 +8,12 @@ sweeps), ``summary.md`` and PNG figures (:mod:`runtime.robustness_report`;
 1. **Monte Carlo** over the unknown robot (l, r, m, I in the controller's bound
    ranges) and the initial state (|d(0)| <= 0.8 R, |theta(0)|, |beta(0)| <= 1.2
    rad), on the circle and on a varying-curvature path, in the compiled
-   continuous rollout (:mod:`runtime.rollout`, cases drawn with
+   continuous rollout (:mod:`runtime.sim.rollout`, cases drawn with
    :func:`runtime.montecarlo.sample_cases`); a subset re-run at half the step,
    and sampled failures re-run with a resolved transient.
-2. **Non-parametric sweeps** in the Python loop (:func:`runtime.simulate.simulate`):
+2. **Non-parametric sweeps** in the Python loop (:func:`runtime.sim.loop.simulate`):
    disturbance torques, friction, measurement noise, actuator saturation (the
-   last two through :class:`runtime.hooks.HookedController`, which wraps the
+   last two through :class:`runtime.sim.hooks.HookedController`, which wraps the
    compiled kernel), and the control period of a sampled-data controller; sampled
    Monte Carlo failures re-run with a torque limit.
 3. **Design sweeps** (compiled rollout): the ball against delta2, |b - b0|,
@@ -47,10 +47,10 @@ import tqdm
 from runtime import robustness_report as report
 from runtime.control.controller import Controller
 from runtime.control.params import ControllerParams
-from runtime.hooks import HookedController, Hooks
+from runtime.sim.hooks import HookedController, Hooks
 from runtime.montecarlo import Sampling, sample_cases
-from runtime.plant import RobotParams
-from runtime.rollout import (
+from runtime.sim.plant import RobotParams
+from runtime.sim.rollout import (
     CompiledRollout,
     CurvatureFamily,
     RolloutCase,
@@ -58,7 +58,7 @@ from runtime.rollout import (
     Scheme,
     Workspace,
 )
-from runtime.scenario import (
+from runtime.sim.scenario import (
     Frame,
     Friction,
     InitialState,
@@ -614,7 +614,7 @@ def saturated_rerun(run: dict, limit: float, c: Campaign) -> dict:
 
 def simulate_point(sc, hooks: Hooks | None, c: Campaign) -> dict:
     """Run a scenario in the Python loop (with hooks) and summarize it."""
-    from runtime.simulate import simulate
+    from runtime.sim.loop import simulate
 
     ctrl = None if hooks is None else HookedController(sc.controller, sc.h, hooks=hooks)
     t0 = time.perf_counter()

@@ -2,7 +2,7 @@
 
 The bundle is exported once per session (without the ARM figures) and built with
 its own Makefile. The closed loops of its example are compared with the Python
-simulation itself, ``runtime.simulate(Scenario.paper(frame=PATH, ...))``, whose
+simulation itself, ``runtime.sim.loop.simulate(Scenario.paper(frame=PATH, ...))``, whose
 path-frame schemes the example follows operation for operation: the sampled-data
 loop at Ts = dt = 1 ms over the paper's 20 s (every step), and the continuous-time
 loop at dt = 20 us over 2 s (every 1 ms). Both sides run the same generated C with
@@ -26,8 +26,8 @@ import numpy as np
 import pytest
 
 from runtime.export import c_ident, export
-from runtime.scenario import Frame, Mode, Scenario
-from runtime.simulate import simulate
+from runtime.sim.loop import simulate
+from runtime.sim.scenario import Frame, Mode, Scenario
 
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = REPO / "generated"
@@ -93,7 +93,7 @@ def group_errors(ref: np.ndarray, test: np.ndarray) -> dict[str, float]:
 
 
 def simulated(mode: Mode, dt: float, t_final: float):
-    """runtime.simulate on the paper's scenario in the path frame (Ts = dt if sampled)."""
+    """runtime.sim.loop on the paper's scenario in the path frame (Ts = dt if sampled)."""
     integ = dict(mode=mode, Ts=dt if mode is Mode.SAMPLED else None)
     sc = Scenario.paper(frame=Frame.PATH, dt=dt, t_final=t_final).replace(integration=integ)
     res = simulate(sc)
@@ -194,7 +194,7 @@ def _compare_with_simulate(c_text: str, py_rows: np.ndarray, label: str) -> dict
     assert c_stop is None, f"the C example stopped at step {c_stop}"
     errs = group_errors(py_rows, c_rows)
     identical = int(np.all(c_rows == py_rows, axis=1).sum())
-    print(f"\n{label}: host double vs runtime.simulate over {len(c_rows)} rows: "
+    print(f"\n{label}: host double vs runtime.sim.loop over {len(c_rows)} rows: "
           f"max rel error {max(errs.values()):.3g} {errs}; {identical} rows bit-identical")
     assert max(errs.values()) <= TOL, errs
     return errs

@@ -2,7 +2,7 @@
 
 Cross-compiles for Cortex-M7 (double FPU, QEMU mps2-an500) and Cortex-M4F (single
 FPU, mps2-an386) at -O2 and -Os, runs the examples under QEMU with semihosting and
-compares with the host builds (which test_embedded.py holds to runtime.simulate):
+compares with the host builds (which test_embedded.py holds to runtime.sim.loop):
 the double build to 1e-9, the float build to the deviation of the host float build
 from the host double build (the law), or 4 times it (closed loops: two float libms
 differ in the last bit too). Three runs per build: the sampled-data loop for 50

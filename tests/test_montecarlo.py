@@ -16,7 +16,7 @@ from runtime.montecarlo import (
     sample_cases,
     summarize,
 )
-from runtime.rollout import CompiledRollout, RolloutCase
+from runtime.sim.rollout import CompiledRollout, RolloutCase
 
 # Short runs keep the module under a few seconds; 0.5 s covers the transient's peak
 # torques and enough adaptation to make the runs differ.

@@ -1,4 +1,4 @@
-"""Geometry and projection of the reference paths (runtime/paths.py)."""
+"""Geometry and projection of the reference paths (runtime/sim/paths/)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from runtime import paths
+from runtime.sim import paths
 
 WAYPOINTS = [(0.0, 0.0), (5.0, 1.0), (10.0, -1.0), (15.0, 3.0), (20.0, 0.0), (22.0, -4.0)]
 

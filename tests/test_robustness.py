@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from runtime import ControllerParams
-from runtime.hooks import HookedController, Hooks
+from runtime.sim.hooks import HookedController, Hooks
 from runtime.robustness import Ball, Campaign, Group, main, mc_cases, time_to_ball, u1_error
 
 QUICK = Campaign.quick()

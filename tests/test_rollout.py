@@ -10,8 +10,8 @@ import pytest
 
 from runtime import Backend, Controller, ControllerParams
 from runtime.control import artifacts
-from runtime.plant import Plant, RobotParams
-from runtime.rollout import (
+from runtime.sim.plant import Plant, RobotParams
+from runtime.sim.rollout import (
     STATE,
     CompiledRollout,
     CurvatureFamily,
@@ -124,9 +124,9 @@ def test_rollout_equals_serialized_step(runner):
 
 
 def test_simulate_path_frame_matches(runner):
-    """The Python closed loop of runtime.simulate (path frame) on the same case."""
-    simulate = pytest.importorskip("runtime.simulate")
-    from runtime.scenario import Frame, Mode, Scenario
+    """The Python closed loop of runtime.sim.loop (path frame) on the same case."""
+    simulate = pytest.importorskip("runtime.sim.loop")
+    from runtime.sim.scenario import Frame, Mode, Scenario
 
     for mode, scheme, dt, t_final in ((Mode.SAMPLED, Scheme.ZOH, 1e-3, 1.0),
                                       (Mode.CONTINUOUS, Scheme.CONTINUOUS, 1e-4, 0.2)):

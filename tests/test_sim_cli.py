@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 
 from runtime import sim
-from runtime.figures import FIGURES
+from runtime.sim.figures import FIGURES
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_FILES = ["fig2_d.png", "fig3_theta.png", "fig4_beta.png", "fig4b_v1_error.png",

@@ -1,4 +1,4 @@
-"""The simulation's fast scalar geometry (runtime/geometry.py) against runtime.paths."""
+"""The simulation's fast scalar geometry (runtime/sim/geometry.py) against runtime.sim.paths."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from runtime import paths
-from runtime.geometry import JetTable, NonFinitePose, fast_geometry
+from runtime.sim import paths
+from runtime.sim.geometry import JetTable, NonFinitePose, fast_geometry
 
 PATHS = {
     "circle_ccw": paths.Circle(5.0),

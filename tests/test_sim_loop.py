@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from runtime import Controller
-from runtime.plant import Plant, RobotParams
-from runtime.result import RunStatus
-from runtime.scenario import (
+from runtime.sim.loop import frame_agreement, simulate
+from runtime.sim.plant import Plant, RobotParams
+from runtime.sim.result import RunStatus
+from runtime.sim.scenario import (
     Frame,
     Friction,
     InitialState,
@@ -20,7 +21,6 @@ from runtime.scenario import (
     SpeedProfile,
     TorqueDisturbance,
 )
-from runtime.simulate import frame_agreement, simulate
 
 
 def weak_gains_heading_out(frame: Frame) -> Scenario:

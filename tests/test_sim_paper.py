@@ -15,9 +15,9 @@ import math
 import numpy as np
 import pytest
 
-from runtime.result import RunStatus
-from runtime.scenario import Frame, Scenario
-from runtime.simulate import frame_agreement, simulate
+from runtime.sim.loop import frame_agreement, simulate
+from runtime.sim.result import RunStatus
+from runtime.sim.scenario import Frame, Scenario
 
 T = 6.0
 

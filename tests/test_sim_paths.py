@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.result import RunStatus
-from runtime.scenario import PathSpec, load_scenario
-from runtime.simulate import simulate
+from runtime.sim.loop import simulate
+from runtime.sim.result import RunStatus
+from runtime.sim.scenario import PathSpec, load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 

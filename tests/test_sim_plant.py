@@ -1,4 +1,4 @@
-"""The runtime's true robot (runtime/plant.py): parameters and the compiled plant."""
+"""The runtime's true robot (runtime/sim/plant.py): parameters and the compiled plant."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from runtime import Backend
-from runtime.plant import THETA_PLANT, FunctionKernel, Plant, RobotParams
+from runtime.sim.plant import THETA_PLANT, FunctionKernel, Plant, RobotParams
 
 
 def test_theta_plant_order_matches_the_derivation():

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from runtime.control import artifacts
-from runtime.result import BASE_CHANNELS, RunStatus, SimResult
-from runtime.scenario import Scenario
-from runtime.simulate import CHANNELS, simulate
+from runtime.sim.loop import CHANNELS, simulate
+from runtime.sim.result import BASE_CHANNELS, RunStatus, SimResult
+from runtime.sim.scenario import Scenario
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from runtime.control.params import HFunction, LambdaForm
-from runtime.scenario import (
+from runtime.sim.scenario import (
     Frame,
     Friction,
     Integration,

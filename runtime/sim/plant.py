@@ -2,11 +2,11 @@
 
 The plant is derived in ``derive/plant.py`` (see ``docs/plant.md``) and emitted
 as ``generated/nhtrack_plant.c``; this module compiles that file into the same
-build cache as the controller (:func:`runtime.build.ensure_library`) and calls
+build cache as the controller (:func:`runtime.control.build.ensure_library`) and calls
 it through ``casadi.external`` + ``Function.buffer()`` on preallocated arrays.
 
 :class:`RobotParams` is what the *simulator* knows about the robot.  The
-controller never sees it: it only gets :class:`runtime.params.ControllerParams`
+controller never sees it: it only gets :class:`runtime.control.params.ControllerParams`
 (the bounds ``l_min, l_max, r_min, r_max`` and the bound functions).
 """
 
@@ -103,7 +103,7 @@ def plant_library(cache_dir: str | os.PathLike | None = None) -> build.Library:
 
     Raises
     ------
-    runtime.build.BuildError
+    runtime.control.build.BuildError
         No compiler or a failed compilation.
     """
     root = str(build.cache_root(cache_dir).resolve())
@@ -160,12 +160,12 @@ class Plant:
     ----------
     robot : RobotParams
         The true parameters.
-    backend : runtime.controller.Backend
+    backend : runtime.control.controller.Backend
         ``AUTO`` (default): the compiled plant, or the serialized CasADi
         functions after a ``RuntimeWarning`` if it cannot be built; ``COMPILED``
         raises instead; ``CASADI`` uses the serialized functions.
     cache_dir : path, optional
-        Build cache (default that of :mod:`runtime.build`).
+        Build cache (default that of :mod:`runtime.control.build`).
     """
 
     def __init__(self, robot: RobotParams, *, backend: Backend = Backend.AUTO,

@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from runtime.scenario import Frame, Scenario, load_scenario
+from runtime.sim.scenario import Frame, Scenario, load_scenario
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -52,8 +52,8 @@ def _scenario(args) -> Scenario:
 
 def run(args) -> int:
     # Imported here so that `--help` and scenario errors do not load casadi/matplotlib.
-    from runtime import figures
-    from runtime.simulate import simulate
+    from runtime.sim import figures
+    from runtime.sim.loop import simulate
 
     start = time.perf_counter()
     try:

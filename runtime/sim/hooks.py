@@ -1,14 +1,14 @@
 """Measurement noise and actuator saturation around the compiled law, for the Python loop.
 
-:class:`HookedController` is a :class:`runtime.controller.Controller` whose kernels
+:class:`HookedController` is a :class:`runtime.control.controller.Controller` whose kernels
 add Gaussian noise to the measured ``(s, d, theta, beta, v1, v2)`` the law reads
 and clip the torques the plant receives; pass it to
-:func:`runtime.simulate.simulate` as ``controller=`` (the loop binds the plant to
+:func:`runtime.sim.loop.simulate` as ``controller=`` (the loop binds the plant to
 the kernel's torque array, so the plant gets the clipped torques).  The law, its
 parameters and its domain guard are unchanged, and the plant's state is never
 touched: the loop records the true state.
 
->>> from runtime.hooks import Hooks, HookedController
+>>> from runtime.sim.hooks import Hooks, HookedController
 >>> ctrl = HookedController(sc.controller, hooks=Hooks(torque_limit=10.0))  # doctest: +SKIP
 >>> simulate(sc, controller=ctrl)                                           # doctest: +SKIP
 """
@@ -111,7 +111,7 @@ class _HookedKernel(Kernel):
 class HookedController(Controller):
     """A :class:`Controller` whose kernels apply :class:`Hooks` (noise, saturation).
 
-    Pass it to :func:`runtime.simulate.simulate` as ``controller=``; the law, its
+    Pass it to :func:`runtime.sim.loop.simulate` as ``controller=``; the law, its
     parameters and its guard are unchanged.  :attr:`kernels` holds every kernel
     made, the loop's last (with its call and saturation counts).
     """

@@ -1,11 +1,11 @@
 """Fast scalar path geometry for the simulation loops.
 
-:meth:`runtime.paths.Path.project` and :meth:`~runtime.paths.Path.curvature`
+:meth:`runtime.sim.paths.Path.project` and :meth:`~runtime.sim.paths.Path.curvature`
 are exact but go through numpy, ~30-300 us per scalar call; a closed loop calls
 them at every RK4 stage.  :func:`fast_geometry` gives the same quantities with
 plain Python floats:
 
-* :class:`~runtime.paths.Circle`, :class:`~runtime.paths.StraightLine`: closed
+* :class:`~runtime.sim.paths.Circle`, :class:`~runtime.sim.paths.StraightLine`: closed
   form (exact; ~0.5 us).
 * any other path: a :class:`JetTable`, filled lazily chunk by chunk with one
   vectorized call of the exact geometry per chunk, evaluated by Taylor series
@@ -17,7 +17,7 @@ plain Python floats:
   ``delta^4 / 24``, ``delta^3 / 6``, ``delta^2 / 2`` times ``curv''''`` and
   ``curv'''`` one of ``|delta| curv''''`` (<= 5e-4 curv''''; it also smooths the
   jumps of ``curv'''`` at the knots of a waypoint spline over half a node).
-  The curvature of :class:`~runtime.paths.SinusoidalCurvature` is evaluated in
+  The curvature of :class:`~runtime.sim.paths.SinusoidalCurvature` is evaluated in
   closed form instead (exact).
 
 The projection is Newton's method on the tangent condition, warm-started at the
@@ -33,7 +33,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from runtime import paths
+from runtime.sim import paths
 
 _TWO_PI = 2.0 * math.pi
 #: Node spacing [m] of the jet tables and nodes per lazily filled chunk.

@@ -17,8 +17,8 @@ import matplotlib.animation as animation  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from runtime import paths  # noqa: E402
-from runtime.result import SimResult  # noqa: E402
+from runtime.sim import paths  # noqa: E402
+from runtime.sim.result import SimResult  # noqa: E402
 
 #: File names of the figures, keyed by what they show.
 FIGURES = {

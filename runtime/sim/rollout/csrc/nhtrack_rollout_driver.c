@@ -1,8 +1,8 @@
 /* Fixed-step closed-loop rollout: a C loop around the generated RK4 step.
  *
  * Hand-written; compiled together with generated/nhtrack_rollout.c by
- * runtime/rollout.py (through runtime/build.py's cache).  One call runs a whole
- * trajectory: no allocation per step, the state of step k+1 is written by the
+ * runtime/sim/rollout/ (through runtime/control/build.py's cache).  One call runs a
+ * whole trajectory: no allocation per step, the state of step k+1 is written by the
  * step function straight into row k+1 of the caller's trajectory array, and
  * the loop stops at the first step whose start lies outside the controller's
  * domain (a failed margin) or whose result is not finite.
@@ -30,7 +30,7 @@
 #include "nhtrack_rollout.h"
 
 #define NHT_EXPORT __attribute__((visibility("default")))
-/* Status codes shared with runtime/errors.py (Status, DOMAIN_STATUS_BASE). */
+/* Status codes shared with runtime/control/errors.py (Status, DOMAIN_STATUS_BASE). */
 #define NHT_NONFINITE 3
 #define NHT_DOMAIN_BASE 16
 #define NHT_MAX_WORK 4096

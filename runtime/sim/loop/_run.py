@@ -1,0 +1,163 @@
+"""The entry point :func:`simulate` and the run object that joins the two loops."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import tqdm
+
+from runtime.control import artifacts, errors
+from runtime.control.controller import Backend, Controller
+from runtime.sim import paths
+from runtime.sim.geometry import NonFinitePose, fast_geometry
+from runtime.sim.loop._common import (
+    END_MARGIN,
+    Disturbance,
+    _Recorder,
+    _Stop,
+    uncertainty,
+    world_pose,
+)
+from runtime.sim.loop._continuous import _Continuous
+from runtime.sim.loop._diagnostics import stiffness
+from runtime.sim.loop._sampled import _Sampled
+from runtime.sim.plant import Plant
+from runtime.sim.result import RunStatus, SimResult
+from runtime.sim.scenario import Frame, Mode, Scenario
+
+
+def simulate(scenario: Scenario, *, progress: bool = False, disturbance: Disturbance | None = None,
+             controller: Controller | None = None, plant: Plant | None = None,
+             backend: Backend = Backend.AUTO, cache_dir=None) -> SimResult:
+    """Run a scenario and return its :class:`~runtime.sim.result.SimResult`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        What to run (path, speed, initial state, robot, controller, integration).
+    progress : bool
+        Show a tqdm progress bar.
+    disturbance : callable, optional
+        Extra generalized forces ``f(t, beta, v1, v2) -> (f1, f2)`` added to the
+        scenario's disturbance and friction (only the steering angle and the
+        velocities: they are the same in both frames).
+    controller, plant : optional
+        Prebuilt objects (default: built from the scenario).  The controller sees
+        only ``scenario.controller``; the plant only ``scenario.robot``.
+    backend : Backend
+        For the objects built here (``AUTO``: compiled, else CasADi with a warning).
+    cache_dir : path, optional
+        Build cache.
+
+    Returns
+    -------
+    SimResult
+        Never raises for a state that leaves the domain: the run stops and
+        ``result.status`` / ``result.reason`` say why.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario={scenario!r}: must be a Scenario")
+    if controller is None:
+        controller = Controller(scenario.controller, scenario.h, backend=backend,
+                                cache_dir=cache_dir)
+    elif controller.params != scenario.controller or controller.h != scenario.h:
+        raise ValueError("controller: its params/h differ from the scenario's")
+    if plant is None:
+        plant = Plant(scenario.robot, backend=backend, cache_dir=cache_dir)
+    elif plant.robot != scenario.robot:
+        raise ValueError("plant: its robot differs from the scenario's")
+    loop = _Loop(scenario, controller, plant, uncertainty(scenario, disturbance))
+    return loop.run(progress)
+
+
+class _Loop(_Continuous, _Sampled):
+    """Kernels, memoryviews and closures of one run."""
+
+    def __init__(self, sc: Scenario, controller: Controller, plant: Plant,
+                 gen: Disturbance | None):
+        self.sc, self.controller, self.plant, self.gen = sc, controller, plant, gen
+        self.path = sc.path.path
+        self.kernel = controller.kernel()
+        world = sc.integration.frame is Frame.WORLD
+        self.pk = plant.kernel("plant_world" if world else "plant_path",
+                               bind={"tau": self.kernel.tau})
+        (self.bl, self.bu), (self.cl, self.cu) = sc.controller.estimate_bounds
+        self.geometry = fast_geometry(self.path)
+        self.project = self.geometry.project
+        self.const_curv = self.geometry.constant
+        self.ext = {"tau1": [math.inf, -math.inf], "tau2": [math.inf, -math.inf],
+                    "bhat": [math.inf, -math.inf], "chat": [math.inf, -math.inf]}
+        L = self.path.length
+        self.s_end = L - END_MARGIN if (math.isfinite(L) and not self.path.closed) else math.inf
+
+    # -- shared pieces ------------------------------------------------------------
+
+    def _initial(self) -> tuple[list[float], float]:
+        """World or path state vector (8) and the initial ``s`` (warm start)."""
+        sc, init = self.sc, self.sc.initial
+        if init.q is not None:
+            s, d, th, beta = init.q
+            x, y, psi = (float(a) for a in world_pose(self.path, s, d, th))
+        else:
+            x, y, psi = init.pose
+            beta = init.beta
+            s, d, th = self.project(x, y, psi, None)
+        v1, v2 = init.v
+        if sc.integration.frame is Frame.WORLD:
+            return [x, y, psi, beta, v1, v2, sc.bhat0, sc.chat0], s
+        return [s, d, th, beta, v1, v2, sc.bhat0, sc.chat0], s
+
+    def _error(self) -> _Stop:
+        err = self.kernel.error()
+        status = (RunStatus.NONFINITE if isinstance(err, errors.NonFiniteOutputError)
+                  else RunStatus.DOMAIN_ERROR)
+        return _Stop(status, f"{type(err).__name__}: {err}")
+
+    # -- run ----------------------------------------------------------------------
+
+    def run(self, progress: bool) -> SimResult:
+        sc = self.sc
+        integ = sc.integration
+        n_steps = integ.steps
+        every = integ.record_every
+        rec = _Recorder(n_steps // every + 2)
+        bar = tqdm.tqdm(total=n_steps, unit="step", unit_scale=True, disable=not progress,
+                        mininterval=0.5, desc=sc.name, leave=False)
+        status, reason = RunStatus.COMPLETED, ""
+        t0 = time.perf_counter()
+        self._done = 0
+        loop = self._continuous if integ.mode is Mode.CONTINUOUS else self._sampled
+        try:
+            for _ in loop(rec, bar):  # the generator yields at each recorded sample
+                pass
+        except _Stop as stop:
+            status, reason = stop.status, stop.reason
+        except paths.PathProjectionError as exc:
+            status, reason = RunStatus.PROJECTION_ERROR, f"PathProjectionError: {exc}"
+        except NonFinitePose as exc:
+            status, reason = RunStatus.NONFINITE, f"the state is not finite: {exc}"
+        except KeyboardInterrupt:
+            status, reason = RunStatus.INTERRUPTED, "KeyboardInterrupt"
+        finally:
+            bar.close()
+        wall = time.perf_counter() - t0
+        done = self._done
+        t, channels = rec.channels()
+        if integ.frame is Frame.PATH and len(t):
+            x, y, psi = world_pose(self.path, channels["s"], channels["d"], channels["theta"])
+            channels["x"], channels["y"], channels["psi"] = x, y, psi
+        meta = {
+            "scenario": sc.to_dict(),
+            "dt": integ.dt, "Ts": integ.Ts, "mode": integ.mode.value,
+            "frame": integ.frame.value, "steps": done, "t_end": done * integ.dt,
+            "wall_time_s": wall, "steps_per_s": done / wall if wall > 0 else math.nan,
+            "controller_backend": self.controller.backend.value,
+            "plant_backend": self.plant.backend.value,
+            "estimate_bounds": [list(b) for b in sc.controller.estimate_bounds],
+            "extrema": {k: v for k, v in self.ext.items() if v[0] <= v[1]},
+            "generated": artifacts.layout().stamp,
+        }
+        result = SimResult(t, channels, status, reason, meta)
+        meta["stiffness"] = stiffness(result, sc)
+        return result
