@@ -40,7 +40,7 @@ bench: $(STAMP)
 	$(PY) -m bench --out out/bench
 
 robustness: $(STAMP)
-	$(PY) -m runtime.robustness --out out/robustness
+	$(PY) -m runtime.studies.robustness --out out/robustness
 
 # The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from runtime.montecarlo import (
+from runtime.sim.rollout import CompiledRollout, RolloutCase
+from runtime.studies.montecarlo import (
     RunSummary,
     Sampling,
     main,
@@ -16,7 +17,6 @@ from runtime.montecarlo import (
     sample_cases,
     summarize,
 )
-from runtime.sim.rollout import CompiledRollout, RolloutCase
 
 # Short runs keep the module under a few seconds; 0.5 s covers the transient's peak
 # torques and enough adaptation to make the runs differ.

@@ -10,7 +10,7 @@ import pytest
 
 from runtime import ControllerParams
 from runtime.sim.hooks import HookedController, Hooks
-from runtime.robustness import Ball, Campaign, Group, main, mc_cases, time_to_ball, u1_error
+from runtime.studies.robustness import Ball, Campaign, Group, main, mc_cases, time_to_ball, u1_error
 
 QUICK = Campaign.quick()
 RUN_FIELDS = ("index", "group", "path", "l", "r", "m", "I", "q0", "v0", "est0", "chi0",

@@ -1,7 +1,7 @@
-"""Figures and ``summary.md`` of the robustness campaign (:mod:`runtime.robustness`).
+"""Figures and ``summary.md`` of the robustness campaign (:mod:`runtime.studies.robustness`).
 
 Everything here reads the campaign's report (the JSON-able dict of
-:func:`runtime.robustness.run_campaign`) plus the time series the report leaves
+:func:`runtime.studies.robustness.run_campaign`) plus the time series the report leaves
 out (sweep traces, the long run's trace); nothing is computed that the report
 does not hold.
 """

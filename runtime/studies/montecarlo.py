@@ -1,6 +1,6 @@
 """Monte Carlo over the compiled rollout: many sampled cases, per-run summaries.
 
->>> from runtime.montecarlo import sample_cases, run_batch
+>>> from runtime.studies.montecarlo import sample_cases, run_batch
 >>> batch = run_batch(sample_cases(100, seed=1))        # doctest: +SKIP
 >>> batch.table()["final_abs_d"].max()                  # doctest: +SKIP
 
@@ -14,7 +14,7 @@ each worker compiles the rollout into its own build cache on first use (it
 needs a C compiler) and returns the summaries.  No server is started for a
 local run.
 
-``python -m runtime.montecarlo --runs 1000 --out out/montecarlo`` writes
+``python -m runtime.studies.montecarlo --runs 1000 --out out/montecarlo`` writes
 ``summaries.csv`` (one row per run) and ``summary.json`` (settings and
 aggregates) and prints the aggregates.
 """
@@ -348,7 +348,7 @@ def _write(out: Path, batch: BatchResult, settings: dict) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m runtime.montecarlo",
+        prog="python -m runtime.studies.montecarlo",
         description="Monte Carlo of the paper's scenario over sampled true robots "
                     "(compiled rollout); local cores by default, a Dask cluster with "
                     "--scheduler.")

@@ -1,0 +1,12 @@
+"""Studies: campaigns that run the simulator many times and report on it.
+
+- :mod:`.montecarlo` -- many sampled cases through the compiled rollout, per-run
+  summaries, local threads or a Dask cluster (``python -m runtime.studies.montecarlo``);
+- :mod:`.robustness` -- the robustness campaign of ``make robustness`` and its
+  report (``python -m runtime.studies.robustness``).
+
+The comparison with peer controllers and the sampled-data study belong here too.
+May import :mod:`runtime.sim` and :mod:`runtime.control`; nothing imports this
+package but the tests and benchmarks (``tests/test_layout.py``).  Each study is its
+own entry point, so this file imports none of them.
+"""
