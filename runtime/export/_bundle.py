@@ -32,7 +32,7 @@ from pathlib import Path
 import generated
 
 GENERATED_DIR = Path(generated.__file__).resolve().parent
-EMBEDDED_DIR = Path(__file__).resolve().parents[1] / "embedded"
+EMBEDDED_DIR = Path(__file__).resolve().parents[2] / "embedded"
 
 #: Files copied from embedded/ (relative paths are kept).
 EMBEDDED_FILES = (
@@ -223,6 +223,3 @@ def main(argv: list[str] | None = None) -> int:
     print(f"export: wrote {dest}/")
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())
