@@ -17,8 +17,8 @@ subpackage per job, imports one way (``studies -> sim -> control -> generated``;
 ...                     ref=(3, 0), path=(0.2, 0, 0, 0))
 >>> out.tau  # doctest: +SKIP
 
-The flat module paths of before (``runtime.simulate``, ``runtime.params``, ...)
-still import, with a DeprecationWarning naming the new module (:mod:`runtime._moved`).
+The flat module paths from before the subpackages still import, with a
+DeprecationWarning naming the new module (the map is :data:`runtime._moved.MOVED`).
 """
 
 from runtime import _moved
