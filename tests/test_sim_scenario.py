@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from runtime.params import HFunction, LambdaForm
-from runtime.scenario import (
+from runtime.control.params import HFunction, LambdaForm
+from runtime.sim.scenario import (
     Frame,
     Friction,
     Integration,
