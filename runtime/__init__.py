@@ -54,7 +54,8 @@ __all__ = [
     "Backend", "BatchOutput", "ControlOutput", "Controller", "ControllerError",
     "ControllerParams", "CurvatureError", "DomainError", "EstimateOutOfBoundsError",
     "HFunction", "HeadingError", "Kernel", "LambdaForm", "LawVariant", "MarginError",
-    "NonFiniteInputError", "NonFiniteOutputError", "OutsideTubeError", "SamplePeriodError", "SpeedReferenceError",
+    "NonFiniteInputError", "NonFiniteOutputError", "OutsideTubeError", "SamplePeriodError",
+    "SpeedReferenceError",
     "Status", "SteeringError", "random_inputs",
 ]
 

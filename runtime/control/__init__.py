@@ -50,7 +50,8 @@ __all__ = [
     "Backend", "BatchOutput", "ControlOutput", "Controller", "ControllerError",
     "ControllerParams", "CurvatureError", "DomainError", "EstimateOutOfBoundsError",
     "HFunction", "HeadingError", "Kernel", "LambdaForm", "LawVariant", "MarginError",
-    "NonFiniteInputError", "NonFiniteOutputError", "OutsideTubeError", "SamplePeriodError", "SpeedReferenceError",
+    "NonFiniteInputError", "NonFiniteOutputError", "OutsideTubeError", "SamplePeriodError",
+    "SpeedReferenceError",
     "Status", "SteeringError", "artifacts", "build", "default_threads", "errors",
     "load_compiled", "params", "random_inputs",
 ]
