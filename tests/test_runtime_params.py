@@ -41,6 +41,12 @@ BAD_VALUES = [
     ("Kp", ((1.0, math.nan), (math.nan, 1.0)), r"^Kp=.*: entries must be finite$"),
     ("Kp", "diag", r"^Kp='diag': must be a 2x2 matrix"),
     ("lambda_form", "paper", r"^lambda_form='paper': must be one of"),
+    ("k2", "1", r"^k2='1': must be a real number$"),
+    *[(f, -0.5, rf"^{f}=-0.5: must be >= 0$") for f in ("kappa_ts", "k_b")],
+    *[(f, 0.0, rf"^{f}=0.0: must be > 0$") for f in ("m_min", "Is_min", "tau_plausible")],
+    ("m_min", 50.0, r"^m_min=50.0: must be <= m_max="),
+    ("tau_max", (1.0, 0.0), r"^tau_max=\(1.0, 0.0\): must be two limits"),
+    ("tau_max", "10", r"^tau_max='10': must be two limits"),
 ]
 
 
@@ -59,7 +65,16 @@ def test_required_fields_have_no_default():
     defaults = {f.name for f in dataclasses.fields(ControllerParams)
                 if f.default is not dataclasses.MISSING}
     # The paper is silent on the Lambda variant and on the bound parameters only.
-    assert defaults == {"lambda_form", *artifacts.layout().bound_param_defaults}
+    # The Step 4 variants' run-time parameters default to the paper's law.
+    assert defaults == {"lambda_form", *artifacts.layout().bound_param_defaults,
+                        "kappa_ts", "m_min", "Is_min", "k_b", "tau_max", "tau_plausible"}
+
+
+def test_every_bad_field_is_reported_at_once():
+    with pytest.raises(ValueError) as info:
+        dataclasses.replace(PAPER, k2="1", k3=-1.0, delta2=math.nan, Kp=(1.0, 2.0))
+    parts = str(info.value).split("; ")
+    assert [p.split("=")[0] for p in parts] == ["k2", "k3", "delta2", "Kp"], parts
 
 
 def test_paper_preset_is_section_v():

@@ -61,6 +61,8 @@ _BOUND_DEFAULTS = artifacts.layout().bound_param_defaults
 def _real(name: str, value, allow_inf: bool = False) -> float:
     if isinstance(value, bool):
         raise ValueError(f"{name}={value!r}: must be a real number, not a bool")
+    if isinstance(value, (str, bytes)):  # float('1') would accept a quoted number silently
+        raise ValueError(f"{name}={value!r}: must be a real number")
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -72,6 +74,20 @@ def _real(name: str, value, allow_inf: bool = False) -> float:
 
 #: Fields that may be +inf (no limit).
 _MAY_BE_INF = ("tau_plausible",)
+
+
+def _tau_limits(value) -> tuple[float, float]:
+    """``tau_max`` as two limits, each > 0 or +inf."""
+    message = f"tau_max={value!r}: must be two limits (tau1, tau2), each > 0 or +inf"
+    if isinstance(value, (str, bytes)):
+        raise ValueError(message)
+    try:
+        limits = tuple(_real(f"tau_max[{i}]", x, allow_inf=True) for i, x in enumerate(value))
+    except TypeError:
+        raise ValueError(message) from None
+    if len(limits) != 2 or not all(x > 0 for x in limits):
+        raise ValueError(message)
+    return limits
 
 
 def _kp_matrix(value) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -181,54 +197,73 @@ class ControllerParams:
     tau_plausible: float = 1e6
 
     def __post_init__(self) -> None:
+        # Every field is checked and every problem reported in one ValueError (joined
+        # by "; "); the relations between fields only once the fields themselves are valid.
+        problems: list[str] = []
+
+        def check(fn, *args):
+            try:
+                return fn(*args)
+            except ValueError as exc:
+                problems.append(str(exc))
+                return None
+
         positive = ("k2", "k3", "k4", "gamma1", "gamma2", "delta1", "delta2", "l_min", "l_max",
                     "r_min", "r_max", "R", "eps_v", "m_max", "m_min", "Is_min", "tau_plausible")
         nonnegative = ("I_max", "Is_max", "g_slope_max", "kappa_ts", "k_b")
         for f in dataclasses.fields(self):
             if f.name in ("Kp", "lambda_form", "tau_max"):
                 continue
-            object.__setattr__(self, f.name, _real(f.name, getattr(self, f.name),
-                                                   allow_inf=f.name in _MAY_BE_INF))
-        try:
-            limits = tuple(_real(f"tau_max[{i}]", x, allow_inf=True)
-                           for i, x in enumerate(self.tau_max))
-        except TypeError:
-            raise ValueError(f"tau_max={self.tau_max!r}: must be two limits (tau1, tau2), "
-                             "each > 0 or +inf") from None
-        if len(limits) != 2 or not all(x > 0 for x in limits):
-            raise ValueError(f"tau_max={self.tau_max!r}: must be two limits (tau1, tau2), "
-                             "each > 0 or +inf")
-        object.__setattr__(self, "tau_max", limits)
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}={getattr(self, name)!r}: must be > 0")
-        for name in nonnegative:
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name}={getattr(self, name)!r}: must be >= 0")
+            x = check(_real, f.name, getattr(self, f.name), f.name in _MAY_BE_INF)
+            if x is None:
+                continue
+            object.__setattr__(self, f.name, x)
+            if f.name in positive and not x > 0:
+                problems.append(f"{f.name}={x!r}: must be > 0")
+            elif f.name in nonnegative and not x >= 0:
+                problems.append(f"{f.name}={x!r}: must be >= 0")
+        limits = check(_tau_limits, self.tau_max)
+        if limits is not None:
+            object.__setattr__(self, "tau_max", limits)
+        kp = check(_kp_matrix, self.Kp)
+        if kp is not None:
+            object.__setattr__(self, "Kp", kp)
+        if not isinstance(self.lambda_form, LambdaForm):
+            problems.append(f"lambda_form={self.lambda_form!r}: must be one of "
+                            f"{[str(m) for m in LambdaForm]}")
+        if not problems:
+            self._check_relations(problems)
+        if problems:
+            raise ValueError("; ".join(problems))
+
+    def _check_relations(self, problems: list[str]) -> None:
+        """Checks between fields (each field is already a valid number)."""
+        intervals_ok = True
         if not self.l_min < self.l_max:
-            raise ValueError(f"l_max={self.l_max!r}: must be > l_min={self.l_min!r}")
+            problems.append(f"l_max={self.l_max!r}: must be > l_min={self.l_min!r}")
+            intervals_ok = False
         if not self.r_min < self.r_max:
-            raise ValueError(f"r_max={self.r_max!r}: must be > r_min={self.r_min!r}")
+            problems.append(f"r_max={self.r_max!r}: must be > r_min={self.r_min!r}")
+            intervals_ok = False
         if not self.m_min <= self.m_max:
-            raise ValueError(f"m_min={self.m_min!r}: must be <= m_max={self.m_max!r}")
+            problems.append(f"m_min={self.m_min!r}: must be <= m_max={self.m_max!r}")
         if self.Is_max > 0 and not self.Is_min <= self.Is_max:
-            raise ValueError(f"Is_min={self.Is_min!r}: must be <= Is_max={self.Is_max!r}")
+            problems.append(f"Is_min={self.Is_min!r}: must be <= Is_max={self.Is_max!r}")
+        if not intervals_ok:
+            return
         b_l, b_u = 1 / self.l_max, 1 / self.l_min
         c_l, c_u = 1 / self.r_max, 1 / self.r_min
         for name, bound in (("l_min", b_u), ("r_min", c_u)):
             if not math.isfinite(bound):  # a subnormal passes > 0
-                raise ValueError(f"{name}={getattr(self, name)!r}: too small, 1/{name} (the "
-                                 "upper bound of the estimate) must be finite")
+                problems.append(f"{name}={getattr(self, name)!r}: too small, 1/{name} (the "
+                                "upper bound of the estimate) must be finite")
+                return
         if not b_l < self.b0 < b_u:
-            raise ValueError(f"b0={self.b0!r}: must be in (1/l_max, 1/l_min) = "
-                             f"({b_l:.6g}, {b_u:.6g})")
+            problems.append(f"b0={self.b0!r}: must be in (1/l_max, 1/l_min) = "
+                            f"({b_l:.6g}, {b_u:.6g})")
         if not c_l < self.c0 < c_u:
-            raise ValueError(f"c0={self.c0!r}: must be in (1/r_max, 1/r_min) = "
-                             f"({c_l:.6g}, {c_u:.6g})")
-        object.__setattr__(self, "Kp", _kp_matrix(self.Kp))
-        if not isinstance(self.lambda_form, LambdaForm):
-            raise ValueError(f"lambda_form={self.lambda_form!r}: must be one of "
-                             f"{[str(m) for m in LambdaForm]}")
+            problems.append(f"c0={self.c0!r}: must be in (1/r_max, 1/r_min) = "
+                            f"({c_l:.6g}, {c_u:.6g})")
 
     @classmethod
     def paper(cls) -> ControllerParams:
