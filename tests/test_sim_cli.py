@@ -67,10 +67,13 @@ def test_stopped_run_exits_1_and_still_writes(tmp_path, capsys):
     assert "stopped early" in capsys.readouterr().err
 
 
-def test_coarse_step_warns(tmp_path, capsys):
+def test_coarse_step_is_reported_unresolved(tmp_path, capsys):
     assert sim.main(["paper", "--out", str(tmp_path), "--t-final", "3", "--dt", "1e-3",
-                     "--no-progress"]) == 0
-    assert "does not resolve the robust term's boundary layer" in capsys.readouterr().err
+                     "--no-progress"]) == 3
+    assert "unresolved: dt = 0.001 s does not resolve the robust term" in capsys.readouterr().err
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "completed" and s["resolved"] is False
+    assert 1e-5 < s["stiffness"]["step_limit"] < 1e-4
 
 
 # `python -m runtime.sim` with SymPy and derive/ unimportable: the simulation is runtime only.

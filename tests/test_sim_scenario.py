@@ -135,7 +135,7 @@ BAD = {
     "chat outside": ({"initial.chat": 1.0}, ["initial.chat", "[1.66667, 5]"]),
     "robot preset": ({"robot.preset": "big"}, ["robot.preset", "'paper'"]),
     "robot unknown": ({"robot.mass": 1.0}, ["robot.mass", "allowed", "m", "I_s"]),
-    "robot mass": ({"robot.m": -1.0}, ["robot", "m=", "> 0"]),
+    "robot mass": ({"robot.m": -1.0}, ["robot.m = -1.0", "> 0"]),
     "robot l missing": ({"robot": {"m": 1.0, "I": 1.0, "r": 0.4}}, ["robot.l", "required"]),
     "robot slope": ({"robot.slope": 2.0}, ["robot", "slope", "(-pi/2, pi/2)"]),
     "controller preset": ({"controller.preset": "fast"}, ["controller.preset", "'paper'"]),

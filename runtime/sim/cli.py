@@ -1,11 +1,18 @@
-"""Command line: ``python -m runtime.sim paper --out out/paper`` or ``... run FILE.toml``.
+"""Command line of the simulator: ``python -m runtime.sim`` (or ``nhtrack-sim``).
 
-Writes to ``--out``: the figures (``fig2_d.png`` ... ``fig7_xy.png``, ``torques.png``),
-``summary.json`` (final errors, estimate ranges, torque peaks, timing),
-``result.npz`` (every time series; ``--csv`` adds ``result.csv``) and, with
-``--animate``, ``animation.gif``.  Exit status 0 when the run completed, 1 when
-it stopped early (domain error, ...; the outputs are still written), 2 for a bad
-scenario file or option.
+  python -m runtime.sim paper                        Section V of the paper -> out/paper/
+  python -m runtime.sim run scenarios/sinusoidal.toml   a scenario file -> out/sinusoidal/
+
+Writes to the output folder (default out/<scenario name>/): the figures, summary.json
+(status, final errors, estimate ranges, torque peaks, step resolution, timing),
+result.npz (every time series; --csv adds result.csv) and, with --animate,
+animation.gif.
+
+Exit status: 0 the run completed with a step that resolves it; 1 it stopped early
+(left the domain, ...; the outputs are still written); 2 a mistake in the scenario
+file or an option (one line per problem, nothing written); 3 it completed, but the
+integration step does not resolve the robust term (continuous mode: the torques are
+a numerical artefact; summary.json says which step would).
 """
 
 from __future__ import annotations
@@ -16,14 +23,26 @@ import sys
 import time
 from pathlib import Path
 
-from runtime.sim.scenario import Frame, Scenario, load_scenario
+from runtime._version import __version__
+from runtime.sim.scenario import Frame, Mode, Scenario, load_scenario
+
+EXIT_OK, EXIT_STOPPED, EXIT_INPUT, EXIT_UNRESOLVED = 0, 1, 2, 3
+FORMATS = ("png", "pdf", "svg")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="nhtrack-sim", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="command", required=True)
+    doc = __doc__.split("\n\n")
+    p = argparse.ArgumentParser(prog="nhtrack-sim", description="\n\n".join(doc[:3]),
+                                epilog=doc[3], formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--version", action="version", version=f"nhtrack {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="{paper,run}")
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--out", type=Path, required=True, help="output directory")
+    common.add_argument("--out", type=Path,
+                        help="output folder (default: out/<scenario name>/; created, never "
+                             "a file)")
+    common.add_argument("--format", choices=FORMATS, default="png",
+                        help="figure file format (default png)")
+    common.add_argument("--dpi", type=int, default=150, help="figure resolution (default 150)")
     common.add_argument("--animate", action="store_true", help="also write animation.gif")
     common.add_argument("--csv", action="store_true", help="also write result.csv")
     common.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -31,8 +50,11 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--t-final", type=float, help="override integration.t_final [s]")
     common.add_argument("--frame", choices=[f.value for f in Frame],
                         help="override integration.frame")
-    sub.add_parser("paper", parents=[common], help="Section V of the paper")
-    run = sub.add_parser("run", parents=[common], help="a scenario TOML file")
+    sub.add_parser("paper", parents=[common], help="Section V of the paper",
+                   description="Section V of the paper: circle R = 5 m at 3 m/s, 20 s.")
+    run = sub.add_parser("run", parents=[common], help="a scenario TOML file",
+                         description="Run a scenario TOML file (see scenarios/*.toml and "
+                                     "docs/simulation.md).")
     run.add_argument("scenario", type=Path, help="scenario file (see scenarios/*.toml)")
     return p
 
@@ -50,59 +72,103 @@ def _scenario(args) -> Scenario:
     return sc.replace(integration=changes) if changes else sc
 
 
+def _fail(message: str) -> int:
+    for line in str(message).splitlines() or [""]:
+        print(f"nhtrack-sim: {line}", file=sys.stderr)
+    return EXIT_INPUT
+
+
+def _out_dir(args, sc: Scenario) -> Path:
+    out = Path("out") / sc.name if args.out is None else args.out
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: is a file, not a folder; give a folder (it is "
+                         "created if missing)")
+    for parent in out.parents:
+        if parent.exists() and not parent.is_dir():
+            raise ValueError(f"--out {out}: {parent} is a file, not a folder")
+    return out
+
+
 def run(args) -> int:
+    start = time.perf_counter()
+    try:
+        if args.dpi <= 0:
+            raise ValueError(f"--dpi {args.dpi}: must be > 0")
+        sc = _scenario(args)
+        out = _out_dir(args, sc)
+    except (ValueError, OSError) as exc:
+        return _fail(str(exc))
     # Imported here so that `--help` and scenario errors do not load casadi/matplotlib.
     from runtime.sim import figures
     from runtime.sim.loop import simulate
 
-    start = time.perf_counter()
     try:
-        sc = _scenario(args)
-    except (ValueError, OSError) as exc:
-        print(f"nhtrack-sim: {exc}", file=sys.stderr)
-        return 2
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return _fail(f"--out {out}: cannot create the folder ({exc.strerror})")
     result = simulate(sc, progress=not args.no_progress)
     sim_wall = time.perf_counter() - start
     result.save(out / "result.npz")
     if args.csv:
         result.save(out / "result.csv")
-    files = figures.paper_figures(result, sc.path.path, out) if len(result) > 1 else {}
+    files = figures.write_figures(result, sc.path.path, out, fmt=args.format, dpi=args.dpi)
     if args.animate and len(result) > 1:
         files["animation"] = figures.animate(result, sc.path.path, out / "animation.gif")
     summary = result.summary()
-    summary["stiffness"] = result.metadata.get("stiffness", {})
     summary["files"] = sorted(p.name for p in files.values())
     summary["simulation_wall_time_s"] = sim_wall
     summary["wall_time_total_s"] = time.perf_counter() - start
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    _report(sc, result, summary, out)
 
-    fin = summary["final"]
-    print(f"{sc.name}: {result.status.value} at t = {summary['t_final']:.6g} s, "
-          f"{summary['steps']} RK4 steps of {sc.integration.dt:g} s "
-          f"({summary['steps_per_s']:.3g} steps/s)")
-    print(f"  final d = {fin['d']:.3e} m, theta = {fin['theta']:.3e} rad, "
-          f"beta = {fin['beta']:.4g} rad, v1 - v1* = {fin['v1_error']:.3e} m/s")
-    print(f"  bhat in [{summary['bhat']['min']:.4g}, {summary['bhat']['max']:.4g}], "
-          f"chat in [{summary['chat']['min']:.4g}, {summary['chat']['max']:.4g}], "
-          f"|tau| max = [{summary['tau_max_abs'][0]:.4g}, {summary['tau_max_abs'][1]:.4g}] N m")
-    print(f"  wrote {out}/ ({', '.join(summary['files'] + ['summary.json', 'result.npz'])}) "
-          f"in {summary['wall_time_total_s']:.1f} s")
-    stiff = summary["stiffness"]
-    if stiff and not stiff.get("resolved", True):
-        step, limit = (("Ts", stiff["zoh_Ts_limit"]) if "zoh_Ts_limit" in stiff
-                       else ("dt", stiff["rk4_dt_limit"]))
-        value = sc.integration.Ts if step == "Ts" else sc.integration.dt
-        print(f"nhtrack-sim: warning: {step} = {value:g} s does not resolve the robust term's "
-              f"boundary layer (rate ~{stiff['rate_estimate']:.3g} 1/s over the second half of "
-              f"the run, needs {step} < {limit:.2g} s): the torques chatter; see "
-              "docs/simulation.md",
-              file=sys.stderr)
     if not result.ok:
         print(f"nhtrack-sim: the run stopped early: {result.reason}", file=sys.stderr)
-        return 1
-    return 0
+        return EXIT_STOPPED
+    stiff = summary["stiffness"]
+    if stiff.get("resolved") is False:
+        step, limit = stiff["step"], stiff["step_limit"]
+        value = stiff["step_value"]
+        if sc.integration.mode is Mode.SAMPLED:
+            # The held torque chatters on the robot itself: a property of the loop, not of
+            # the integration.
+            print(f"nhtrack-sim: warning: Ts = {value:g} s is above the robust term's "
+                  f"limit Ts < {limit:.2g} s (rate ~{stiff['rate_estimate']:.3g} 1/s after the "
+                  "transient): the sampled-data torques chatter", file=sys.stderr)
+            return EXIT_OK
+        print(f"nhtrack-sim: unresolved: dt = {value:g} s does not resolve the robust term "
+              f"(rate ~{stiff['rate_estimate']:.3g} 1/s after the transient, at t = "
+              f"{stiff['t_chi_max']:.3g} s; needs dt < {limit:.2g} s): the torques are a "
+              "numerical artefact; set a smaller integration.dt or leave it out (automatic)",
+              file=sys.stderr)
+        return EXIT_UNRESOLVED
+    return EXIT_OK
+
+
+def _report(sc: Scenario, result, summary: dict, out: Path) -> None:
+    fin = summary["final"]
+    steps = summary["steps"]
+    auto = " (automatic)" if sc.integration.dt_auto else ""
+    print(f"{sc.name}: {result.status.value} at t = {_num(summary['t_final'])} s, "
+          f"{steps} RK4 steps of {result.metadata.get('dt', sc.integration.dt):g} s{auto} "
+          f"({_num(summary['steps_per_s'], '.3g')} steps/s), {summary['samples']} samples")
+    if summary["samples"]:
+        print(f"  final d = {_num(fin['d'], '.3e')} m, theta = {_num(fin['theta'], '.3e')} rad, "
+              f"beta = {_num(fin['beta'], '.4g')} rad, "
+              f"v1 - v1* = {_num(fin['v1_error'], '.3e')} m/s")
+        print(f"  bhat in [{_num(summary['bhat']['min'], '.4g')}, "
+              f"{_num(summary['bhat']['max'], '.4g')}], chat in "
+              f"[{_num(summary['chat']['min'], '.4g')}, {_num(summary['chat']['max'], '.4g')}], "
+              f"|tau| max = [{_num(summary['tau_max_abs'][0], '.4g')}, "
+              f"{_num(summary['tau_max_abs'][1], '.4g')}] N m")
+    stiff = summary["stiffness"]
+    if stiff and not stiff.get("assessable", True):
+        print(f"  step resolution not assessed: {stiff['why']}")
+    print(f"  wrote {out}/ ({', '.join(summary['files'] + ['summary.json', 'result.npz'])}) "
+          f"in {summary['wall_time_total_s']:.1f} s")
+
+
+def _num(x, fmt: str = ".6g") -> str:
+    return x if isinstance(x, str) else ("-" if x is None else format(x, fmt))
 
 
 def main(argv: list[str] | None = None) -> int:

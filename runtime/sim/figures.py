@@ -253,3 +253,13 @@ def animate(result: SimResult, path: paths.Path, file: str | Path, *, fps: int =
     anim.save(file, writer=animation.PillowWriter(fps=fps), dpi=80)
     plt.close(fig)
     return file
+
+
+def write_figures(result: SimResult, path: paths.Path, out_dir: str | Path, *,
+                  fmt: str = "png", dpi: int = DPI) -> dict[str, Path]:
+    """Every figure of what the run has: all of them from two samples on, else the path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if len(result) > 1:
+        return paper_figures(result, path, out)
+    return {}

@@ -36,15 +36,16 @@ class Hooks:
     noise_hold : int
         Controller calls between two noise draws (the noise is held in between): in
         sampled mode a call is a sample, so ``hold * Ts`` is the sensor period.
-    torque_limit : float, optional
-        Actuator saturation: ``|tau_i| <= torque_limit`` on the applied torques.
+    torque_limit : float or (float, float), optional
+        Actuator saturation: ``|tau_i| <= torque_limit`` (or ``torque_limit[i]``) on the
+        applied torques.
     seed : int
         Of the noise generator.
     """
 
     noise_sigma: tuple[float, ...] | None = None
     noise_hold: int = 1
-    torque_limit: float | None = None
+    torque_limit: float | tuple[float, float] | None = None
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -57,9 +58,16 @@ class Hooks:
         if isinstance(self.noise_hold, bool) or not (isinstance(self.noise_hold, int)
                                                      and self.noise_hold >= 1):
             raise ValueError(f"noise_hold={self.noise_hold!r}: must be an integer >= 1")
-        if self.torque_limit is not None and not (math.isfinite(self.torque_limit)
-                                                  and self.torque_limit > 0):
-            raise ValueError(f"torque_limit={self.torque_limit!r}: must be finite and > 0")
+        if self.torque_limit is not None:
+            lim = self.torque_limit
+            pair = tuple(lim) if isinstance(lim, (list, tuple)) else None
+            values = pair if pair is not None else (lim,)
+            if (len(values) not in (1, 2) or any(isinstance(x, bool) or not isinstance(
+                    x, (int, float)) or not (math.isfinite(x) and x > 0) for x in values)):
+                raise ValueError(f"torque_limit={lim!r}: must be finite and > 0 (one value "
+                                 "or one per channel)")
+            if pair is not None:
+                object.__setattr__(self, "torque_limit", tuple(float(x) for x in pair))
 
 
 class _HookedKernel(Kernel):
@@ -82,7 +90,9 @@ class _HookedKernel(Kernel):
         self._hold = hooks.noise_hold
         self._rng = np.random.default_rng(hooks.seed)
         self._noise = np.zeros(6)
-        self._limit = hooks.torque_limit
+        lim = hooks.torque_limit
+        self._limit = None if lim is None else (
+            (float(lim[0]), float(lim[1])) if isinstance(lim, tuple) else (float(lim),) * 2)
         self.calls = self.saturated_calls = 0
         self.peak_demand = [0.0, 0.0]
         self.run = self._run
@@ -97,12 +107,12 @@ class _HookedKernel(Kernel):
         self.calls += 1
         self.inner.run()
         if self._limit is not None:
-            tau, lim, peak = self._views["tau"], self._limit, self.peak_demand
+            tau, (l1, l2), peak = self._views["tau"], self._limit, self.peak_demand
             t1, t2 = float(tau[0]), float(tau[1])
             peak[0], peak[1] = max(peak[0], abs(t1)), max(peak[1], abs(t2))
-            if abs(t1) > lim or abs(t2) > lim:
+            if abs(t1) > l1 or abs(t2) > l2:
                 self.saturated_calls += 1
-                tau[0], tau[1] = min(max(t1, -lim), lim), min(max(t2, -lim), lim)
+                tau[0], tau[1] = min(max(t1, -l1), l1), min(max(t2, -l2), l2)
 
     def error(self):
         return self.inner.error()  # reports the (noisy) inputs the law refused

@@ -149,16 +149,30 @@ class SimResult:
         if ext is not None:
             return float(ext[0]), float(ext[1])
         v = self[name]
+        if v.size == 0:  # a run that stopped before its first sample
+            return math.nan, math.nan
         return float(np.min(v)), float(np.max(v))
 
+    @property
+    def resolved(self) -> bool | None:
+        """Whether the step resolved the robust term (``metadata["stiffness"]``); None if
+        the run could not be assessed (it never left its initial transient)."""
+        return self.metadata.get("stiffness", {}).get("resolved")
+
     def summary(self) -> dict[str, Any]:
-        """The figures' numbers: final errors, torque peaks, estimate ranges, timing."""
+        """The figures' numbers: final errors, torque peaks, estimate ranges, timing.
+
+        Works for every run, also one that stopped before its first sample
+        (``samples`` = 0, the values NaN, ``status`` and ``reason`` say why).
+        """
         f = self.final()
         meta = self.metadata
         out: dict[str, Any] = {
             "scenario": meta.get("scenario", {}).get("name", ""),
             "status": self.status.value,
             "reason": self.reason,
+            "samples": len(self),
+            "resolved": self.resolved,
             "t_final": f.get("t", math.nan),
             "dt": meta.get("dt"),
             "steps": meta.get("steps"),
@@ -172,7 +186,10 @@ class SimResult:
                                 for n in ("tau1_avg", "tau2_avg")],
             "wall_time_s": meta.get("wall_time_s"),
             "steps_per_s": meta.get("steps_per_s"),
+            "stiffness": meta.get("stiffness", {}),
         }
+        if "step_selection" in meta:
+            out["step_selection"] = meta["step_selection"]
         bounds = meta.get("estimate_bounds")
         if bounds:
             out["bhat"]["interval"], out["chat"]["interval"] = bounds

@@ -10,6 +10,28 @@ from runtime.sim.result import SimResult
 from runtime.sim.scenario import Mode, Scenario
 
 
+#: Ball of the tracking errors ``max(|d| [m], |theta| [rad], |v1 - v1*| [m/s])`` whose first
+#: entry marks the end of the initial transient (the ball of ``runtime.studies.montecarlo``).
+TRANSIENT_BALL = 0.05
+#: The transient ends at this multiple of the ball's first entry time (the robust gain
+#: chi decays a little after the errors: on Section V it is back to ~12 at 1.5x).
+TRANSIENT_FACTOR = 1.5
+
+
+def transient_end(result: SimResult) -> float:
+    """End of the initial transient: ``TRANSIENT_FACTOR`` times the first time the errors
+    ``max(|d|, |theta|, |v1 - v1*|)`` enter the ball ``TRANSIENT_BALL``; NaN if never."""
+    if len(result) == 0:
+        return float("nan")
+    t = result.t
+    e = np.maximum(np.maximum(np.abs(result["d"]), np.abs(result["theta"])),
+                   np.abs(result.v1_error))
+    inside = np.flatnonzero(e <= TRANSIENT_BALL)
+    if inside.size == 0:
+        return float("nan")
+    return float(t[0] + TRANSIENT_FACTOR * (t[inside[0]] - t[0]))
+
+
 def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
     """How stiff the robust term's boundary layer is, against the step in use.
 
@@ -18,24 +40,46 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
     channel, whose inertia is about ``I_s``, that is a rate ``lambda ~ (kp22 +
     chi^2 / delta2) / I_s``.  RK4 needs ``lambda dt < 2.785``, a zero-order hold
     ``lambda Ts < 2``; beyond, the torques chatter (a numerical or sampling
-    limit cycle, not the continuous closed loop).  Evaluated over the second half
-    of the run, after the transient.
+    limit cycle, not the continuous closed loop).
+
+    ``chi`` is its maximum over the whole run after the initial transient
+    (:func:`transient_end`), corners and hairpins included: the initial transient
+    chatters at any affordable step and the states are insensitive to it
+    (``docs/simulation.md``), a corner repeats every lap.  A run that never leaves
+    its transient (too short, or stopped) cannot be assessed: ``resolved`` is None
+    and ``assessable`` False, with the reason.
     """
     t = result.t
+    integ = sc.integration
+    sampled = integ.mode is Mode.SAMPLED
+    step_name, step = ("Ts", integ.Ts) if sampled else ("dt", integ.dt)
+    base = {"step": step_name, "step_value": step}
     if len(t) < 2 or "chi" not in result.channels:
-        return {}
-    late = t >= t[0] + (t[-1] - t[0]) / 2
-    chi = float(np.nanmax(result["chi"][late]))
+        return {**base, "assessable": False, "resolved": None,
+                "why": f"{len(t)} recorded samples: nothing to assess"}
+    t_tr = transient_end(result)
+    if not np.isfinite(t_tr):
+        return {**base, "assessable": False, "resolved": None, "transient_end": None,
+                "why": "the run never leaves its initial transient (the errors "
+                       f"max(|d|, |theta|, |v1 - v1*|) never enter {TRANSIENT_BALL:g})"}
+    late = t >= t_tr
+    if np.count_nonzero(late) < 2:
+        return {**base, "assessable": False, "resolved": None, "transient_end": t_tr,
+                "why": f"the run ends within its initial transient (t < {t_tr:.3g} s)"}
+    chi_late = result["chi"][late]
+    j = int(np.nanargmax(chi_late))
+    chi = float(chi_late[j])
     c = sc.controller
     rate = (c.Kp[1][1] + chi**2 / c.delta2) / sc.robot.I_s
-    integ = sc.integration
-    out = {"chi_max_late": chi, "rate_estimate": rate}
-    if integ.mode is Mode.SAMPLED:
+    out = {**base, "assessable": True, "transient_end": t_tr, "chi_max_late": chi,
+           "t_chi_max": float(t[late][j]), "rate_estimate": rate}
+    if sampled:
         # The held torque does not feed back within a sample: only Ts matters.
         out.update(zoh_Ts_limit=2.0 / rate, Ts_times_rate=integ.Ts * rate,
-                   resolved=bool(integ.Ts * rate < 2.0))
+                   step_limit=2.0 / rate, resolved=bool(integ.Ts * rate < 2.0))
     else:
         out.update(rk4_dt_limit=RK4_STABILITY / rate, dt_times_rate=integ.dt * rate,
+                   step_limit=RK4_STABILITY / rate,
                    resolved=bool(integ.dt * rate < RK4_STABILITY))
     return out
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -11,6 +12,7 @@ from runtime.control import artifacts, errors
 from runtime.control.controller import Backend, Controller
 from runtime.sim import paths
 from runtime.sim.geometry import NonFinitePose, fast_geometry
+from runtime.sim.hooks import HookedController, Hooks
 from runtime.sim.loop._common import (
     END_MARGIN,
     Disturbance,
@@ -59,16 +61,75 @@ def simulate(scenario: Scenario, *, progress: bool = False, disturbance: Disturb
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario={scenario!r}: must be a Scenario")
     if controller is None:
-        controller = Controller(scenario.controller, scenario.h, backend=backend,
-                                cache_dir=cache_dir)
+        hooks = scenario_hooks(scenario)
+        if hooks is None:
+            controller = Controller(scenario.controller, scenario.h, backend=backend,
+                                    cache_dir=cache_dir)
+        else:
+            controller = HookedController(scenario.controller, scenario.h, hooks=hooks,
+                                          backend=backend, cache_dir=cache_dir)
     elif controller.params != scenario.controller or controller.h != scenario.h:
         raise ValueError("controller: its params/h differ from the scenario's")
     if plant is None:
         plant = Plant(scenario.robot, backend=backend, cache_dir=cache_dir)
     elif plant.robot != scenario.robot:
         raise ValueError("plant: its robot differs from the scenario's")
-    loop = _Loop(scenario, controller, plant, uncertainty(scenario, disturbance))
-    return loop.run(progress)
+    gen = uncertainty(scenario, disturbance)
+    return resolve_step(scenario, lambda sc: _Loop(sc, controller, plant, gen).run(progress))
+
+
+def scenario_hooks(scenario: Scenario) -> Hooks | None:
+    """The scenario's ``[noise]`` and ``[saturation]`` as :class:`~runtime.sim.hooks.Hooks`."""
+    noise, sat = scenario.noise, scenario.saturation
+    if noise is None and sat is None:
+        return None
+    return Hooks(noise_sigma=None if noise is None else noise.sigma,
+                 noise_hold=1 if noise is None else noise.hold,
+                 seed=0 if noise is None else noise.seed,
+                 torque_limit=None if sat is None else sat.torque_limit)
+
+
+#: Largest number of re-runs with a finer automatic step.
+MAX_REFINEMENTS = 3
+#: Safety factor on the stiffness estimate's step limit when refining.
+REFINE_SAFETY = 0.5
+
+
+def resolve_step(scenario: Scenario, run) -> SimResult:
+    """Run ``run(scenario)``; with an automatic step (``integration.dt_auto``) in
+    continuous mode, re-run at ``REFINE_SAFETY`` times the stiffness estimate's step
+    limit while the run is not resolved (at most :data:`MAX_REFINEMENTS` times).
+
+    Engine-agnostic: ``run`` is any callable returning a :class:`SimResult` whose
+    ``metadata["stiffness"]`` carries ``resolved`` and ``step_limit`` (an adaptive
+    engine reports ``resolved = True`` and is run once).  Every attempt is listed in
+    ``metadata["step_selection"]``.
+    """
+    result = run(scenario)
+    integ = scenario.integration
+    attempts = [_attempt(result, integ.dt)]
+    if integ.dt_auto and integ.mode is Mode.CONTINUOUS:
+        for _ in range(MAX_REFINEMENTS):
+            stiff = result.metadata.get("stiffness", {})
+            if stiff.get("resolved") is not False or not stiff.get("step_limit"):
+                break
+            target = REFINE_SAFETY * stiff["step_limit"]
+            # A divisor of the record interval, so that the samples stay on the grid.
+            rec = integ.record_interval
+            dt = rec / math.ceil(rec / target)
+            integ = dataclasses.replace(integ, dt=dt, record_interval=rec, dt_auto=True)
+            scenario = dataclasses.replace(scenario, integration=integ)
+            result = run(scenario)
+            attempts.append(_attempt(result, dt))
+    result.metadata["step_selection"] = {"auto": integ.dt_auto, "attempts": attempts}
+    return result
+
+
+def _attempt(result: SimResult, dt: float) -> dict:
+    stiff = result.metadata.get("stiffness", {})
+    return {"dt": dt, "status": result.status.value, "resolved": stiff.get("resolved"),
+            "step_limit": stiff.get("step_limit"),
+            "wall_time_s": result.metadata.get("wall_time_s")}
 
 
 class _Loop(_Continuous, _Sampled):

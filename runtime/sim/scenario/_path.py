@@ -49,6 +49,8 @@ class PathSpec:
 
     kind: PathKind
     options: Mapping[str, Any]
+    #: Folder that relative file names in the options are relative to (the TOML's).
+    base_dir: str | None = dataclasses.field(default=None, repr=False, compare=False)
     path: paths.Path = dataclasses.field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

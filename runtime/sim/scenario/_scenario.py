@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from typing import Any
 
 from runtime.control.params import ControllerParams, HFunction
+from runtime.sim.paths import PathProjectionError
 from runtime.sim.plant import RobotParams
 from runtime.sim.scenario._path import PathKind, PathSpec
 from runtime.sim.scenario._sections import (
@@ -14,6 +16,8 @@ from runtime.sim.scenario._sections import (
     Friction,
     InitialState,
     Integration,
+    MeasurementNoise,
+    Saturation,
     SpeedProfile,
     TorqueDisturbance,
 )
@@ -34,6 +38,8 @@ class Scenario:
     h: HFunction = HFunction.TAN
     disturbance: TorqueDisturbance | None = None
     friction: Friction | None = None
+    noise: MeasurementNoise | None = None
+    saturation: Saturation | None = None
     description: str = ""
 
     def __post_init__(self) -> None:
@@ -43,27 +49,42 @@ class Scenario:
         for name, cls in checks:
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"{name}: must be a {cls.__name__}")
+        for name, cls in (("disturbance", TorqueDisturbance), ("friction", Friction),
+                          ("noise", MeasurementNoise), ("saturation", Saturation)):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name}: must be a {cls.__name__} or None")
         object.__setattr__(self, "h", _choice("controller.h", self.h, HFunction))
+        problems = self._problems()
+        if problems:
+            raise ValueError("\n".join(problems))
+
+    def _problems(self) -> list[str]:
+        """Every inconsistency between the sections, each in the scenario's own keys."""
+        problems = []
         c = self.controller
-        path_R = self.path.path.R
+        path = self.path.path
+        path_R = path.R
         if c.R > path_R * (1 + 1e-12):
-            raise ValueError(f"controller.R = {c.R!r}: must be <= the path's R = 1/max|curv| "
-                             f"= {path_R:.6g} (Section II: the projection is undefined beyond)")
+            problems.append(f"controller.R = {c.R!r}: must be <= the path's R = 1/max|curv| "
+                            f"= {path_R:.6g} (Section II: the projection is undefined beyond)")
         if self.h is HFunction.IDENTITY and self.path.kind is not PathKind.LINE:
-            raise ValueError(f"controller.h = 'identity': only for a straight path (curv = 0, "
-                             f"Section IV.B); path.type is {self.path.kind.value!r}: use 'tan'")
+            problems.append(f"controller.h = 'identity': only for a straight path (curv = 0, "
+                            f"Section IV.B); path.type is {self.path.kind.value!r}: use 'tan'")
         if self.speed.minimum < c.eps_v:
-            raise ValueError(f"speed: the profile drops to {self.speed.minimum:g} m/s, below "
-                             f"controller.eps_v = {c.eps_v:g} (Theorem 1 needs v1* >= eps_v > 0)")
+            problems.append(f"speed: the profile drops to {self.speed.minimum:g} m/s, below "
+                            f"controller.eps_v = {c.eps_v:g} (Theorem 1 needs v1* >= eps_v > 0)")
         (b_l, b_u), (c_l, c_u) = c.estimate_bounds
         for name, value, lo, hi in (("bhat", self.bhat0, b_l, b_u),
                                     ("chat", self.chat0, c_l, c_u)):
             if not lo <= value <= hi:
-                raise ValueError(f"initial.{name} = {value!r}: must be in the projection "
-                                 f"interval [{lo:.6g}, {hi:.6g}]")
+                problems.append(f"initial.{name} = {value!r}: must be in the projection "
+                                f"interval [{lo:.6g}, {hi:.6g}]")
         if self.integration.frame is Frame.PATH and self.robot.slope != 0.0:
-            raise ValueError("integration.frame = 'path': the path-frame model supports flat "
-                             f"ground only, robot.slope = {self.robot.slope!r} must be 0")
+            problems.append("integration.frame = 'path': the path-frame model supports flat "
+                            f"ground only, robot.slope = {self.robot.slope!r} must be 0")
+        if not problems:
+            problems += initial_domain_problems(self)
+        return problems
 
     @property
     def bhat0(self) -> float:
@@ -98,8 +119,10 @@ class Scenario:
     def replace(self, **changes) -> Scenario:
         """A copy with fields changed; ``integration=dict(...)`` updates the settings."""
         if isinstance(changes.get("integration"), Mapping):
-            changes["integration"] = dataclasses.replace(self.integration,
-                                                         **changes["integration"])
+            new = dict(changes["integration"])
+            if "dt" in new and "dt_auto" not in new:
+                new["dt_auto"] = new["dt"] is None  # a given step is no longer automatic
+            changes["integration"] = dataclasses.replace(self.integration, **new)
         if isinstance(changes.get("controller"), Mapping):
             changes["controller"] = dataclasses.replace(self.controller, **changes["controller"])
         return dataclasses.replace(self, **changes)
@@ -119,4 +142,53 @@ class Scenario:
             out["disturbance"] = self.disturbance.to_dict()
         if self.friction is not None:
             out["friction"] = self.friction.to_dict()
+        if self.noise is not None:
+            out["noise"] = self.noise.to_dict()
+        if self.saturation is not None:
+            out["saturation"] = self.saturation.to_dict()
         return out
+
+
+def initial_domain_problems(sc: Scenario) -> list[str]:
+    """The controller's domain at the initial state, in the terms the scenario used.
+
+    Checked before the first step: ``|d| < R`` (``controller.R``), ``1 - curv d > 0``,
+    ``|theta| < pi/2`` and, for a ``pose``, that P has path coordinates at all (closer
+    than R to the path, not beyond an end of an open path).  Each message names the
+    key (``initial.q[1] (d)`` or ``initial.pose``), the value written and by how much
+    it misses.
+    """
+    init, c, path = sc.initial, sc.controller, sc.path.path
+    out = []
+    if init.q is not None:
+        s, d, th, _ = init.q
+        key = "initial.q"
+        L = path.length
+        if math.isfinite(L) and not path.closed and not 0.0 <= s < L:
+            return [f"initial.q[0] (s) = {s:g}: must be in [0, {L:.6g}) m, the open path's "
+                    "arc length"]
+        d_key = f"initial.q[1] (d) = {d:g}"
+    else:
+        x, y, psi = init.pose
+        key = f"initial.pose = [{x:g}, {y:g}, {psi:g}]"
+        try:
+            s, d, th = path.project(x, y, psi)
+        except PathProjectionError as exc:
+            if math.isfinite(exc.distance):
+                return [f"{key}: P is {exc.distance:.4g} m from the path, not closer than "
+                        f"R = {exc.R:.4g} m = 1/max|curv| (Section II): no path coordinates; "
+                        "start closer to the path"]
+            return [f"{key}: no path coordinates ({exc})"]
+        d_key = f"{key}: d = {d:.4g} m"
+        if not abs(th) < math.pi / 2:
+            out.append(f"{key}: theta = psi - heading = {th:.4g} rad, must satisfy "
+                       f"|theta| < pi/2 (by {abs(th) - math.pi / 2:.3g} rad): turn psi "
+                       "towards the direction of the path")
+    if not abs(d) < c.R:
+        out.append(f"{d_key}: outside the tube |d| < R = {c.R:g} m (controller.R) by "
+                   f"{abs(d) - c.R:.4g} m")
+    curv = float(path.curvature(s)[0])
+    if not 1.0 - curv * d > 0.0:
+        out.append(f"{d_key}: 1 - curv d = 1 - {curv:.4g} * {d:.4g} = {1 - curv * d:.4g}, "
+                   "must be > 0 (P at or beyond the centre of curvature)")
+    return out

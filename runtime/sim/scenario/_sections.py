@@ -172,6 +172,14 @@ class Frame(enum.Enum):
     PATH = "path"
 
 
+#: First step of an automatic ``dt`` in continuous mode [s]: it resolves Section V with a
+#: factor 2 (``docs/simulation.md``); :func:`runtime.sim.loop.simulate` refines it further
+#: when the stiffness estimate of the run asks for it.
+AUTO_DT = 2e-5
+#: Largest automatic plant step in sampled mode [s].
+AUTO_PLANT_DT = 1e-4
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Integration:
     """Fixed-step RK4 settings.
@@ -180,8 +188,13 @@ class Integration:
     ----------
     t_final : float
         Horizon [s], > 0.
-    dt : float
-        RK4 step [s] (default 1 ms), in (0, 0.1].  In sampled mode the plant's step.
+    dt : float or None
+        RK4 step [s], in (0, 0.1].  In sampled mode the plant's step.  ``None`` (or
+        ``"auto"`` in TOML, the default) chooses it: :data:`AUTO_DT` in continuous
+        mode, after which :func:`runtime.sim.loop.simulate` checks the stiffness
+        estimate and re-runs with a smaller step while the run is not resolved
+        (``dt_auto`` is then True); in sampled mode the largest step <=
+        :data:`AUTO_PLANT_DT` that divides ``Ts`` (the held torque is not stiff).
     mode : Mode
         ``continuous`` (default) or ``sampled``.
     Ts : float, optional
@@ -194,18 +207,31 @@ class Integration:
     """
 
     t_final: float
-    dt: float = 1e-3
+    dt: float | None = None
     mode: Mode = Mode.CONTINUOUS
     Ts: float | None = None
     frame: Frame = Frame.WORLD
     record_interval: float | None = None
+    #: True when ``dt`` was chosen (not given): set by ``dt = None``, kept by a
+    #: ``replace`` that leaves ``dt`` alone (:meth:`Scenario.replace`).
+    dt_auto: bool = dataclasses.field(default=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t_final", _real("integration.t_final", self.t_final, lo=0,
                                                   lo_open=True))
+        object.__setattr__(self, "mode", _choice("integration.mode", self.mode, Mode))
+        if self.dt is None or self.dt == "auto":
+            object.__setattr__(self, "dt_auto", True)
+            if self.mode is Mode.SAMPLED and isinstance(self.Ts, (int, float)) \
+                    and not isinstance(self.Ts, bool) and self.Ts > 0:
+                dt = self.Ts / math.ceil(self.Ts / AUTO_PLANT_DT * (1 - 1e-12))
+            else:
+                dt = AUTO_DT
+            if isinstance(self.t_final, float) and self.t_final < dt:
+                dt = self.t_final
+            object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "dt", _real("integration.dt", self.dt, lo=0, hi=0.1,
                                              lo_open=True))
-        object.__setattr__(self, "mode", _choice("integration.mode", self.mode, Mode))
         object.__setattr__(self, "frame", _choice("integration.frame", self.frame, Frame))
         if self.mode is Mode.SAMPLED:
             if self.Ts is None:
@@ -242,8 +268,9 @@ class Integration:
         return _steps("integration.record_interval", self.record_interval, self.dt)
 
     def to_dict(self) -> dict[str, Any]:
-        out = {"t_final": self.t_final, "dt": self.dt, "mode": self.mode.value,
-               "frame": self.frame.value, "record_interval": self.record_interval}
+        out = {"t_final": self.t_final, "dt": "auto" if self.dt_auto else self.dt,
+               "mode": self.mode.value, "frame": self.frame.value,
+               "record_interval": self.record_interval}
         if self.Ts is not None:
             out["Ts"] = self.Ts
         return out
@@ -317,3 +344,65 @@ class Friction:
         out = {k: list(v) if isinstance(v, tuple) else v
                for k, v in dataclasses.asdict(self).items()}
         return out
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class MeasurementNoise:
+    """Gaussian noise on what the law measures (``[noise]``): ``(s, d, theta, beta, v1, v2)``.
+
+    Parameters
+    ----------
+    sigma : 6 floats
+        Standard deviations [m, m, rad, rad, m/s, rad/s], >= 0.
+    hold : int
+        Controller calls between two draws (held in between), >= 1.
+    seed : int
+        Of the generator (runs are reproducible).
+    """
+
+    sigma: tuple[float, float, float, float, float, float]
+    hold: int = 1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        sig = _pair("noise.sigma", self.sigma, 6)
+        for i, x in enumerate(sig):
+            _real(f"noise.sigma[{i}]", x, lo=0)
+        object.__setattr__(self, "sigma", sig)
+        for name, lo in (("hold", 1), ("seed", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ValueError(f"noise.{name} = {v!r}: must be an integer >= {lo}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"sigma": list(self.sigma), "hold": self.hold, "seed": self.seed}
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Saturation:
+    """Actuator saturation the law does not know (``[saturation]``): ``|tau_i| <= limit_i``.
+
+    (``controller.tau_max`` is the law's own limit, with the update laws held while
+    limited; this clips what the plant receives.)
+
+    Parameters
+    ----------
+    torque_limit : float or (float, float)
+        [N m], > 0; one value for both channels or one per channel.
+    """
+
+    torque_limit: float | tuple[float, float]
+
+    def __post_init__(self) -> None:
+        lim = self.torque_limit
+        if isinstance(lim, (list, tuple)):
+            lim = _pair("saturation.torque_limit", lim)
+            for i, x in enumerate(lim):
+                _real(f"saturation.torque_limit[{i}]", x, lo=0, lo_open=True)
+        else:
+            x = _real("saturation.torque_limit", lim, lo=0, lo_open=True)
+            lim = (x, x)
+        object.__setattr__(self, "torque_limit", lim)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"torque_limit": list(self.torque_limit)}

@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from pathlib import Path as FilePath
 from typing import Any
 
-from runtime.control.params import ControllerParams, HFunction, LambdaForm
+from runtime.control.params import ControllerParams, HFunction, LambdaForm, LawVariant
 from runtime.sim.plant import RobotParams
 from runtime.sim.scenario._path import _PATH_KEYS, PathKind, PathSpec
 from runtime.sim.scenario._scenario import Scenario
@@ -17,6 +17,8 @@ from runtime.sim.scenario._sections import (
     Friction,
     InitialState,
     Integration,
+    MeasurementNoise,
+    Saturation,
     SpeedKind,
     SpeedProfile,
     TorqueDisturbance,
@@ -28,16 +30,18 @@ from runtime.sim.scenario._validate import _choice
 LARGE_R = 1000.0
 
 _TOP = ("name", "description", "path", "speed", "initial", "robot", "controller",
-        "integration", "disturbance", "friction")
+        "integration", "disturbance", "friction", "noise", "saturation")
 _REQUIRED_TOP = ("path", "speed", "initial", "integration")
 _ROBOT_KEYS = ("preset", "m", "I", "l", "r", "I_s", "slope")
 _CTRL_FIELDS = tuple(f.name for f in dataclasses.fields(ControllerParams))
-_CTRL_KEYS = ("preset", "h", *_CTRL_FIELDS)
-_INTEGRATION_KEYS = tuple(f.name for f in dataclasses.fields(Integration))
+_CTRL_KEYS = ("preset", "variant", "h", *_CTRL_FIELDS)
+_INTEGRATION_KEYS = tuple(f.name for f in dataclasses.fields(Integration) if f.name != "dt_auto")
 _SPEED_KEYS = ("profile", "v", "v_end", "t_start", "duration", "amplitude", "period")
 _INITIAL_KEYS = tuple(f.name for f in dataclasses.fields(InitialState))
 _DIST_KEYS = tuple(f.name for f in dataclasses.fields(TorqueDisturbance))
 _FRICTION_KEYS = tuple(f.name for f in dataclasses.fields(Friction))
+_NOISE_KEYS = tuple(f.name for f in dataclasses.fields(MeasurementNoise))
+_SATURATION_KEYS = tuple(f.name for f in dataclasses.fields(Saturation))
 
 
 def _table(data: Mapping[str, Any], key: str, allowed: tuple[str, ...]) -> dict[str, Any]:
@@ -55,10 +59,18 @@ def _section(key: str, make):
     try:
         return make()
     except ValueError as exc:
-        text = str(exc)
-        if text.startswith(f"{key}.") or text.startswith(f"{key}:") or text.startswith(key + " "):
-            raise
-        raise ValueError(f"{key}: {text}") from None
+        lines = []
+        for text in str(exc).replace("; ", "\n").splitlines():
+            if not (text.startswith(f"{key}.") or text.startswith(f"{key}:")
+                    or text.startswith(key + " ")):
+                # "k2=-1.0: must be > 0" from ControllerParams -> "controller.k2 = -1.0: ..."
+                name, sep, rest = text.partition("=")
+                if sep and name.isidentifier() and key in ("controller", "robot"):
+                    text = f"{key}.{name} = {rest}"
+                else:
+                    text = f"{key}: {text}"
+            lines.append(text)
+        raise ValueError("\n".join(lines)) from None
     except TypeError as exc:  # a dataclass got an argument it does not know
         raise ValueError(f"{key}: {exc}") from None
 
@@ -77,15 +89,32 @@ def _robot(t: dict[str, Any]) -> RobotParams:
 
 def _controller(t: dict[str, Any], path: PathSpec) -> tuple[ControllerParams, HFunction]:
     preset = t.pop("preset", None)
+    variant = t.pop("variant", None)
     h = _choice("controller.h", t.pop("h", "tan"), HFunction)
     if "lambda_form" in t:
         t["lambda_form"] = _choice("controller.lambda_form", t["lambda_form"], LambdaForm)
+    problems = []
     for k, v in t.items():
-        if k not in ("Kp", "lambda_form") and (isinstance(v, bool)
-                                               or not isinstance(v, (int, float))):
-            raise ValueError(f"controller.{k} = {v!r}: must be a real number")
+        if k == "tau_max":
+            if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
+                problems.append(f"controller.tau_max = {v!r}: must be [tau1, tau2] [N m], "
+                                "each > 0 or inf")
+            else:
+                t[k] = tuple(v)
+        elif k not in ("Kp", "lambda_form") and (isinstance(v, bool)
+                                                 or not isinstance(v, (int, float))):
+            problems.append(f"controller.{k} = {v!r}: must be a real number")
     if preset is not None and preset != "paper":
-        raise ValueError(f"controller.preset = {preset!r}: must be 'paper'")
+        problems.append(f"controller.preset = {preset!r}: must be 'paper'")
+    if variant is not None:
+        try:
+            t.update(LawVariant(variant).fields)
+        except ValueError:
+            problems.append(f"controller.variant = {variant!r}: must be one of "
+                            + ", ".join(repr(v.value) for v in LawVariant))
+    if problems:
+        raise ValueError("\n".join(problems))
     if "R" not in t:
         R = path.path.R
         t["R"] = R if math.isfinite(R) else LARGE_R
@@ -100,13 +129,18 @@ def _controller(t: dict[str, Any], path: PathSpec) -> tuple[ControllerParams, HF
     return _section("controller", lambda: ControllerParams(**t)), h
 
 
-def scenario_from_dict(data: Mapping[str, Any], *, name: str = "scenario") -> Scenario:
+def scenario_from_dict(data: Mapping[str, Any], *, name: str = "scenario",
+                       base_dir: str | FilePath | None = None) -> Scenario:
     """Build a :class:`Scenario` from the nested dict of a TOML file.
+
+    ``base_dir`` is where relative file names (``path.file`` of a CSV path) are
+    looked up (the TOML file's folder; default the working directory).
 
     Raises
     ------
     ValueError
-        Naming the offending key (``section.key``) and its allowed values or range.
+        Naming every offending key (``section.key``) and its allowed values or
+        range, one per line: all the sections are checked before it is raised.
     """
     if not isinstance(data, Mapping):
         raise ValueError("scenario: must be a table of sections")
@@ -120,46 +154,70 @@ def scenario_from_dict(data: Mapping[str, Any], *, name: str = "scenario") -> Sc
         if k in data and not isinstance(data[k], str):
             raise ValueError(f"{k} = {data[k]!r}: must be a string")
 
-    path_t = _table(data, "path", ("type", *sorted({k for _, (r, o) in _PATH_KEYS.items()
-                                                    for k in (*r, *o)})))
-    if "type" not in path_t:
-        raise ValueError("path.type: required; one of "
-                         + ", ".join(repr(k.value) for k in PathKind))
-    kind = _choice("path.type", path_t.pop("type"), PathKind)
-    path = PathSpec(kind, path_t)
+    problems: list[str] = []
 
-    speed_t = _table(data, "speed", _SPEED_KEYS)
-    kind_s = _choice("speed.profile", speed_t.pop("profile", "constant"), SpeedKind)
-    if "v" not in speed_t:
-        raise ValueError("speed.v: required (the speed reference [m/s], > 0)")
-    speed = _section("speed", lambda: SpeedProfile(kind=kind_s, **speed_t))
+    def part(make):
+        """Build one section; collect its ValueError (one line per problem) and go on."""
+        try:
+            return make()
+        except ValueError as exc:
+            problems.extend(str(exc).splitlines())
+            return None
 
-    init_t = _table(data, "initial", _INITIAL_KEYS)
-    initial = _section("initial", lambda: InitialState(**init_t))
+    def path_section():
+        path_t = _table(data, "path", ("type", *sorted({k for _, (r, o) in _PATH_KEYS.items()
+                                                        for k in (*r, *o)})))
+        if "type" not in path_t:
+            raise ValueError("path.type: required; one of "
+                             + ", ".join(repr(k.value) for k in PathKind))
+        kind = _choice("path.type", path_t.pop("type"), PathKind)
+        return PathSpec(kind, path_t, base_dir=base_dir)
 
-    robot = _robot(_table(data, "robot", _ROBOT_KEYS)) if "robot" in data \
+    def speed_section():
+        speed_t = _table(data, "speed", _SPEED_KEYS)
+        kind_s = _choice("speed.profile", speed_t.pop("profile", "constant"), SpeedKind)
+        if "v" not in speed_t:
+            raise ValueError("speed.v: required (the speed reference [m/s], > 0)")
+        return _section("speed", lambda: SpeedProfile(kind=kind_s, **speed_t))
+
+    def integration_section():
+        integ_t = _table(data, "integration", _INTEGRATION_KEYS)
+        if "t_final" not in integ_t:
+            raise ValueError("integration.t_final: required (horizon [s], > 0)")
+        return _section("integration", lambda: Integration(**integ_t))
+
+    def optional(key, keys, cls):
+        if key not in data:
+            return None
+        table = _table(data, key, keys)
+        return _section(key, lambda: cls(**table))
+
+    path = part(path_section)
+    speed = part(speed_section)
+    initial = part(lambda: _section("initial", lambda: InitialState(
+        **_table(data, "initial", _INITIAL_KEYS))))
+    robot = part(lambda: _robot(_table(data, "robot", _ROBOT_KEYS))) if "robot" in data \
         else RobotParams.paper()
-    ctrl_t = _table(data, "controller", _CTRL_KEYS)
-    if "controller" not in data:
-        ctrl_t["preset"] = "paper"
-    controller, h = _controller(ctrl_t, path)
+    controller = h = None
+    if path is not None:
+        def controller_section():
+            ctrl_t = _table(data, "controller", _CTRL_KEYS)
+            if "controller" not in data:
+                ctrl_t["preset"] = "paper"
+            return _controller(ctrl_t, path)
 
-    integ_t = _table(data, "integration", _INTEGRATION_KEYS)
-    if "t_final" not in integ_t:
-        raise ValueError("integration.t_final: required (horizon [s], > 0)")
-    integration = _section("integration", lambda: Integration(**integ_t))
-
-    disturbance = friction = None
-    if "disturbance" in data:
-        dist_t = _table(data, "disturbance", _DIST_KEYS)
-        disturbance = _section("disturbance", lambda: TorqueDisturbance(**dist_t))
-    if "friction" in data:
-        fr_t = _table(data, "friction", _FRICTION_KEYS)
-        friction = _section("friction", lambda: Friction(**fr_t))
+        controller, h = part(controller_section) or (None, None)
+    integration = part(integration_section)
+    extras = {key: part(lambda key=key, keys=keys, cls=cls: optional(key, keys, cls))
+              for key, keys, cls in (("disturbance", _DIST_KEYS, TorqueDisturbance),
+                                     ("friction", _FRICTION_KEYS, Friction),
+                                     ("noise", _NOISE_KEYS, MeasurementNoise),
+                                     ("saturation", _SATURATION_KEYS, Saturation))}
+    if problems or None in (path, speed, initial, robot, controller, integration):
+        raise ValueError("\n".join(problems))
     return Scenario(name=data.get("name", name), description=data.get("description", ""),
                     path=path, speed=speed, initial=initial, robot=robot,
-                    controller=controller, integration=integration, h=h,
-                    disturbance=disturbance, friction=friction)
+                    controller=controller, integration=integration, h=h, **extras)
 
 
 def load_scenario(file: str | FilePath) -> Scenario:
@@ -179,6 +237,7 @@ def load_scenario(file: str | FilePath) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{file}: not valid TOML: {exc}") from None
     try:
-        return scenario_from_dict(data, name=file.stem)
+        return scenario_from_dict(data, name=file.stem, base_dir=file.parent)
     except ValueError as exc:
-        raise ValueError(f"{file}: {exc}") from None
+        raise ValueError("\n".join(f"{file}: {line}" for line in str(exc).splitlines())
+                         ) from None
