@@ -7,7 +7,10 @@ plain Python floats:
 
 * :class:`~runtime.sim.paths.Circle`, :class:`~runtime.sim.paths.StraightLine`: closed
   form (exact; ~0.5 us).
-* any other path: a :class:`JetTable`, filled lazily chunk by chunk with one
+* a :class:`~runtime.sim.paths.TabulatedPath` (a CSV/spline path): its own table;
+  any other finite path of a user: tabulated once as a ``TabulatedPath`` (2 cm nodes,
+  10 MB per km);
+* the waypoint and sinusoidal paths: a :class:`JetTable`, filled lazily chunk by chunk with one
   vectorized call of the exact geometry per chunk, evaluated by Taylor series
   about the nearest node (spacing ``h = 1 mm``, so ``|delta| <= 0.5 mm``).  The
   position is expanded to fifth order with the Frenet-Serret formulas
@@ -72,6 +75,13 @@ def fast_geometry(path: paths.Path) -> FastGeometry:
         return _circle(path)
     if isinstance(path, paths.StraightLine):
         return _line(path)
+    if isinstance(path, paths.TabulatedPath):
+        return FastGeometry(path.fast_project, path.fast_curvature, None, "tabulated path")
+    if (math.isfinite(path.length) and not isinstance(path, (paths.WaypointPath,
+                                                             paths.SinusoidalCurvature))):
+        # A user's own finite path: tabulated once (vectorized calls of its geometry).
+        table = paths.TabulatedPath.from_path(path)
+        return FastGeometry(table.fast_project, table.fast_curvature, None, "tabulated path")
     table = JetTable(path)
     curvature = table.curvature
     if isinstance(path, paths.SinusoidalCurvature):
@@ -137,14 +147,15 @@ class JetTable:
 
     def __init__(self, path: paths.Path, spacing: float = SPACING, chunk: int = CHUNK):
         self.path, self.h, self.n = path, float(spacing), int(chunk)
-        self._chunks: dict[int, list] = {}
+        self._chunks: dict[int, np.ndarray] = {}
+        self._last_i, self._last_row = None, None
         L = path.length
         self._period = L if path.closed else None
         self._lo, self._hi = (0.0, L) if (math.isfinite(L) and not path.closed) else (
             -math.inf, math.inf)
         self.R = path.R
 
-    def _fill(self, c: int) -> list:
+    def _fill(self, c: int) -> np.ndarray:
         i = np.arange(c * self.n, (c + 1) * self.n)
         s = i * self.h
         if self._period is not None:
@@ -152,7 +163,6 @@ class JetTable:
         else:
             s_eval = s
         inside = (s_eval >= self._lo - 1e-12) & (s_eval <= self._hi + 1e-12)
-        rows: list = [None] * self.n
         if inside.any():
             se = np.clip(s_eval[inside], self._lo, self._hi)
             qx, qy = (np.asarray(a, dtype=float) for a in self.path.position(se))
@@ -165,22 +175,29 @@ class JetTable:
             bN5 = (k3 - 6 * k0**2 * k1) / 120
             table = np.column_stack([s[inside], qx, qy, np.cos(phi), np.sin(phi), phi,
                                      k0, k1, k2, k3, aT3, aT4, aT5, bN2, bN3, bN4, bN5])
-            for j, row in zip(np.flatnonzero(inside), table.tolist(), strict=True):
-                rows[j] = tuple(row)
+            rows = np.full((self.n, 17), np.nan)
+            rows[inside] = table
+        else:
+            rows = np.full((self.n, 1), np.nan)
+        # 17 doubles per node (a numpy block per chunk: 136 B a node, not a tuple of floats).
         self._chunks[c] = rows
         return rows
 
     def node(self, s: float) -> tuple:
         """The node nearest to ``s`` (raises PathProjectionError beyond an end)."""
         i = round(s / self.h)
+        if i == self._last_i:
+            return self._last_row
         c, j = divmod(i, self.n)
         rows = self._chunks.get(c)
         if rows is None:
             rows = self._fill(c)
         row = rows[j]
-        if row is None:
+        if row[0] != row[0]:  # NaN: no node there
             raise paths.PathProjectionError(
                 f"s = {s:.6g} m is beyond the ends [0, {self._hi:.6g}] of the path")
+        row = tuple(row.tolist())
+        self._last_i, self._last_row = i, row
         return row
 
     def frame(self, s: float) -> tuple[float, float, float, float, float, float]:

@@ -10,13 +10,17 @@ They are defined while P is closer than ``R = 1/max|curv|`` to the path; farther
 away :class:`PathProjectionError` is raised.
 
 Paths: :class:`Circle` (Section V), :class:`StraightLine`,
-:class:`SinusoidalCurvature` and :class:`WaypointPath`.  One private module per
+:class:`SinusoidalCurvature`, :class:`WaypointPath` (a quintic through a few
+waypoints), :class:`SplinePath` (a user's centre line from x, y points or a CSV file:
+a smoothing quintic spline, open or closed) on :class:`TabulatedPath` (a path given
+by Frenet jets at uniform arc length).  A path of one's own subclasses :class:`Path`
+(the interface is documented in ``_base``).  One private module per
 path kind (``_circle``, ``_line``, ``_sinusoidal``, ``_waypoints``), the interface
 in ``_base``, the projection in ``_projection``, the quintic spline in ``_spline``,
 the Taylor-series arithmetic in ``_jet`` and the quadrature and angle helpers in
 ``_common``; the public names are all here.
 
-May import: numpy only (no other part of ``runtime``).
+May import: numpy and scipy (the spline fit) only (no other part of ``runtime``).
 """
 
 from runtime.sim.paths._base import Path
@@ -25,7 +29,10 @@ from runtime.sim.paths._common import wrap_angle
 from runtime.sim.paths._line import StraightLine
 from runtime.sim.paths._projection import PROJECTION_TOL, PathProjectionError
 from runtime.sim.paths._sinusoidal import SinusoidalCurvature
+from runtime.sim.paths._splinepath import SplinePath, read_points_csv
+from runtime.sim.paths._table import TabulatedPath
 from runtime.sim.paths._waypoints import WaypointPath
 
 __all__ = ["PROJECTION_TOL", "Circle", "Path", "PathProjectionError", "SinusoidalCurvature",
-           "StraightLine", "WaypointPath", "wrap_angle"]
+           "SplinePath", "StraightLine", "TabulatedPath", "WaypointPath", "read_points_csv",
+           "wrap_angle"]

@@ -71,7 +71,7 @@ class Circle(Path):
         zero = _scalar(np.zeros(shape))
         return _scalar(np.full(shape, self._sign / self.radius)), zero, zero, zero
 
-    def _foot(self, x, y, s_guess):
+    def closest_point(self, x, y, s_guess=None):
         angle = math.atan2(y - self.center[1], x - self.center[0])
         s = (self._sign * angle * self.radius) % self.length
         if s_guess is not None:

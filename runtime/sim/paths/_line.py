@@ -70,7 +70,7 @@ class StraightLine(Path):
         zero = _scalar(np.zeros(np.shape(s)))
         return zero, zero, zero, zero
 
-    def _foot(self, x, y, s_guess):
+    def closest_point(self, x, y, s_guess=None):
         c, s_ = math.cos(self.angle), math.sin(self.angle)
         s = (x - self.origin[0]) * c + (y - self.origin[1]) * s_
         qx, qy = self.position(s)

@@ -1,7 +1,7 @@
 """Projection of a pose on a path: the paper's path coordinates ``(s, d, theta)``.
 
 :func:`path_coordinates` is :meth:`Path.project <runtime.sim.paths.Path.project>`
-for every path: the closest point comes from the path's ``_foot``, then the pose
+for every path: the closest point comes from the path's ``closest_point``, then the pose
 is checked against the tube ``|d| < R`` of Section II.  :func:`_newton_foot` is the
 closest-point iteration of the paths without a closed form (Newton on the tangent
 condition).
@@ -36,7 +36,7 @@ def path_coordinates(path, x: float, y: float, psi: float,
     if not np.all(np.isfinite(values)):
         raise ValueError(f"project(x={x!r}, y={y!r}, psi={psi!r}, s_guess={s_guess!r}): "
                          "arguments must be finite")
-    s, qx, qy, phi, _ = path._foot(float(x), float(y),
+    s, qx, qy, phi, _ = path.closest_point(float(x), float(y),
                                    None if s_guess is None else float(s_guess))
     ex, ey = x - qx, y - qy
     distance = math.hypot(ex, ey)

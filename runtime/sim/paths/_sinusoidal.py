@@ -148,7 +148,7 @@ class SinusoidalCurvature(Path):
         periods = np.arange(math.floor(kc - half) - 1, math.ceil(kc + half) + 1, dtype=float)
         return nearest(periods)[1]
 
-    def _foot(self, x, y, s_guess):
+    def closest_point(self, x, y, s_guess=None):
         if s_guess is not None:
             *foot, ok = _newton_foot(self._frame, x, y, s_guess)
             if ok and abs(foot[0] - s_guess) < self.wavelength:

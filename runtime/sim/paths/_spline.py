@@ -24,14 +24,20 @@ def _quintic_through(points: np.ndarray) -> np.ndarray:
     it minimizes the integral of ``|r'''|^2``).  Returns coefficients
     ``c[segment, k, xy]`` of the local polynomial in ``tau`` in [0, 1].
     """
+    import scipy.sparse
+    import scipy.sparse.linalg
+
     h = np.hypot(*np.diff(points, axis=0).T)
     ns = len(h)
-    A = np.zeros((6 * ns, 6 * ns))
+    rows, cols, vals = [], [], []
     rhs = np.zeros((6 * ns, 2))
     row = 0
 
     def put(seg, weights):
-        A[row, 6 * seg:6 * seg + 6] += weights
+        nz = np.flatnonzero(weights)
+        rows.extend([row] * len(nz))
+        cols.extend((6 * seg + nz).tolist())
+        vals.extend(np.asarray(weights, dtype=float)[nz].tolist())
 
     for i in range(ns):
         put(i, _FALLING[0] * (np.arange(6) == 0))
@@ -50,4 +56,8 @@ def _quintic_through(points: np.ndarray) -> np.ndarray:
         row += 1
         put(ns - 1, _FALLING[j])
         row += 1
-    return np.linalg.solve(A, rhs).reshape(ns, 6, 2)
+    # Each row touches one or two segments: a sparse LU (SuperLU) solves it in O(n)
+    # time and memory, where the dense solve took O(n^2) memory (1.2 GB at 1,400 points).
+    A = scipy.sparse.csc_matrix((vals, (rows, cols)), shape=(6 * ns, 6 * ns))
+    lu = scipy.sparse.linalg.splu(A)
+    return np.column_stack([lu.solve(rhs[:, i]) for i in range(2)]).reshape(ns, 6, 2)

@@ -68,13 +68,22 @@ class WaypointPath(Path):
         if not np.all(np.isfinite(pts)):
             raise ValueError("points: all coordinates must be finite, got "
                              f"{pts[~np.all(np.isfinite(pts), axis=1)].tolist()}")
-        gaps = np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+        # Coinciding waypoints: found by sorting (O(n log n); no n x n distance matrix).
         scale = max(1.0, float(np.max(np.abs(pts))))
-        gaps[np.diag_indices(len(pts))] = np.inf
-        if np.min(gaps) <= 1e-9 * scale:
-            i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
-            raise ValueError(f"points: waypoints {min(i, j)} and {max(i, j)} coincide "
-                             f"({pts[i].tolist()})")
+        q = np.round(pts / (1e-9 * scale)).astype(np.int64)
+        order = np.lexsort((q[:, 1], q[:, 0]))
+        same = np.flatnonzero(np.all(q[order][1:] == q[order][:-1], axis=1))
+        gaps = np.hypot(*np.diff(pts, axis=0).T)
+        if same.size or np.any(gaps <= 1e-9 * scale):
+            if same.size:
+                i, j = sorted((int(order[same[0]]), int(order[same[0] + 1])))
+            else:
+                i = int(np.argmin(gaps))
+                j = i + 1
+            raise ValueError(f"points: waypoints {i} and {j} coincide ({pts[i].tolist()})"
+                             + ("; for a closed loop use a spline path (SplinePath, "
+                                "path.type = 'csv') with closed = true"
+                                if (i, j) == (0, len(pts) - 1) else ""))
         pts.setflags(write=False)
         object.__setattr__(self, "points", pts)
         coef = _quintic_through(pts)
@@ -297,7 +306,7 @@ class WaypointPath(Path):
             tau = new
         return seg, tau, False
 
-    def _foot(self, x, y, s_guess):
+    def closest_point(self, x, y, s_guess=None):
         start = None if s_guess is None else self._tau_guess(s_guess)
         ok = False
         if start is not None:

@@ -1,0 +1,217 @@
+"""A user's path from x, y points (a CSV centre line): :class:`SplinePath` and its CSV reader."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path as FilePath
+
+import numpy as np
+
+from runtime.sim.paths._common import _GL_W, _GL_X
+from runtime.sim.paths._jet import _jet_deriv, _jet_div, _jet_mul, _jet_sqrt
+from runtime.sim.paths._smoothing import SmoothingFit
+from runtime.sim.paths._table import TABLE_SPACING, TabulatedPath
+
+#: Default smoothing length [m] (see :mod:`runtime.sim.paths._smoothing`).
+DEFAULT_SMOOTHING = 1.0
+#: Newton steps of u(s) after the cubic Hermite start (its error is ~1e-9 of a knot
+#: interval; one step takes it to rounding).
+NEWTON_STEPS = 1
+#: Default smallest curvature radius the robot is asked to follow [m].
+DEFAULT_MIN_RADIUS = 1.0
+
+
+def read_points_csv(file: str | FilePath) -> np.ndarray:
+    """The x, y columns of a CSV file as an (n, 2) array.
+
+    Columns named ``x`` and ``y`` in a header line if there is one, else the first
+    two columns; ``#`` starts a comment line.  Raises ``ValueError`` naming the file
+    and the line of a value that is not a number.
+    """
+    file = FilePath(file)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"{file}: cannot read the points ({exc.strerror})") from None
+    rows = [(i, r) for i, r in enumerate(csv.reader(text.splitlines()), start=1)
+            if r and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise ValueError(f"{file}: no points")
+    ix, iy = 0, 1
+    first = [c.strip().lower() for c in rows[0][1]]
+    try:
+        [float(c) for c in first[:2]]
+    except ValueError:
+        if "x" in first and "y" in first:
+            ix, iy = first.index("x"), first.index("y")
+        rows = rows[1:]
+    pts = []
+    for line, r in rows:
+        try:
+            pts.append((float(r[ix]), float(r[iy])))
+        except (ValueError, IndexError):
+            raise ValueError(f"{file}:{line}: expected numbers x, y, got {','.join(r)!r}"
+                             ) from None
+    out = np.array(pts, dtype=float)
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"{file}: every coordinate must be finite")
+    return out
+
+
+class SplinePath(TabulatedPath):
+    """Path through (near) x, y points: a smoothing quintic spline, tabulated by arc length.
+
+    Parameters
+    ----------
+    points : array_like (n, 2)
+        The centre line [m] (after ``scale``), at least 6 points.
+    closed : bool or None
+        A closed loop (laps).  ``None``: closed if the first and last points coincide
+        (the repeated point is dropped).
+    scale : float
+        Factor on the coordinates (a track drawn in other units or sizes).
+    smoothing : float
+        Smoothing length ``L_s`` [m], >= 0: wiggles much shorter than ``2 pi L_s`` are
+        removed (``curv'''`` stays bounded), bends much longer kept.  0 fits the knots
+        by least squares (interpolates when ``spacing`` is the point spacing).
+    spacing : float, optional
+        Resampling: knot spacing of the spline [m] (default the median point spacing).
+        Fewer knots smooth too.
+    min_radius : float
+        Smallest curvature radius the path may have [m]; a tighter bend is a
+        ``ValueError`` saying where (increase ``smoothing`` or check ``scale``).
+    table_spacing : float, optional
+        Arc-length spacing of the geometry table [m]; default a quarter of the knot
+        spacing within [2 cm, 25 cm] (the Taylor series from the nearest node is exact
+        to ~1e-12 m over half of it on a path whose radius is metres).
+
+    Notes
+    -----
+    :meth:`describe` reports the length, the smallest radius and where it is, the
+    bounds of ``curv', curv'', curv'''`` and the deviation from the points.
+    """
+
+    def __init__(self, points, *, closed: bool | None = None, scale: float = 1.0,
+                 smoothing: float = DEFAULT_SMOOTHING, spacing: float | None = None,
+                 min_radius: float = DEFAULT_MIN_RADIUS, table_spacing: float | None = None):
+        for name, value, lo in (("scale", scale, 0.0), ("smoothing", smoothing, None),
+                                ("min_radius", min_radius, None),
+                                ("table_spacing", 1.0 if table_spacing is None
+                                 else table_spacing, 0.0)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or (value <= lo if lo is not None else value < 0):
+                rel = "> 0" if lo is not None else ">= 0"
+                raise ValueError(f"{name}={value!r}: must be a finite number {rel}")
+        try:
+            pts = np.array(points, dtype=float) * float(scale)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"points: not an (n, 2) array of numbers ({exc})") from None
+        if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
+            raise ValueError(f"points: shape {pts.shape}, expected finite (n, 2)")
+        size = max(1.0, float(np.max(np.abs(pts)))) if pts.size else 1.0
+        ends_meet = len(pts) > 2 and math.hypot(*(pts[-1] - pts[0])) <= 1e-9 * size
+        if closed is None:
+            closed = ends_meet
+        if closed and ends_meet:
+            pts = pts[:-1]
+        steps = np.hypot(*np.diff(pts, axis=0).T)
+        keep = np.concatenate([[True], steps > 1e-9 * size])  # repeated points add nothing
+        pts = pts[keep]
+        if len(pts) < 6:
+            raise ValueError(f"points: {len(pts)} distinct points, at least 6 are needed")
+        steps = np.hypot(*np.diff(np.vstack([pts, pts[:1]]) if closed else pts, axis=0).T)
+        if spacing is None:
+            spacing = float(np.median(steps))
+        elif isinstance(spacing, bool) or not isinstance(spacing, (int, float)) \
+                or not (math.isfinite(spacing) and spacing > 0):
+            raise ValueError(f"spacing={spacing!r}: must be a finite number > 0")
+        fit = SmoothingFit(pts, closed=bool(closed), knot_spacing=float(spacing),
+                           smoothing=float(smoothing))
+        if table_spacing is None:
+            table_spacing = min(max(fit.knot_spacing / 4, TABLE_SPACING), 0.25)
+        s_nodes, xy, phi, jets = _arc_length_table(fit, table_spacing)
+        super().__init__(s_nodes[1] - s_nodes[0], xy, phi, jets, closed=bool(closed))
+        self._fit = fit
+        self._options = dict(closed=bool(closed), scale=float(scale), smoothing=float(smoothing),
+                             spacing=float(fit.knot_spacing), min_radius=float(min_radius))
+        self._n_points = len(pts)
+        if self.R < min_radius:
+            k = np.abs(self._nodes[:, 6])
+            j = int(np.argmax(k))
+            raise ValueError(
+                f"the path's curvature radius drops to {1 / k[j]:.3g} m at s = "
+                f"{self._nodes[j, 0]:.4g} m (x, y = {self._nodes[j, 1]:.4g}, "
+                f"{self._nodes[j, 2]:.4g}), below min_radius = {min_radius:g} m: increase "
+                "smoothing, check the points (scale?) or lower min_radius")
+
+    @classmethod
+    def from_csv(cls, file: str | FilePath, **options) -> SplinePath:
+        """:func:`read_points_csv` then the constructor's ``options``."""
+        return cls(read_points_csv(file), **options)
+
+    @property
+    def options(self) -> dict:
+        return dict(self._options)
+
+    def describe(self) -> dict:
+        """Length, smallest radius and where, bounds of the curvature's derivatives [1/m^k],
+        deviation from the points [m], table size."""
+        k = self._nodes[:, 6:10]
+        j = int(np.argmax(np.abs(k[:, 0])))
+        return {"kind": "spline", "points": self._n_points, **self._options,
+                "length": self.length, "min_radius": self.R,
+                "min_radius_at_s": float(self._nodes[j, 0]),
+                "max_abs_curv": [float(v) for v in np.max(np.abs(k), axis=0)],
+                "max_deviation": self._fit.max_deviation,
+                "rms_deviation": self._fit.rms_deviation,
+                "table_spacing": self.spacing, "table_bytes": self.nbytes}
+
+    def __repr__(self) -> str:
+        return (f"SplinePath({self._n_points} points, length {self.length:.6g} m, "
+                f"closed={self.closed}, R = {self.R:.4g} m)")
+
+
+def _arc_length_table(fit: SmoothingFit, spacing: float):
+    """Nodes at uniform arc length: s, Q, unwrapped heading, (curv..curv''') in s."""
+    # Arc length at a grid of u (2 sub-intervals per knot interval, 16-point Gauss: the
+    # speed is smooth on them, the quadrature exact to rounding).
+    m = 2 * max(1, round(fit.U / fit.knot_spacing))
+    ug = np.linspace(0.0, fit.U, m + 1)
+    a, b = ug[:-1], ug[1:]
+    gl = a[:, None] + (b - a)[:, None] * _GL_X
+    speed = np.hypot(*np.moveaxis(fit(gl, 1), -1, 0))
+    sg = np.concatenate([[0.0], np.cumsum((b - a) * (speed @ _GL_W))])
+    L = float(sg[-1])
+    n = max(2, math.ceil(L / spacing))
+    s = np.linspace(0.0, L, n + 1)
+    # u(s): cubic Hermite on the grid (du/ds = 1/|r'|), then Newton on the quadrature.
+    i = np.clip(np.searchsorted(sg, s, side="right") - 1, 0, m - 1)
+    sp0 = np.hypot(*fit(ug[i], 1).T)
+    sp1 = np.hypot(*fit(ug[i + 1], 1).T)
+    ds = sg[i + 1] - sg[i]
+    t = (s - sg[i]) / ds
+    du = ug[i + 1] - ug[i]
+    u = (ug[i] * (1 + 2 * t) * (1 - t) ** 2 + ds / sp0 * t * (1 - t) ** 2
+         + ug[i + 1] * t * t * (3 - 2 * t) - ds / sp1 * t * t * (1 - t))
+    for _ in range(NEWTON_STEPS):
+        q = ug[i][:, None] + (u - ug[i])[:, None] * _GL_X
+        part = (u - ug[i]) * (np.hypot(*np.moveaxis(fit(q, 1), -1, 0)) @ _GL_W)
+        u = np.clip(u - (sg[i] + part - s) / np.hypot(*fit(u, 1).T), ug[i], ug[i] + du)
+    if fit.closed:
+        u[-1] = fit.U  # the last node is the first one again
+    r = [fit(u, nu) for nu in range(6)]
+    xy = r[0] if not fit.closed else np.vstack([r[0][:-1], r[0][:1]])
+    taylor = np.array([r[nu] / math.factorial(nu) for nu in range(6)])  # (6, N, 2)
+    x1, y1 = _jet_deriv(taylor[..., 0]), _jet_deriv(taylor[..., 1])
+    x2, y2 = _jet_deriv(x1), _jet_deriv(y1)
+    speed = _jet_sqrt(_jet_mul(x1, x1) + _jet_mul(y1, y1))
+    curv = _jet_div(_jet_mul(x1, y2) - _jet_mul(y1, x2), _jet_mul(_jet_mul(speed, speed), speed))
+    jets = [curv]
+    for _ in range(3):
+        jets.append(_jet_div(_jet_deriv(jets[-1]), speed))
+    k = np.column_stack([j[0] for j in jets])
+    phi = np.unwrap(np.arctan2(r[1][:, 1], r[1][:, 0]))
+    if fit.closed:
+        k[-1] = k[0]
+    return s, xy, phi, k
