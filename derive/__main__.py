@@ -7,7 +7,15 @@ import sys
 import time
 from pathlib import Path
 
-from derive.emit import generate
+
+def _missing(exc: ImportError) -> int:
+    name = exc.name or str(exc)
+    if name.split(".")[0] in ("sympy", "mpmath"):
+        print(f"python -m derive: {name} is not installed; the derivation needs the derive "
+              "extra: pip install 'nhtrack[derive]' (or pip install -e '.[derive]' in a clone)",
+              file=sys.stderr)
+        return 2
+    raise exc
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -17,6 +25,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--report", type=Path, default=None,
                     help="also write the derivation report (docs/derivation-report.md)")
     args = ap.parse_args(argv)
+    try:
+        from derive.emit import generate
+    except ImportError as exc:
+        return _missing(exc)
     t0 = time.perf_counter()
     man = generate(args.out)
     dt = time.perf_counter() - t0

@@ -6,6 +6,12 @@ the circle, the straight line and the varying-curvature path of the simulations:
 
     curv(s) = k0 + a sin(2 pi s / lambda)
 
+Any other path (a user's centre line) runs as a table: ``rollout_step_poly`` and
+``rollout_step_poly_zoh`` take one interval's degree-7 polynomial of the curvature,
+``curv(s) = sum_m c_m (s - s_ref)^m`` (C^3 across the intervals), and the driver
+hands each step the interval that holds its starting s (a step that crosses into
+the next interval extrapolates its polynomial over < dt v1 ~ 0.1 mm).
+
 The schemes are those of ``runtime.simulate`` in the path frame, operation for
 operation (the compiled rollout must reproduce its trajectories to rounding):
 
@@ -32,6 +38,10 @@ from derive.controller import ControllerBuild
 
 STATE = ("s", "d", "theta", "beta", "v1", "v2", "bhat", "chat")
 PATH_COEFS = ("k0", "a", "lam")
+#: The tabulated form: curv(s) = sum_m c_m (s - s_ref)^m, the degree-7 Hermite polynomial
+#: of one interval of a path's table (runtime.sim.paths.TabulatedPath); the hand-written
+#: driver passes the interval that holds the step's starting s.
+POLY_COEFS = ("s_ref", "c0", "c1", "c2", "c3", "c4", "c5", "c6", "c7")
 
 
 def curvature_family(s: ca.MX, coef: ca.MX) -> ca.MX:
@@ -42,14 +52,35 @@ def curvature_family(s: ca.MX, coef: ca.MX) -> ca.MX:
     return ca.vertcat(k0 + a * sn, a * w * cs, -a * w**2 * sn, -a * w**3 * cs)
 
 
+def curvature_poly(s: ca.MX, coef: ca.MX) -> ca.MX:
+    """(curv, curv', curv'', curv''') at s for curv = sum_m c_m (s - s_ref)^m, m = 0..7."""
+    u = s - coef[0]
+    c = [coef[1 + m] for m in range(8)]
+    out = []
+    for _ in range(4):
+        val = c[-1]
+        for cm in reversed(c[:-1]):
+            val = val * u + cm
+        out.append(val)
+        c = [m * c[m] for m in range(1, len(c))]
+    return ca.vertcat(*out)
+
+
 def rollout_functions(build: ControllerBuild, plant_path: ca.Function
-                      ) -> tuple[ca.Function, ca.Function]:
-    """One RK4 step of the closed loop: continuous and sampled-data."""
+                      ) -> tuple[ca.Function, ...]:
+    """One RK4 step of the closed loop: continuous and sampled-data, for the closed-form
+    curvature family and for the interval polynomial of a tabulated path."""
+    return (*_rollout_pair(build, plant_path, curvature_family, PATH_COEFS, ""),
+            *_rollout_pair(build, plant_path, curvature_poly, POLY_COEFS, "_poly"))
+
+
+def _rollout_pair(build: ControllerBuild, plant_path: ca.Function, curvature, coefs,
+                  suffix: str) -> tuple[ca.Function, ca.Function]:
     ctrl = build.controller
     X = ca.MX.sym("x", len(STATE))
     p = ca.MX.sym("p", ctrl.size1_in("p"))
     theta_plant = ca.MX.sym("theta_plant", plant_path.size1_in("theta_plant"))
-    coef = ca.MX.sym("path_coef", len(PATH_COEFS))
+    coef = ca.MX.sym("path_coef", len(coefs))
     ref = ca.MX.sym("ref", 2)
     dt = ca.MX.sym("dt")
     zero2 = ca.MX.zeros(2)
@@ -59,7 +90,7 @@ def rollout_functions(build: ControllerBuild, plant_path: ca.Function
     hi = ca.vertcat(1 / pn["l_min"], 1 / pn["r_min"])
 
     def control(x, Ts, est):
-        path = curvature_family(x[0], coef)
+        path = curvature(x[0], coef)
         return ctrl(q=x[0:4], v=x[4:6], est=est, ref=ref, path=path, p=p, Ts=Ts), path
 
     def clamp(est):
@@ -88,7 +119,7 @@ def rollout_functions(build: ControllerBuild, plant_path: ca.Function
     ins = [X, p, theta_plant, coef, ref, dt]
     names_in = ["x", "p", "theta_plant", "path_coef", "ref", "dt"]
     names_out = ["x_next", "tau", "margins", "diag"]
-    step = ca.Function("rollout_step", ins, [xn, out0["tau"], margins, out0["diag"]],
+    step = ca.Function("rollout_step" + suffix, ins, [xn, out0["tau"], margins, out0["diag"]],
                        names_in, names_out)
 
     # Sampled-data: torques held over the step, estimates advanced by est_next.
@@ -96,7 +127,7 @@ def rollout_functions(build: ControllerBuild, plant_path: ca.Function
     tau_h = outs["tau"]
 
     def g(x):
-        path = curvature_family(x[0], coef)
+        path = curvature(x[0], coef)
         return rhs(x, tau_h, zero2, path)[0:6]
 
     y = X[0:6]
@@ -106,7 +137,7 @@ def rollout_functions(build: ControllerBuild, plant_path: ca.Function
     j4 = g(ca.vertcat(y + dt * j3, X[6:8]))
     yn = y + h6 * rk4(j1, j2, j3, j4)
     margins_s = build.domain(q=X[0:4], est=X[6:8], ref=ref, path=path_s, p=p)["margins"]
-    step_zoh = ca.Function("rollout_step_zoh", ins,
+    step_zoh = ca.Function("rollout_step" + suffix + "_zoh", ins,
                            [ca.vertcat(yn, outs["est_next"]), tau_h, margins_s, outs["diag"]],
                            names_in, names_out)
 

@@ -160,8 +160,7 @@ class SplinePath(TabulatedPath):
         k = self._nodes[:, 6:10]
         j = int(np.argmax(np.abs(k[:, 0])))
         return {"kind": "spline", "points": self._n_points, **self._options,
-                "length": self.length, "min_radius": self.R,
-                "min_radius_at_s": float(self._nodes[j, 0]),
+                "length": self.length, "R": self.R, "R_at_s": float(self._nodes[j, 0]),
                 "max_abs_curv": [float(v) for v in np.max(np.abs(k), axis=0)],
                 "max_deviation": self._fit.max_deviation,
                 "rms_deviation": self._fit.rms_deviation,

@@ -34,11 +34,19 @@ Private modules: ``_case`` (:class:`Scheme`, :class:`CurvatureFamily`,
 :meth:`RolloutCase.from_scenario`) ``runtime.sim.scenario``.
 """
 
-from runtime.sim.rollout._case import STATE, CurvatureFamily, RolloutCase, Scheme
+from runtime.sim.rollout._case import (
+    STATE,
+    CurvatureFamily,
+    CurvatureTable,
+    RolloutCase,
+    Scheme,
+    rollout_path,
+)
 from runtime.sim.rollout._driver import DRIVER_SOURCE, ROLLOUT_SOURCE, load_driver, rollout_sources
 from runtime.sim.rollout._result import DomainExit, RolloutResult, Workspace
 from runtime.sim.rollout._runner import CompiledRollout, rollout
 
 __all__ = ["DRIVER_SOURCE", "ROLLOUT_SOURCE", "STATE", "CompiledRollout", "CurvatureFamily",
+           "CurvatureTable", "rollout_path",
            "DomainExit", "RolloutCase", "RolloutResult", "Scheme", "Workspace", "load_driver",
            "rollout", "rollout_sources"]

@@ -28,6 +28,11 @@ class Scheme(enum.Enum):
         """The driver's scheme argument."""
         return 1 if self is Scheme.ZOH else 0
 
+    def function(self, tabulated: bool) -> str:
+        """Name of the generated step (``..._poly...`` for a tabulated path)."""
+        return self.value.replace("rollout_step", "rollout_step_poly") if tabulated \
+            else self.value
+
 
 def _finite(name: str, value, positive: bool = False) -> float:
     if isinstance(value, bool):
@@ -88,8 +93,8 @@ class CurvatureFamily:
             return cls(k0=0.0)
         if isinstance(path, paths.SinusoidalCurvature):
             return cls(k0=0.0, a=path.amplitude, wavelength=path.wavelength)
-        raise ValueError(f"path={path!r}: the compiled rollout takes a Circle, StraightLine "
-                         "or SinusoidalCurvature (curv = k0 + a sin(2 pi s / wavelength))")
+        raise ValueError(f"path {type(path).__name__}: not of the closed-form family (curv = "
+                         "k0 + a sin(2 pi s / wavelength)); use CurvatureTable.from_path")
 
     def as_vector(self) -> np.ndarray:
         """The step's ``path_coef`` input ``(k0, a, lambda)``."""
@@ -99,6 +104,68 @@ class CurvatureFamily:
     def max_abs(self) -> float:
         """``max |curv|``."""
         return abs(self.k0) + abs(self.a)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class CurvatureTable:
+    """A path's curvature as a table of interval polynomials, for the compiled rollout.
+
+    Row ``i`` of ``coef`` holds ``c_0..c_7`` of ``curv(i h + u) = sum_m c_m u^m``,
+    ``u`` in ``[0, h]``: the C^3 degree-7 Hermite interpolation of the path's
+    ``(curv, curv', curv'', curv''')`` at nodes ``h`` apart
+    (:class:`runtime.sim.paths.TabulatedPath`).  The compiled step evaluates the
+    polynomial of the interval that holds the step's starting ``s`` (exact for the
+    table; a step that crosses a node extrapolates it over ``< dt |v1|``), so any
+    finite path runs in the compiled loop.
+
+    Parameters
+    ----------
+    coef : array (n, 8)
+    spacing : float
+        ``h`` [m].
+    closed : bool
+        ``s`` is taken modulo ``n h`` (laps); else a state beyond ``[0, n h]`` stops
+        the run (``end_of_path``).
+    """
+
+    coef: np.ndarray
+    spacing: float
+    closed: bool = False
+
+    def __post_init__(self) -> None:
+        c = np.ascontiguousarray(self.coef, dtype=float)
+        if c.ndim != 2 or c.shape[1] != 8 or len(c) < 1 or not np.all(np.isfinite(c)):
+            raise ValueError(f"coef: shape {c.shape}, expected finite (n, 8)")
+        c.setflags(write=False)
+        object.__setattr__(self, "coef", c)
+        object.__setattr__(self, "spacing", _finite("spacing", self.spacing, positive=True))
+
+    @classmethod
+    def from_path(cls, path: paths.Path) -> CurvatureTable:
+        """The table of a :class:`~runtime.sim.paths.TabulatedPath` (a CSV/spline path),
+        or of any finite path tabulated at 2 cm."""
+        if not isinstance(path, paths.TabulatedPath):
+            path = paths.TabulatedPath.from_path(path)
+        return cls(path.curvature_table(), path.spacing, path.closed)
+
+    @property
+    def length(self) -> float:
+        return len(self.coef) * self.spacing
+
+    @property
+    def max_abs(self) -> float:
+        """``max |curv|`` at the nodes and interval midpoints."""
+        u = np.array([0.0, 0.5, 1.0]) * self.spacing
+        return float(np.max(np.abs(np.polynomial.polynomial.polyval(u, self.coef.T))))
+
+
+def rollout_path(path: paths.Path) -> CurvatureFamily | CurvatureTable:
+    """What the compiled rollout takes for ``path``: the closed-form family for a circle,
+    a line or a sinusoidal curvature, else the path's curvature table."""
+    try:
+        return CurvatureFamily.from_path(path)
+    except ValueError:
+        return CurvatureTable.from_path(path)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -111,8 +178,8 @@ class RolloutCase:
         What the controller knows (gains, bounds).
     robot : RobotParams
         The true robot (flat ground: ``slope = 0``, the path-frame model has no heading).
-    path : CurvatureFamily
-        The reference path's curvature.
+    path : CurvatureFamily or CurvatureTable
+        The reference path's curvature (:func:`rollout_path` of a path).
     q0 : (s, d, theta, beta)
         Initial path coordinates and steering angle.
     v0 : (v1, v2)
@@ -131,7 +198,7 @@ class RolloutCase:
 
     controller: ControllerParams
     robot: RobotParams
-    path: CurvatureFamily
+    path: CurvatureFamily | CurvatureTable
     q0: tuple[float, float, float, float]
     v0: tuple[float, float]
     est0: tuple[float, float]
@@ -141,10 +208,13 @@ class RolloutCase:
     scheme: Scheme = Scheme.ZOH
 
     def __post_init__(self) -> None:
+        if isinstance(self.path, paths.Path):
+            object.__setattr__(self, "path", rollout_path(self.path))
         for name, cls in (("controller", ControllerParams), ("robot", RobotParams),
-                          ("path", CurvatureFamily), ("scheme", Scheme)):
+                          ("path", (CurvatureFamily, CurvatureTable)), ("scheme", Scheme)):
             if not isinstance(getattr(self, name), cls):
-                raise ValueError(f"{name}={getattr(self, name)!r}: must be a {cls.__name__}")
+                what = " or ".join(c.__name__ for c in (cls if isinstance(cls, tuple) else (cls,)))
+                raise ValueError(f"{name}: must be a {what}, got {type(getattr(self, name))}")
         if self.robot.slope != 0.0:
             raise ValueError(f"robot.slope={self.robot.slope!r}: the path-frame rollout "
                              "supports flat ground only (slope = 0)")
@@ -170,9 +240,10 @@ class RolloutCase:
     def from_scenario(cls, scenario) -> RolloutCase:
         """The case of a :class:`runtime.sim.scenario.Scenario` the compiled loop can run.
 
-        It must use h = tan, a constant speed, no disturbance or friction, a
-        Circle/StraightLine/SinusoidalCurvature path, initial path coordinates
-        ``q`` and, in sampled mode, ``Ts == dt``; the run is in the path frame
+        It must use h = tan, a constant speed, no disturbance, friction, noise or
+        saturation, initial path coordinates ``q`` (a ``pose`` is projected) and, in
+        sampled mode, ``Ts == dt``; any path runs (:func:`rollout_path`); the run is in
+        the path frame
         (``runtime.sim.loop`` with ``frame = path`` is the same loop in Python).
         """
         from runtime.control.params import HFunction
@@ -184,17 +255,20 @@ class RolloutCase:
             why.append("h must be tan")
         if not sc.speed.is_constant:
             why.append("the speed must be constant")
-        if sc.disturbance is not None or sc.friction is not None:
-            why.append("no disturbance or friction")
-        if sc.initial.q is None:
-            why.append("the initial state must be given as q")
+        if any(getattr(sc, k, None) is not None for k in ("disturbance", "friction", "noise",
+                                                            "saturation")):
+            why.append("no disturbance, friction, noise or saturation")
         if integ.mode is Mode.SAMPLED and abs(integ.Ts - integ.dt) > 1e-12 * integ.dt:
             why.append("Ts must equal dt")
         if why:
             raise ValueError(f"scenario {sc.name!r} is not a compiled-rollout case: "
                              + "; ".join(why))
+        q0 = sc.initial.q
+        if q0 is None:
+            s, d, th = sc.path.path.project(*sc.initial.pose)
+            q0 = (s, d, th, sc.initial.beta)
         return cls(controller=sc.controller, robot=sc.robot,
-                   path=CurvatureFamily.from_path(sc.path.path), q0=sc.initial.q,
+                   path=rollout_path(sc.path.path), q0=q0,
                    v0=sc.initial.v, est0=(sc.bhat0, sc.chat0), v1_ref=sc.speed(0.0)[0],
                    dt=integ.dt, t_final=integ.dt * integ.steps,
                    scheme=Scheme.ZOH if integ.mode is Mode.SAMPLED else Scheme.CONTINUOUS)

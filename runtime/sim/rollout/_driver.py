@@ -29,14 +29,20 @@ class _Driver:
         self.run.argtypes = [ctypes.c_int, c_long, vp, vp, vp, vp, vp, ctypes.c_double,
                              vp, vp, vp, vp, vp, vp]
         self.run.restype = ctypes.c_int
+        dbl = ctypes.c_double
+        self.run_table = cdll.nht_rollout_run_table
+        self.run_table.argtypes = [ctypes.c_int, c_long, vp, vp, vp, vp, c_long, dbl, dbl, vp,
+                                   dbl, vp, vp, vp, vp, vp, vp]
+        self.run_table.restype = ctypes.c_int
         sizes = (c_long * 10)()
         funcs = artifacts.manifest()["functions"]
-        for scheme in Scheme:
-            cdll.nht_rollout_sizes(scheme.code, sizes)
-            spec = funcs[scheme.value]
+        for code, name in [(s.code, s.value) for s in Scheme] + [
+                (s.code + 2, s.function(tabulated=True)) for s in Scheme]:
+            cdll.nht_rollout_sizes(code, sizes)
+            spec = funcs[name]
             want = [e["size"] for e in spec["inputs"]] + [e["size"] for e in spec["outputs"]]
             if list(sizes) != want:
-                raise build.BuildError(f"{lib.path}: {scheme.value} has sizes {list(sizes)}, "
+                raise build.BuildError(f"{lib.path}: {name} has sizes {list(sizes)}, "
                                        f"the manifest says {want}: run `make derive`")
 
 
@@ -68,6 +74,26 @@ def load_driver(cache_dir: str | os.PathLike | None = None) -> _Driver:
         return _DRIVERS[memo]
 
 
+#: Driver status: the state lies beyond the ends of an open tabulated path.
+END_OF_PATH = 4
+
+
+def _table_coef(s: float, table, coef: np.ndarray) -> bool:
+    """The interval polynomial of ``s`` into ``coef`` (as the C driver's table_coef)."""
+    h, n = table.spacing, len(table.coef)
+    lap = 0.0
+    if table.closed:
+        period = n * h
+        lap = np.floor(s / period) * period
+        s = s - lap
+    elif not -1e-9 <= s <= n * h + 1e-9:
+        return False
+    i = min(max(int(s / h), 0), n - 1)
+    coef[0] = lap + i * h
+    coef[1:] = table.coef[i]
+    return True
+
+
 _STRICT = np.array([m.strict for m in artifacts.layout().margins], dtype=np.intc)
 
 
@@ -75,7 +101,10 @@ def _run_casadi(case: RolloutCase, inputs: Sequence[np.ndarray], xs: np.ndarray,
                 tau: np.ndarray, margins: np.ndarray, dg: np.ndarray | None
                 ) -> tuple[int, int]:
     """The driver's loop in Python around the serialized step (fall-back and reference)."""
-    fn = artifacts.casadi_function(case.scheme.value)
+    from runtime.sim.rollout._case import CurvatureTable
+
+    table = case.path if isinstance(case.path, CurvatureTable) else None
+    fn = artifacts.casadi_function(case.scheme.function(table is not None))
     buf, trigger = fn.buffer()
     x = np.array(inputs[0])
     dt = np.array([case.dt])
@@ -85,8 +114,14 @@ def _run_casadi(case: RolloutCase, inputs: Sequence[np.ndarray], xs: np.ndarray,
     for i, a in enumerate(outs):
         buf.set_res(i, memoryview(a))
     xs[0] = x
+    coef = np.zeros(9)
+    if table is not None:
+        buf.set_arg(3, memoryview(coef))
     for k in range(case.n_steps + 1):
         x[:] = xs[k]
+        if table is not None:
+            if not _table_coef(float(x[0]), table, coef):
+                return END_OF_PATH, k
         trigger()
         margins[k] = outs[2]
         first = int(errors.first_failing_margin(outs[2][None, :])[0])

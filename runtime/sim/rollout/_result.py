@@ -25,6 +25,8 @@ class DomainExit:
     margin: float  #: value of the failed margin (NaN for ``"nonfinite"``)
 
     def __str__(self) -> str:
+        if self.reason == "end_of_path":
+            return f"reached the end of the open path at t = {self.time:.6g} s"
         if self.reason == "nonfinite":
             return f"non-finite state or torque in the step at t = {self.time:.6g} s"
         return (f"left the domain at t = {self.time:.6g} s: {self.condition} fails "
@@ -76,6 +78,8 @@ def _exit_for(status: int, step: int, case: RolloutCase, margins: np.ndarray
     t = step * case.dt
     if status == errors.Status.NONFINITE_OUTPUT:
         return DomainExit("nonfinite", "finite state and torques", t, step, math.nan)
+    if status == 4:  # the driver's NHT_END_OF_PATH
+        return DomainExit("end_of_path", "s within the open path", t, step, math.nan)
     k = status - errors.DOMAIN_STATUS_BASE
     lay = artifacts.layout()
     if not 0 <= k < len(lay.margins):

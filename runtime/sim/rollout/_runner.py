@@ -10,7 +10,7 @@ import numpy as np
 
 from runtime.control import build
 from runtime.control.controller import Backend
-from runtime.sim.rollout._case import RolloutCase
+from runtime.sim.rollout._case import CurvatureTable, RolloutCase
 from runtime.sim.rollout._driver import _LOCK, _STRICT, _Driver, _run_casadi, load_driver
 from runtime.sim.rollout._result import RolloutResult, Workspace, _exit_for
 
@@ -71,14 +71,25 @@ class CompiledRollout:
         if workspace is None:
             workspace = Workspace()
         xs, tau, margins, dg = workspace.arrays(n, diag)
+        table = case.path if isinstance(case.path, CurvatureTable) else None
+        path_in = np.zeros(9) if table is not None else case.path.as_vector()
         inputs = [case.x0, case.controller.to_vector(), case.robot.as_vector(),
-                  case.path.as_vector(), np.array([case.v1_ref, 0.0])]
+                  path_in, np.array([case.v1_ref, 0.0])]
         if self._driver is None:
             status, done = _run_casadi(case, inputs, xs, tau, margins, dg)
-        else:
+        elif table is None:
             done_c = ctypes.c_long(0)
             status = self._driver.run(
                 case.scheme.code, n, *[a.ctypes.data for a in inputs], case.dt,
+                _STRICT.ctypes.data, xs.ctypes.data, tau.ctypes.data, margins.ctypes.data,
+                None if dg is None else dg.ctypes.data, ctypes.byref(done_c))
+            done = done_c.value
+        else:
+            done_c = ctypes.c_long(0)
+            status = self._driver.run_table(
+                case.scheme.code, n, *[a.ctypes.data for a in inputs[:3]],
+                table.coef.ctypes.data, len(table.coef), table.spacing,
+                table.length if table.closed else 0.0, inputs[4].ctypes.data, case.dt,
                 _STRICT.ctypes.data, xs.ctypes.data, tau.ctypes.data, margins.ctypes.data,
                 None if dg is None else dg.ctypes.data, ctypes.byref(done_c))
             done = done_c.value

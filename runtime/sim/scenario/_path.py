@@ -6,6 +6,7 @@ import dataclasses
 import enum
 import math
 from collections.abc import Mapping
+from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,10 @@ class PathKind(enum.Enum):
     LINE = "line"
     SINUSOIDAL = "sinusoidal"
     WAYPOINTS = "waypoints"
+    #: A centre line from a CSV file of x, y points (:class:`runtime.sim.paths.SplinePath`).
+    CSV = "csv"
+    #: A :class:`runtime.sim.paths.Path` object given from Python (no TOML form).
+    CUSTOM = "custom"
 
 
 #: Per kind: required keys, optional keys with defaults.
@@ -29,6 +34,9 @@ _PATH_KEYS: dict[PathKind, tuple[tuple[str, ...], dict[str, Any]]] = {
     PathKind.LINE: ((), {"origin": (0.0, 0.0), "heading": 0.0, "R": math.inf}),
     PathKind.SINUSOIDAL: (("amplitude", "wavelength"), {"origin": (0.0, 0.0), "heading0": 0.0}),
     PathKind.WAYPOINTS: (("points",), {}),
+    PathKind.CSV: (("file",), {"closed": "auto", "scale": 1.0, "smoothing": 1.0,
+                               "spacing": "auto", "min_radius": 1.0}),
+    PathKind.CUSTOM: ((), {}),
 }
 
 
@@ -42,7 +50,11 @@ class PathSpec:
         ``circle`` (radius, center=[0, 0], ccw=true), ``line`` (origin=[0, 0],
         heading=0, R=inf), ``sinusoidal`` (amplitude [1/m], wavelength [m],
         origin=[0, 0], heading0=0: ``curv(s) = amplitude sin(2 pi s / wavelength)``)
-        or ``waypoints`` (points = [[x, y], ...], at least 3).
+        or ``waypoints`` (points = [[x, y], ...], at least 3) or ``csv`` (file = "x, y
+        points.csv", relative to the TOML file; closed = "auto" (first point = last) /
+        true / false, scale = 1, smoothing = 1 [m], spacing = "auto" (median point
+        spacing) [m], min_radius = 1 [m]: see :class:`runtime.sim.paths.SplinePath`), or
+        ``custom`` (a :class:`runtime.sim.paths.Path` object: :meth:`PathSpec.of`).
     options : mapping
         The options of that kind (missing optional ones get their defaults).
     """
@@ -53,8 +65,21 @@ class PathSpec:
     base_dir: str | None = dataclasses.field(default=None, repr=False, compare=False)
     path: paths.Path = dataclasses.field(init=False, repr=False, compare=False)
 
+    @classmethod
+    def of(cls, path: paths.Path) -> PathSpec:
+        """A spec around a path object of one's own (any :class:`runtime.sim.paths.Path`)."""
+        if not isinstance(path, paths.Path):
+            raise ValueError(f"path={path!r}: must be a runtime.sim.paths.Path")
+        spec = cls(PathKind.CUSTOM, {})
+        object.__setattr__(spec, "path", path)
+        return spec
+
     def __post_init__(self) -> None:
         kind = _choice("path.type", self.kind, PathKind)
+        if kind is PathKind.CUSTOM:
+            object.__setattr__(self, "kind", kind)
+            object.__setattr__(self, "options", {})
+            return
         object.__setattr__(self, "kind", kind)
         required, optional = _PATH_KEYS[kind]
         opts = dict(self.options)
@@ -69,10 +94,10 @@ class PathSpec:
         full = {k: _frozen(v) for k, v in {**optional, **opts}.items()}
         full.pop("type", None)
         object.__setattr__(self, "options", full)
-        object.__setattr__(self, "path", self._build(kind, full))
+        object.__setattr__(self, "path", self._build(kind, full, self.base_dir))
 
     @staticmethod
-    def _build(kind: PathKind, o: dict[str, Any]) -> paths.Path:
+    def _build(kind: PathKind, o: dict[str, Any], base_dir: str | None = None) -> paths.Path:
         if kind is PathKind.CIRCLE:
             if not isinstance(o["ccw"], bool):
                 raise ValueError(f"path.ccw = {o['ccw']!r}: must be true or false")
@@ -88,6 +113,8 @@ class PathSpec:
                 _real("path.amplitude", o["amplitude"]),
                 _real("path.wavelength", o["wavelength"], lo=0, lo_open=True),
                 _pair("path.origin", o["origin"]), _real("path.heading0", o["heading0"])))
+        if kind is PathKind.CSV:
+            return _csv_path(o, base_dir)
         pts = o["points"]
         if (not isinstance(pts, (list, tuple, np.ndarray)) or len(pts) < 3
                 or any(not isinstance(p, (list, tuple, np.ndarray)) or len(p) != 2 for p in pts)):
@@ -99,7 +126,20 @@ class PathSpec:
         def plain(v):
             return [plain(x) for x in v] if isinstance(v, tuple) else v
 
-        return {"type": self.kind.value, **{k: plain(v) for k, v in self.options.items()}}
+        out = {"type": self.kind.value, **{k: plain(v) for k, v in self.options.items()}}
+        if self.kind is PathKind.CSV and self.base_dir is not None:
+            out["file"] = str(FilePath(self.base_dir, self.options["file"]).resolve())
+        if self.kind is PathKind.CUSTOM:
+            out["class"] = type(self.path).__qualname__
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        """What the path is: kind, length, closed, R (and, for a spline path, the
+        bounds of the curvature's derivatives and the fit's deviation)."""
+        p = self.path
+        info = p.describe() if hasattr(p, "describe") else {}
+        return {"kind": self.kind.value, "length": p.length, "closed": p.closed, "R": p.R,
+                **info}
 
 
 def _wrapped(key: str, make):
@@ -110,3 +150,28 @@ def _wrapped(key: str, make):
         if str(exc).startswith(key):
             raise
         raise ValueError(f"{key}: {exc}") from None
+
+
+def _csv_path(o: dict[str, Any], base_dir: str | None) -> paths.Path:
+    """``[path] type = "csv"``: the file relative to the TOML file's folder."""
+    file = o["file"]
+    if not isinstance(file, str) or not file:
+        raise ValueError(f"path.file = {file!r}: must be a file name (relative to the "
+                         "scenario file)")
+    full = FilePath(file) if base_dir is None else FilePath(base_dir) / file
+    if not full.is_file():
+        raise ValueError(f"path.file = {file!r}: no such file ({full})")
+    closed = o["closed"]
+    if closed == "auto":
+        closed = None
+    elif not isinstance(closed, bool):
+        raise ValueError(f"path.closed = {closed!r}: must be true, false or 'auto'")
+    spacing = o["spacing"]
+    if spacing == "auto":
+        spacing = None
+    else:
+        spacing = _real("path.spacing", spacing, lo=0, lo_open=True)
+    kwargs = dict(closed=closed, scale=_real("path.scale", o["scale"], lo=0, lo_open=True),
+                  smoothing=_real("path.smoothing", o["smoothing"], lo=0),
+                  spacing=spacing, min_radius=_real("path.min_radius", o["min_radius"], lo=0))
+    return _wrapped("path", lambda: paths.SplinePath.from_csv(full, **kwargs))

@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from runtime.control.params import ControllerParams, HFunction
-from runtime.sim.paths import PathProjectionError
+from runtime.sim.paths import Path, PathProjectionError
 from runtime.sim.plant import RobotParams
 from runtime.sim.scenario._path import PathKind, PathSpec
 from runtime.sim.scenario._sections import (
@@ -22,6 +22,10 @@ from runtime.sim.scenario._sections import (
     TorqueDisturbance,
 )
 from runtime.sim.scenario._validate import _choice
+
+#: Tube half-width for a path without curvature (a straight line): Section II, "choose R
+#: to be a very large constant if curv(s) = 0".
+LARGE_R = 1000.0
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -43,6 +47,8 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self) -> None:
+        if isinstance(self.path, Path):  # a path object of one's own
+            object.__setattr__(self, "path", PathSpec.of(self.path))
         checks = (("path", PathSpec), ("speed", SpeedProfile), ("initial", InitialState),
                   ("robot", RobotParams), ("controller", ControllerParams),
                   ("integration", Integration))
@@ -117,7 +123,22 @@ class Scenario:
         )
 
     def replace(self, **changes) -> Scenario:
-        """A copy with fields changed; ``integration=dict(...)`` updates the settings."""
+        """A copy with fields changed; ``integration=dict(...)`` updates the settings.
+
+        ``path=`` takes a :class:`PathSpec` or any :class:`runtime.sim.paths.Path`; if the
+        controller's R was the old path's R (the default), it follows the new path's R
+        (capped at :data:`LARGE_R` for a straight line), as the TOML loader does.
+        """
+        if "path" in changes:
+            new = changes["path"]
+            new = PathSpec.of(new) if isinstance(new, Path) else new
+            changes["path"] = new
+            old_R, c = self.path.path.R, changes.get("controller", self.controller)
+            if isinstance(new, PathSpec) and isinstance(c, ControllerParams) and (
+                    c.R == old_R or (not math.isfinite(old_R) and c.R == LARGE_R)):
+                R = new.path.R
+                changes["controller"] = dataclasses.replace(
+                    c, R=R if math.isfinite(R) else LARGE_R)
         if isinstance(changes.get("integration"), Mapping):
             new = dict(changes["integration"])
             if "dt" in new and "dt_auto" not in new:

@@ -12,7 +12,7 @@ from typing import Any
 from runtime.control.params import ControllerParams, HFunction, LambdaForm, LawVariant
 from runtime.sim.plant import RobotParams
 from runtime.sim.scenario._path import _PATH_KEYS, PathKind, PathSpec
-from runtime.sim.scenario._scenario import Scenario
+from runtime.sim.scenario._scenario import LARGE_R, Scenario
 from runtime.sim.scenario._sections import (
     Friction,
     InitialState,
@@ -25,9 +25,6 @@ from runtime.sim.scenario._sections import (
 )
 from runtime.sim.scenario._validate import _choice
 
-#: Large tube half-width used for the controller when the path has none (a straight
-#: line): Section II, "choose R to be a very large constant if curv(s) = 0".
-LARGE_R = 1000.0
 
 _TOP = ("name", "description", "path", "speed", "initial", "robot", "controller",
         "integration", "disturbance", "friction", "noise", "saturation")
@@ -171,7 +168,10 @@ def scenario_from_dict(data: Mapping[str, Any], *, name: str = "scenario",
             raise ValueError("path.type: required; one of "
                              + ", ".join(repr(k.value) for k in PathKind))
         kind = _choice("path.type", path_t.pop("type"), PathKind)
-        return PathSpec(kind, path_t, base_dir=base_dir)
+        if kind is PathKind.CUSTOM:
+            raise ValueError("path.type = 'custom': a path object from Python only "
+                             "(Scenario.replace(path=...)); in a file use 'csv' or 'waypoints'")
+        return PathSpec(kind, path_t, base_dir=None if base_dir is None else str(base_dir))
 
     def speed_section():
         speed_t = _table(data, "speed", _SPEED_KEYS)

@@ -21,6 +21,16 @@
  *            NHT_NONFINITE (3): step *done gave a non-finite state or torque;
  *            -1: the step function needs more work space than provided.
  *
+ * nht_rollout_run_table(scheme, n_steps, x0, p, theta_plant, table, n_int, h, period,
+ *                       ref, dt, strict, xs, tau, margins, diag, done)
+ *   the same loop on a tabulated path (rollout_step_poly / rollout_step_poly_zoh):
+ *   table    n_int x 8: row i = c_0..c_7 of curv(i h + u) = sum_m c_m u^m, u in [0, h]
+ *   period   the length of a closed path (s is taken modulo it), 0 for an open path
+ *   returns  as above, or NHT_END_OF_PATH (4): state *done lies beyond the ends of
+ *            an open path.
+ *   Each step gets the interval that holds its starting s; a step that crosses into
+ *   the next interval extrapolates that polynomial over the < dt |v1| it moves.
+ *
  * The generated step functions use no static state, so threads may run
  * rollouts concurrently (the caller gives each its own arrays).
  */
@@ -32,25 +42,44 @@
 #define NHT_EXPORT __attribute__((visibility("default")))
 /* Status codes shared with runtime/control/errors.py (Status, DOMAIN_STATUS_BASE). */
 #define NHT_NONFINITE 3
+#define NHT_END_OF_PATH 4
 #define NHT_DOMAIN_BASE 16
 #define NHT_MAX_WORK 4096
 
 typedef int (*nht_step_fn)(const casadi_real** arg, casadi_real** res, casadi_int* iw,
                            casadi_real* w, int mem);
 
-enum { NX = 8, NTAU = 2, NMARGIN = 9, NDIAG = 19, N_IN = 6, N_OUT = 4 };
+enum { NX = 8, NTAU = 2, NMARGIN = 9, NDIAG = 19, N_IN = 6, N_OUT = 4, NPOLY = 9 };
 
 static long numel(const casadi_int* sp) { return (long)(sp[0] * sp[1]); }
 
 /* Sizes of inputs then outputs of the step of `scheme`, for the Python side to
  * check against the manifest; returns the number written (N_IN + N_OUT). */
+typedef const casadi_int* (*nht_sparsity_fn)(casadi_int i);
+
+/* Scheme codes: 0 continuous, 1 sampled data; + 2 for the tabulated-path steps. */
+static nht_sparsity_fn sparsity_in(int scheme) {
+  switch (scheme) {
+    case 0: return rollout_step_sparsity_in;
+    case 1: return rollout_step_zoh_sparsity_in;
+    case 2: return rollout_step_poly_sparsity_in;
+    default: return rollout_step_poly_zoh_sparsity_in;
+  }
+}
+
+static nht_sparsity_fn sparsity_out(int scheme) {
+  switch (scheme) {
+    case 0: return rollout_step_sparsity_out;
+    case 1: return rollout_step_zoh_sparsity_out;
+    case 2: return rollout_step_poly_sparsity_out;
+    default: return rollout_step_poly_zoh_sparsity_out;
+  }
+}
+
 NHT_EXPORT int nht_rollout_sizes(int scheme, long* sizes) {
   int i;
-  for (i = 0; i < N_IN; ++i)
-    sizes[i] = numel(scheme ? rollout_step_zoh_sparsity_in(i) : rollout_step_sparsity_in(i));
-  for (i = 0; i < N_OUT; ++i)
-    sizes[N_IN + i] =
-        numel(scheme ? rollout_step_zoh_sparsity_out(i) : rollout_step_sparsity_out(i));
+  for (i = 0; i < N_IN; ++i) sizes[i] = numel(sparsity_in(scheme)(i));
+  for (i = 0; i < N_OUT; ++i) sizes[N_IN + i] = numel(sparsity_out(scheme)(i));
   return N_IN + N_OUT;
 }
 
@@ -109,6 +138,77 @@ NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
   /* The final state's margins (one more step into scratch), so that every state
    * row has its margins and a final state outside the domain is reported too. */
   *done = n_steps;
+  arg[0] = xs + n_steps * NX;
+  res[0] = scratch;
+  res[1] = scratch + NX;
+  res[2] = margins + n_steps * NMARGIN;
+  res[3] = 0;
+  step(arg, res, iw, w, 0);
+  return failed_margin(res[2], strict);
+}
+
+/* The interval polynomial of s (with its s_ref) into coef[0..8]; 0, or
+ * NHT_END_OF_PATH beyond the ends of an open path. */
+static int table_coef(casadi_real s, const casadi_real* table, long n_int, casadi_real h,
+                      casadi_real period, casadi_real* coef) {
+  casadi_real lap = 0, local = s;
+  long i;
+  int m;
+  if (period > 0) {
+    lap = floor(s / period) * period;
+    local = s - lap;
+  } else if (!(local >= -1e-9 && local <= n_int * h + 1e-9)) {
+    return NHT_END_OF_PATH;
+  }
+  i = (long)(local / h);
+  if (i >= n_int) i = n_int - 1;
+  if (i < 0) i = 0;
+  coef[0] = lap + i * h;
+  for (m = 0; m < 8; ++m) coef[1 + m] = table[8 * i + m];
+  return 0;
+}
+
+NHT_EXPORT int nht_rollout_run_table(int scheme, long n_steps, const casadi_real* x0,
+                                     const casadi_real* p, const casadi_real* theta_plant,
+                                     const casadi_real* table, long n_int, casadi_real h,
+                                     casadi_real period, const casadi_real* ref,
+                                     casadi_real dt, const int* strict, casadi_real* xs,
+                                     casadi_real* tau, casadi_real* margins,
+                                     casadi_real* diag, long* done) {
+  nht_step_fn step = scheme ? rollout_step_poly_zoh : rollout_step_poly;
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  const casadi_real* arg[64];
+  casadi_real* res[64];
+  casadi_int iw[64];
+  casadi_real w[NHT_MAX_WORK], scratch[NX + NTAU], coef[NPOLY];
+  long k;
+  int i, status;
+  if (scheme)
+    rollout_step_poly_zoh_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  else
+    rollout_step_poly_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  *done = 0;
+  if (sz_arg > 64 || sz_res > 64 || sz_iw > 64 || sz_w > NHT_MAX_WORK) return -1;
+  for (i = 0; i < NX; ++i) xs[i] = x0[i];
+  arg[1] = p;
+  arg[2] = theta_plant;
+  arg[3] = coef;
+  arg[4] = ref;
+  arg[5] = &dt;
+  for (k = 0; k < n_steps; ++k) {
+    *done = k;
+    if ((status = table_coef(xs[k * NX], table, n_int, h, period, coef))) return status;
+    arg[0] = xs + k * NX;
+    res[0] = xs + (k + 1) * NX;
+    res[1] = tau + k * NTAU;
+    res[2] = margins + k * NMARGIN;
+    res[3] = diag ? diag + k * NDIAG : 0;
+    step(arg, res, iw, w, 0);
+    if ((status = failed_margin(res[2], strict))) return status;
+    if (!all_finite(res[0], NX) || !all_finite(res[1], NTAU)) return NHT_NONFINITE;
+  }
+  *done = n_steps;
+  if ((status = table_coef(xs[n_steps * NX], table, n_int, h, period, coef))) return status;
   arg[0] = xs + n_steps * NX;
   res[0] = scratch;
   res[1] = scratch + NX;
