@@ -307,7 +307,7 @@ def run_batch(cases: Sequence[RolloutCase], *, workers: int | None = None, clien
     if client is not None:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
         size = chunk or max(1, min(50, math.ceil(len(cases) / (8 * n_workers))))
-        from dask.distributed import as_completed
+        as_completed = _dask().as_completed
 
         futures = client.map(run_chunk, _chunks(cases, size), trajectories=trajectories,
                              ball=ball, pure=False)
@@ -329,6 +329,16 @@ def run_batch(cases: Sequence[RolloutCase], *, workers: int | None = None, clien
     return BatchResult(summaries=[s for s, _ in results],
                        trajectories=[r for _, r in results] if trajectories else None,
                        wall_s=wall, executor=executor)
+
+
+def _dask():
+    """``dask.distributed``, or an ImportError that says how to install it."""
+    try:
+        import dask.distributed
+    except ImportError:
+        raise ImportError("nhtrack: running on a Dask cluster needs the dask extra: "
+                          "pip install 'nhtrack[dask]'") from None
+    return dask.distributed
 
 
 # --- CLI ----------------------------------------------------------------------------------
@@ -360,18 +370,39 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=None, help="local threads (default: cores)")
     ap.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on the Dask cluster of this scheduler (e.g. tcp://host:8786)")
+    ap.add_argument("--scenario", type=Path, metavar="FILE.toml",
+                    help="base case from a scenario file (its path, e.g. a CSV track, its "
+                         "gains and initial state; the step and horizon from --dt, "
+                         "--t-final); default the paper's")
     ap.add_argument("--ball", type=float, default=BALL)
     ap.add_argument("--out", type=Path, default=Path("out/montecarlo"))
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
-    base = RolloutCase.paper(scheme=Scheme[args.scheme.upper()], dt=args.dt,
-                             t_final=args.t_final)
+    scheme = Scheme[args.scheme.upper()]
+    if args.scenario is None:
+        base = RolloutCase.paper(scheme=scheme, dt=args.dt, t_final=args.t_final)
+    else:
+        from runtime.sim.scenario import Mode, load_scenario
+
+        try:
+            sc = load_scenario(args.scenario)
+            mode = Mode.SAMPLED if scheme is Scheme.ZOH else Mode.CONTINUOUS
+            sc = sc.replace(integration=dict(dt=args.dt, t_final=args.t_final, mode=mode,
+                                             Ts=args.dt if mode is Mode.SAMPLED else None,
+                                             record_interval=None))
+            base = RolloutCase.from_scenario(sc)
+        except (ValueError, OSError) as exc:
+            for line in str(exc).splitlines():
+                print(f"montecarlo: {line}", file=sys.stderr)
+            return 2
     cases = sample_cases(args.runs, seed=args.seed, base=base)
     client = None
     if args.scheduler:
-        from dask.distributed import Client
-
-        client = Client(args.scheduler)
+        try:
+            client = _dask().Client(args.scheduler)
+        except ImportError as exc:
+            print(f"montecarlo: {exc}", file=sys.stderr)
+            return 2
     try:
         batch = run_batch(cases, workers=args.workers, client=client,
                           progress=not args.no_progress, ball=args.ball)
@@ -379,6 +410,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if client is not None:
             client.close()
     settings = {"runs": args.runs, "seed": args.seed, "t_final": args.t_final, "dt": args.dt,
+                "scenario": None if args.scenario is None else str(args.scenario),
                 "scheme": args.scheme, "ball": args.ball, "sampling": dataclasses.asdict(
                     Sampling()), "scheduler": args.scheduler}
     _write(args.out, batch, settings)

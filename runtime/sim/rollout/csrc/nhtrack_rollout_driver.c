@@ -49,7 +49,7 @@
 typedef int (*nht_step_fn)(const casadi_real** arg, casadi_real** res, casadi_int* iw,
                            casadi_real* w, int mem);
 
-enum { NX = 8, NTAU = 2, NMARGIN = 9, NDIAG = 19, N_IN = 6, N_OUT = 4, NPOLY = 9 };
+enum { NX = 8, NTAU = 2, NMARGIN = 9, N_IN = 6, N_OUT = 4, NPOLY = 9 };
 
 static long numel(const casadi_int* sp) { return (long)(sp[0] * sp[1]); }
 
@@ -105,6 +105,7 @@ NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
                                casadi_real* tau, casadi_real* margins, casadi_real* diag,
                                long* done) {
   nht_step_fn step = scheme ? rollout_step_zoh : rollout_step;
+  const long NDIAG = numel(sparsity_out(scheme ? 1 : 0)(3)); /* from the generated step */
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   const casadi_real* arg[64];
   casadi_real* res[64];
@@ -176,6 +177,7 @@ NHT_EXPORT int nht_rollout_run_table(int scheme, long n_steps, const casadi_real
                                      casadi_real* tau, casadi_real* margins,
                                      casadi_real* diag, long* done) {
   nht_step_fn step = scheme ? rollout_step_poly_zoh : rollout_step_poly;
+  const long NDIAG = numel(sparsity_out(scheme ? 3 : 2)(3));
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   const casadi_real* arg[64];
   casadi_real* res[64];

@@ -1,0 +1,217 @@
+"""A user's own path: the Path interface, SplinePath from x, y points / CSV, the table,
+closed loops and laps, the branch kept where the path comes back near itself, TOML,
+the compiled rollout and Monte Carlo (issue 15)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from runtime import ControllerParams
+from runtime.sim import paths, simulate
+from runtime.sim.geometry import fast_geometry
+from runtime.sim.rollout import CompiledRollout, CurvatureTable, RolloutCase, Scheme
+from runtime.sim.scenario import Frame, Mode, Scenario, load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+TRACK = ROOT / "examples" / "data" / "track.csv"
+
+
+@pytest.fixture(scope="module")
+def track():
+    return paths.SplinePath.from_csv(TRACK, closed=True)
+
+
+def polar_track(n: int, R0: float, seed: int = 7) -> np.ndarray:
+    """The shape of examples/data/track.csv with n points and size R0."""
+    rng = np.random.default_rng(seed)
+    phi = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    r = np.ones(n)
+    for k, a in zip(range(2, 6), (0.15, 0.08, 0.04, 0.02), strict=True):
+        r += a * np.cos(k * phi + rng.uniform(0.0, 2 * np.pi))
+    r -= 0.45 * np.exp(-(((phi - 1.0) / 0.45) ** 2))
+    return np.column_stack([R0 * r * np.cos(phi), R0 * r * np.sin(phi)])
+
+
+def test_csv_track_is_a_smooth_closed_path(track):
+    d = track.describe()
+    assert track.closed and d["points"] == 2400 and 255 < track.length < 265
+    # The shipped track keeps a radius of 3-5 m after smoothing 1 cm of survey noise.
+    assert 3.0 < track.R < 5.0
+    # curv''' is bounded by the smoothing (1 m); interpolating the noise would give ~1e6.
+    assert d["max_abs_curv"][3] < 1.0
+    assert d["rms_deviation"] < 0.02 and d["max_deviation"] < 0.15
+
+
+def test_table_geometry_is_consistent(track):
+    """Position, heading and the curvature derivatives agree with each other (finite
+    differences), the points of the fitted spline lie on the table path."""
+    rng = np.random.default_rng(3)
+    s = rng.uniform(0.0, track.length, 500)
+    h = 1e-5
+    (x1, y1), (x0, y0) = track.position(s + h), track.position(s - h)
+    assert np.max(np.abs(np.hypot(x1 - x0, y1 - y0) / (2 * h) - 1)) < 1e-7
+    ang = np.arctan2(y1 - y0, x1 - x0) - track.heading(s)
+    assert np.max(np.abs(np.remainder(ang + np.pi, 2 * np.pi) - np.pi)) < 1e-7
+    k, kp, km = track.curvature(s), track.curvature(s + h), track.curvature(s - h)
+    for i in range(3):
+        assert np.max(np.abs((kp[i] - km[i]) / (2 * h) - k[i + 1])) < 1e-6
+    u = rng.uniform(0.0, track._fit.U, 100)
+    for x, y in track._fit(u):
+        assert abs(track.project(x, y, 0.0)[1]) < 1e-10
+
+
+def test_closed_path_laps_unwrap_s(track):
+    geo = fast_geometry(track)
+    s0 = 10.0
+    x, y = (float(v) for v in track.position(s0))
+    psi = float(track.heading(s0))
+    for lap in range(3):
+        s, d, th = geo.project(x, y, psi, s0 + lap * track.length + 0.01)
+        assert s == pytest.approx(s0 + lap * track.length, abs=1e-9)
+        assert abs(d) < 1e-10 and abs(th) < 1e-9
+        assert float(track.heading(s)) == pytest.approx(psi + 2 * math.pi * lap, abs=1e-9)
+
+
+def test_projection_keeps_its_branch_where_the_path_crosses_itself():
+    """A figure eight: at the crossing the closest point is on both branches; warm
+    started at the previous s, the projection follows the branch it is on."""
+    t = np.linspace(0.0, 2 * np.pi, 800, endpoint=False)
+    eight = paths.SplinePath(np.column_stack([30 * np.sin(t), 15 * np.sin(2 * t)]),
+                             closed=True)
+    geo = fast_geometry(eight)
+    s_prev = eight.length / 2 - 3.0  # 3 m before the second pass through the crossing
+    for s_true in np.arange(s_prev + 0.05, s_prev + 6.0, 0.05):
+        x, y = (float(v) for v in eight.position(s_true))
+        nx, ny = (float(v) for v in eight.normal(s_true))
+        s, d, _ = geo.project(x + 0.3 * nx, y + 0.3 * ny, float(eight.heading(s_true)), s_prev)
+        assert s == pytest.approx(s_true, abs=1e-8) and d == pytest.approx(0.3, abs=1e-8)
+        s_prev = s
+
+
+def test_5000_point_path_builds_small_and_7_km_table_stays_small():
+    tracemalloc.start()
+    p = paths.SplinePath(polar_track(5000, 40.0), closed=True)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 100e6 and p.closed
+    long = paths.SplinePath(polar_track(5000, 1080.0), closed=True, min_radius=0.5)
+    assert 6500 < long.length < 7500 and long.nbytes < 200e6
+
+
+def test_radius_check_and_bad_points():
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    with pytest.raises(ValueError, match=r"curvature radius drops to 0.8\d* m .* below "
+                                         r"min_radius = 1 m: increase smoothing"):
+        paths.SplinePath(np.column_stack([0.8 * np.cos(t), 0.8 * np.sin(t)]), closed=True,
+                         smoothing=0.02)
+    with pytest.raises(ValueError, match="at least 6"):
+        paths.SplinePath([[0, 0], [1, 0], [2, 0]])
+
+
+def test_csv_reader_header_and_errors(tmp_path):
+    f = tmp_path / "p.csv"
+    f.write_text("# comment\nid,y,x\n1,0.0,1.5\n2,1.0,2.5\n")
+    np.testing.assert_array_equal(paths.read_points_csv(f), [[1.5, 0.0], [2.5, 1.0]])
+    f.write_text("1,2\n3,abc\n")
+    with pytest.raises(ValueError, match=r"p\.csv:2: expected numbers x, y"):
+        paths.read_points_csv(f)
+
+
+def test_toml_csv_path_relative_to_the_file(tmp_path):
+    sc = load_scenario(ROOT / "scenarios" / "csv_track.toml")
+    assert isinstance(sc.path.path, paths.SplinePath) and sc.path.path.closed
+    assert sc.controller.R == pytest.approx(sc.path.path.R)
+    text = (ROOT / "scenarios" / "csv_track.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("../examples/data/track.csv", "nope.csv"))
+    with pytest.raises(ValueError, match=r"path\.file = 'nope\.csv': no such file"):
+        load_scenario(bad)
+    scaled = tmp_path / "scaled.toml"
+    scaled.write_text(text.replace('file = "../examples/data/track.csv"',
+                                   f'file = "{TRACK}"\nscale = 0.5'))
+    sc2 = load_scenario(scaled)  # an absolute file name works too
+    assert sc2.path.path.length == pytest.approx(sc.path.path.length / 2, rel=1e-3)
+
+
+class Ellipse(paths.Path):
+    """A path of one's own: only the required methods (closest_point from the base)."""
+
+    def __init__(self, a: float, b: float, n: int = 20001):
+        self.a, self.b = a, b
+        t = np.linspace(0.0, 2 * np.pi, n)
+        sp = np.hypot(a * np.sin(t), b * np.cos(t))
+        self._t = t
+        self._s = np.concatenate([[0.0], np.cumsum((sp[1:] + sp[:-1]) / 2 * np.diff(t))])
+
+    @property
+    def length(self):
+        return float(self._s[-1])
+
+    @property
+    def closed(self):
+        return True
+
+    def _tt(self, s):
+        return np.interp(np.mod(s, self.length), self._s, self._t)
+
+    def position(self, s):
+        t = self._tt(s)
+        return self.a * np.cos(t), self.b * np.sin(t)
+
+    def heading(self, s):
+        s = np.asarray(s, dtype=float)
+        t = self._tt(s)
+        return np.unwrap(np.atleast_1d(np.arctan2(self.b * np.cos(t), -self.a * np.sin(t)))
+                         ).reshape(s.shape) + 2 * np.pi * np.floor(s / self.length)
+
+    def curvature(self, s):
+        t = self._tt(s)
+        a, b = self.a, self.b
+        k = a * b / (a**2 * np.sin(t) ** 2 + b**2 * np.cos(t) ** 2) ** 1.5
+        z = np.zeros_like(k)
+        return k, z, z, z  # derivatives omitted: a sketch of the interface only
+
+
+def test_own_path_object_in_simulate_and_rollout():
+    sc = Scenario.paper(t_final=0.5).replace(path=Ellipse(12.0, 9.0))
+    assert sc.controller.R == pytest.approx(sc.path.path.R)  # R follows the path
+    res = simulate(sc.replace(initial=dataclasses.replace(sc.initial, q=(0.0, 0.5, 0.1, 0.0))))
+    assert res.ok, res.reason
+    case = RolloutCase.from_scenario(sc.replace(initial=dataclasses.replace(
+        sc.initial, q=(0.0, 0.5, 0.1, 0.0))))
+    assert isinstance(case.path, CurvatureTable)
+    assert CompiledRollout().run(case).completed
+
+
+def test_rollout_on_the_track_matches_the_python_loop(track):
+    """The compiled rollout (table of interval polynomials) against runtime.simulate in
+    the path frame on the same track: the same scheme, the curvature from the same
+    table; a step that crosses a node extrapolates the polynomial over < 0.1 mm."""
+    sc = Scenario.paper().replace(path=track)
+    sc = sc.replace(initial=dataclasses.replace(sc.initial, q=(5.0, 0.5, 0.1, 0.0)),
+                    integration=dict(t_final=1.0, dt=4e-5, frame=Frame.PATH,
+                                     mode=Mode.CONTINUOUS, record_interval=4e-5))
+    py = simulate(sc)
+    case = RolloutCase.from_scenario(sc)
+    assert case.scheme is Scheme.CONTINUOUS
+    cr = CompiledRollout().run(case)
+    assert py.ok and cr.completed
+    for name in ("s", "d", "theta", "beta", "v1"):
+        assert np.max(np.abs(py[name] - cr[name])) < 1e-9, name
+
+
+def test_monte_carlo_on_a_user_path(track):
+    from runtime.studies.montecarlo import run_batch, sample_cases
+
+    c = dataclasses.replace(ControllerParams.paper(), R=track.R)
+    base = RolloutCase(controller=c, robot=RolloutCase.paper().robot, path=track,
+                       q0=(0.0, 0.3, 0.0, 0.0), v0=(0.0, 0.0), est0=(0.91, 2.0), v1_ref=3.0,
+                       dt=1e-4, t_final=2.0, scheme=Scheme.CONTINUOUS)
+    batch = run_batch(sample_cases(4, seed=2, base=base), progress=False)
+    assert len(batch.summaries) == 4 and all(s.completed for s in batch.summaries)
