@@ -1,0 +1,111 @@
+"""Follow your own track for a full lap: a CSV of x, y points, the compiled closed loop, a plot.
+
+    python examples/follow_track.py [--laps N] [--out DIR]
+
+The centre line is ``examples/data/track.csv`` (2,400 points, ~260 m, a closed loop
+with 1 cm of survey noise; ``examples/data/make_track.py`` makes it).  It becomes a
+smoothing quintic spline (``SplinePath``, smoothing 1 m), the paper's controller and
+robot follow it at 3 m/s in the compiled rollout (continuous time, dt = 40 us),
+and the script prints max and RMS |d| after the transient and the wall time, and
+writes ``track_xy.png`` and ``track_d.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from runtime.sim import load_scenario, paths  # noqa: E402
+from runtime.sim.loop import world_pose  # noqa: E402
+from runtime.sim.loop._diagnostics import TRANSIENT_BALL  # noqa: E402
+from runtime.sim.rollout import CompiledRollout, RolloutCase  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--laps", type=float, default=1.0)
+    ap.add_argument("--out", type=Path, default=Path("out/examples/follow_track"))
+    args = ap.parse_args()
+
+    t0 = time.perf_counter()
+    track = paths.SplinePath.from_csv(HERE / "data" / "track.csv", closed=True, smoothing=1.0)
+    build = time.perf_counter() - t0
+    info = track.describe()
+    print(f"track: {info['points']} points, {track.length:.1f} m, closed, R = {track.R:.2f} m, "
+          f"max|curv'''| = {info['max_abs_curv'][3]:.3g} 1/m^4, rms deviation from the points "
+          f"{100 * info['rms_deviation']:.2f} cm (built in {build:.2f} s)")
+
+    # The scenario file's settings (paper gains, q0 = [0, 0.5, 0.1, 0]) for one lap.
+    sc = load_scenario(HERE.parent / "scenarios" / "csv_track.toml")
+    v = sc.speed.v
+    t_lap = args.laps * track.length / v + 1.0
+    t_lap = float(os.environ.get("NHTRACK_EXAMPLE_T", t_lap))  # the tests run it short
+    dt = 4e-5
+    sc = sc.replace(path=track, integration=dict(t_final=round(t_lap / dt) * dt, dt=dt,
+                                                 record_interval=None))
+    case = RolloutCase.from_scenario(sc)
+    t1 = time.perf_counter()
+    res = CompiledRollout().run(case)
+    wall = time.perf_counter() - t1
+    if not res.completed:
+        raise SystemExit(f"the run stopped: {res.exit}")
+
+    t, s, d, th = res.t, res["s"], res["d"], res["theta"]
+    e = np.maximum(np.abs(d), np.abs(th))
+    t_tr = 1.5 * t[np.argmax(e <= TRANSIENT_BALL)] if np.any(e <= TRANSIENT_BALL) else t[-1]
+    late = t >= t_tr
+    d_max, d_rms = float(np.max(np.abs(d[late]))), float(np.sqrt(np.mean(d[late] ** 2)))
+    laps = (s[-1] - s[0]) / track.length
+    print(f"{laps:.2f} laps in {t[-1]:.1f} s simulated, {len(t) - 1} steps of {dt:g} s, "
+          f"wall {wall:.2f} s ({(len(t) - 1) / wall:.3g} steps/s)")
+    print(f"after the transient (t >= {t_tr:.2f} s): max |d| = {1000 * d_max:.2f} mm, "
+          f"RMS |d| = {1000 * d_rms:.2f} mm; max |tau| = "
+          f"{np.max(np.abs(res['tau1'])):.3g}, {np.max(np.abs(res['tau2'])):.3g} N m")
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    every = max(1, len(t) // 20000)
+    x, y, _ = world_pose(track, s[::every], d[::every], th[::every])
+    px, py = track.position(np.linspace(0.0, track.length, 4000))
+    fig, ax = plt.subplots(figsize=(7, 6.5))
+    ax.plot(x, y, color="C0", lw=2.2, alpha=0.6, label="robot (point $P$)")
+    ax.plot(px, py, color="k", lw=0.8, label="reference path (CSV, smoothed)")
+    raw = paths.read_points_csv(HERE / "data" / "track.csv")
+    ax.plot(raw[::40, 0], raw[::40, 1], ".", ms=2, color="0.5", label="CSV points (every 40th)")
+    ax.plot(x[0], y[0], "o", color="C3", label="start")
+    ax.set_aspect("equal")
+    ax.set_xlabel("$X$ [m]")
+    ax.set_ylabel("$Y$ [m]")
+    ax.set_title(f"{track.length:.0f} m track, {laps:.2f} laps at {v:g} m/s")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(args.out / "track_xy.png", dpi=150)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(t[::every], 1000 * d[::every], lw=1.0)
+    ax.axvline(t_tr, color="0.5", ls="--", lw=0.8, label=f"end of transient ({t_tr:.2f} s)")
+    ax.set_ylim(-5 * 1000 * d_max, 5 * 1000 * d_max)
+    ax.set_xlabel("time $t$ [s]")
+    ax.set_ylabel("$d$ [mm]")
+    ax.set_title(f"Offset from the track: max $|d|$ = {1000 * d_max:.1f} mm after the transient")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(args.out / "track_d.png", dpi=150)
+    plt.close(fig)
+    print(f"wrote {args.out}/track_xy.png, track_d.png")
+
+
+if __name__ == "__main__":
+    main()
