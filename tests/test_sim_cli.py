@@ -104,3 +104,31 @@ def test_module_entry_point_without_sympy(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "straight_line: completed" in proc.stdout
     assert (tmp_path / "fig7_xy.png").exists()
+
+
+@pytest.mark.parametrize("fmt", ["pdf", "svg"])
+def test_figure_format_and_dpi(tmp_path, fmt):
+    code = sim.main(["paper", "--out", str(tmp_path), "--t-final", "0.2", "--dt", "1e-4",
+                     "--no-progress", "--format", fmt, "--dpi", "72"])
+    assert code == 0
+    for name in FIGURES.values():
+        assert (tmp_path / Path(name).with_suffix(f".{fmt}").name).stat().st_size > 0
+
+
+def test_titles_carry_the_scenario_name(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from runtime.sim import figures
+
+    titles = []
+    real = plt.Axes.set_title
+    plt.Axes.set_title = lambda self, text, *a, **k: (titles.append(text),
+                                                      real(self, text, *a, **k))[1]
+    try:
+        sim.main(["run", str(ROOT / "scenarios" / "sinusoidal.toml"), "--out", str(tmp_path),
+                  "--t-final", "0.2", "--no-progress"])
+    finally:
+        plt.Axes.set_title = real
+    main = [t for t in titles if t.startswith("sinusoidal: ")]
+    assert len(main) >= 7 and not any("Fig." in t for t in titles), titles
+    assert figures.PAPER_NUMBERS["d"] == "Fig. 2"

@@ -1,13 +1,18 @@
 """Figures of a run (the paper's Figs. 2-7 and the torques) and an animation.
 
-``paper_figures(result, path, out_dir)`` writes PNG files named after the
-paper's figures; ``animate(result, path, file)`` writes a GIF (matplotlib's
-PillowWriter) of the robot body, its steered wheel and the path.
+``write_figures(result, path, out_dir, fmt="png", dpi=150)`` writes the figures
+(PNG, PDF or SVG) named after the paper's figures: d, theta, beta, v1 - v1*, the
+estimates, the X-Y plane and the torques (one axis per torque, linear, the
+transient and after it, the period-averaged torque beside the samples).  Titles
+carry the scenario's name (the paper's figure numbers for the paper scenario only);
+labels are math text with units.  ``animate(result, path, file)`` writes a GIF
+(matplotlib's PillowWriter) of the robot body, its steered wheel and the path.
 """
 
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -20,7 +25,7 @@ import numpy as np  # noqa: E402
 from runtime.sim import paths  # noqa: E402
 from runtime.sim.result import SimResult  # noqa: E402
 
-#: File names of the figures, keyed by what they show.
+#: File names of the figures (without the format's extension in ``write_figures``).
 FIGURES = {
     "d": "fig2_d.png",
     "theta": "fig3_theta.png",
@@ -31,159 +36,243 @@ FIGURES = {
     "xy": "fig7_xy.png",
     "torques": "torques.png",
 }
-DPI = 120
+#: The paper's figure number of each figure (used in titles of the paper scenario only).
+PAPER_NUMBERS = {"d": "Fig. 2", "theta": "Fig. 3", "beta": "Fig. 4", "v1_error": "Fig. 4",
+                 "bhat": "Fig. 5", "chat": "Fig. 6", "xy": "Fig. 7"}
+DPI = 150
+FORMATS = ("png", "pdf", "svg")
+_SAMPLE = dict(color="0.6", lw=0.6)
+_AVERAGE = dict(color="C0", lw=1.4)
 
 
-def _tail_start(t: np.ndarray) -> float:
-    """Start of the zoomed inset: after the transient (a quarter of the run, >= 2 s)."""
-    return min(max(2.0, 0.25 * t[-1]), 0.5 * t[-1]) if len(t) else 0.0
+class _Style:
+    """Where a figure goes: folder, format, resolution, the scenario's name."""
+
+    def __init__(self, out: Path, fmt: str, dpi: int, scenario: str):
+        if fmt not in FORMATS:
+            raise ValueError(f"fmt={fmt!r}: must be one of {', '.join(FORMATS)}")
+        self.out, self.fmt, self.dpi, self.scenario = out, fmt, int(dpi), scenario
+
+    def title(self, key: str, what: str) -> str:
+        if self.scenario == "paper" and key in PAPER_NUMBERS:
+            return f"{PAPER_NUMBERS[key]} (Section V): {what}"
+        return f"{self.scenario}: {what}" if self.scenario else what
+
+    def save(self, fig, key: str) -> Path:
+        file = self.out / Path(FIGURES[key]).with_suffix(f".{self.fmt}").name
+        fig.savefig(file, dpi=self.dpi)
+        plt.close(fig)
+        return file
 
 
-def _time_plot(t, y, *, ylabel: str, title: str, file: Path, inset: bool = True,
-               hlines: tuple = ()) -> Path:
+def transient_end(t: np.ndarray, result: SimResult | None = None) -> float:
+    """End of the initial transient for the zooms: the simulator's estimate
+    (``metadata["stiffness"]["transient_end"]``) if there is one, else a quarter of the
+    run within [0.5 s, half of it]."""
+    if result is not None:
+        t_tr = result.metadata.get("stiffness", {}).get("transient_end")
+        if isinstance(t_tr, (int, float)) and math.isfinite(t_tr) and t[0] < t_tr < t[-1]:
+            return float(t_tr)
+    return min(max(0.5, 0.25 * t[-1]), 0.5 * t[-1]) if len(t) else 0.0
+
+
+def _time_plot(t, y, *, key: str, ylabel: str, unit: str, what: str, style: _Style,
+               t_tr: float, inset: bool = True) -> Path:
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(t, y, lw=1.2, color="C0")
     ax.axhline(0.0, color="0.6", lw=0.8)
-    for value, style, label in hlines:
-        ax.axhline(value, ls=style, color="0.3", lw=1.0, label=label)
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    ax.set_xlabel("time $t$ [s]")
+    ax.set_ylabel(f"{ylabel} [{unit}]")
+    ax.set_title(style.title(key, what))
     ax.grid(alpha=0.3)
-    if hlines:
-        ax.legend(loc="best", fontsize=8)
-    if inset and len(t) > 10:
-        t0 = _tail_start(t)
-        m = t >= t0
-        if m.sum() > 2:
-            ins = ax.inset_axes([0.45, 0.45, 0.5, 0.4])
-            ins.plot(t[m], y[m], lw=1.0, color="C0")
-            ins.axhline(0.0, color="0.6", lw=0.8)
-            ins.set_title(f"t >= {t0:g} s", fontsize=8)
-            ins.tick_params(labelsize=7)
-            ins.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
-            ins.yaxis.get_offset_text().set_fontsize(7)
-            ins.grid(alpha=0.3)
+    m = t >= t_tr
+    if inset and m.sum() > 2 and t_tr > t[0]:
+        ins = ax.inset_axes([0.45, 0.45, 0.5, 0.4])
+        peak = float(np.max(np.abs(y[m])))
+        # Small tails in milli-units ("mm", "mrad", "mm/s") rather than an offset factor.
+        scale, inset_unit = (1e3, "m" + unit) if 0 < peak < 0.1 else (1.0, unit)
+        ins.plot(t[m], scale * y[m], lw=1.0, color="C0")
+        ins.axhline(0.0, color="0.6", lw=0.8)
+        ins.set_title(f"after the transient, $t \\geq$ {t_tr:.3g} s", fontsize=8)
+        ins.set_xlabel("$t$ [s]", fontsize=7, labelpad=1)
+        ins.set_ylabel(f"{ylabel} [{inset_unit}]", fontsize=7, labelpad=1)
+        ins.tick_params(labelsize=7)
+        ins.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
+        ins.yaxis.get_offset_text().set_fontsize(7)
+        ins.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(file, dpi=DPI)
-    plt.close(fig)
-    return file
+    return style.save(fig, key)
 
 
-def _estimate_plot(t, y, *, name: str, interval, true_value: float | None, center: float,
-                   ylabel: str, title: str, file: Path) -> Path:
+def _estimate_plot(t, y, *, key: str, symbol: str, of: str, interval,
+                   true_value: float | None, center: float, style: _Style) -> Path:
     lo, hi = interval
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.axhspan(lo, hi, color="C2", alpha=0.08, label="projection interval")
-    ax.axhline(lo, color="C2", lw=1.2, ls="--", label=f"bounds [{lo:.4g}, {hi:.4g}]")
+    ax.axhline(lo, color="C2", lw=1.2, ls="--", label=f"bounds [{lo:.4g}, {hi:.4g}] 1/m")
     ax.axhline(hi, color="C2", lw=1.2, ls="--")
-    ax.plot(t, y, lw=1.4, color="C0", label=name)
-    ax.axhline(center, color="C1", lw=1.0, ls="-.", label=f"leakage centre {center:.4g}")
+    ax.plot(t, y, lw=1.4, color="C0", label=f"${symbol}$")
+    ax.axhline(center, color="C1", lw=1.0, ls="-.", label=f"leakage centre {center:.4g} 1/m")
     if true_value is not None:
         ax.axhline(true_value, color="C3", lw=1.0, ls=":",
-                   label=f"true value {true_value:.4g} (unknown to the controller)")
-    ax.axhline(0.0, color="0.6", lw=0.8)
+                   label=f"true ${of}$ = {true_value:.4g} 1/m (unknown to the controller)")
     span = hi - lo
-    ax.set_ylim(min(0.0, lo - 0.1 * span), hi + 0.1 * span)
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    ax.set_ylim(lo - 0.1 * span, hi + 0.1 * span)
+    ax.set_xlabel("time $t$ [s]")
+    ax.set_ylabel(f"${symbol}$ [1/m]")
+    ax.set_title(style.title(key, f"estimate ${symbol}$ of ${of}$"))
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    fig.savefig(file, dpi=DPI)
-    plt.close(fig)
-    return file
+    return style.save(fig, key)
 
 
-def _path_samples(path: paths.Path, s_lo: float, s_hi: float, n: int = 800):
+def _path_samples(path: paths.Path, s_lo: float, s_hi: float, n: int = 2000):
     if path.closed:
         s = np.linspace(0.0, path.length, n)
     else:
         lo = max(s_lo, 0.0) if math.isfinite(path.length) else s_lo
         hi = min(s_hi, path.length) if math.isfinite(path.length) else s_hi
         s = np.linspace(lo, hi, n)
-    return path.position(s)
+    return s, path.position(s)
 
 
-def xy_plot(result: SimResult, path: paths.Path, file: Path) -> Path:
-    """Desired path and the robot's path (point P) in the X-Y plane."""
-    x, y = result["x"], result["y"]
-    s = result["s"]
-    margin = 2.0
-    px, py = _path_samples(path, float(np.min(s)) - margin, float(np.max(s)) + margin)
+def _nice_step(span: float, n: int) -> float:
+    """A round time step giving about ``n`` marks over ``span``."""
+    raw = span / max(n, 1)
+    mag = 10 ** math.floor(math.log10(raw)) if raw > 0 else 1.0
+    return next(m * mag for m in (1, 2, 5, 10) if m * mag >= raw)
+
+
+def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
+            style: _Style | None = None) -> Path:
+    """Reference path (above) and the robot's path (point P) in the X-Y plane, with the
+    direction of the path and time marks along the robot's path."""
+    if style is None:
+        style = _Style(Path(file).parent, Path(file).suffix[1:] or "png", DPI, "")
+    t, x, y = result.t, result["x"], result["y"]
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
-    ax.plot(px, py, color="0.2", lw=1.5, ls="--", label="desired path")
-    ax.plot(x, y, color="C0", lw=1.4, label="real path (point P)")
-    ax.plot(x[:1], y[:1], "o", color="C3", label="start")
-    ax.plot(x[-1:], y[-1:], "s", color="C2", label="end")
+    if len(t):
+        s = result["s"]
+        s_ref, (px, py) = _path_samples(path, float(np.min(s)) - 2.0, float(np.max(s)) + 2.0)
+    else:
+        L = path.length if math.isfinite(path.length) else 20.0
+        s_ref, (px, py) = _path_samples(path, 0.0, L)
+    px, py = np.asarray(px), np.asarray(py)
+    ax.plot(x, y, color="C1", lw=3.0, alpha=0.55, solid_capstyle="round", zorder=2,
+            label="robot (point $P$)")
+    ax.plot(px, py, color="k", lw=1.0, zorder=3, label="reference path")
+    # Direction of the reference path: arrows at a few arc lengths.
+    for i in np.linspace(0, len(px) - 2, 7)[1:-1].astype(int):
+        ax.annotate("", xy=(px[i + 1], py[i + 1]), xytext=(px[i], py[i]), zorder=4,
+                    arrowprops=dict(arrowstyle="-|>", color="k", lw=1.0, mutation_scale=14))
+    if len(t) > 1:
+        step = _nice_step(t[-1] - t[0], 8)
+        marks = np.arange(math.ceil(t[0] / step) * step, t[-1] + 1e-9, step)
+        idx = np.unique(np.searchsorted(t, marks).clip(0, len(t) - 1))
+        ax.plot(x[idx], y[idx], "o", ms=4, color="C1", mec="k", mew=0.5, zorder=5,
+                label=f"robot every {step:g} s")
+        for i in idx[: 12]:
+            ax.annotate(f"{t[i]:g} s", (x[i], y[i]), textcoords="offset points",
+                        xytext=(4, 4), fontsize=7, zorder=6)
+    if len(t):
+        ax.plot(x[:1], y[:1], "o", color="C3", ms=7, zorder=6, label="start")
+        ax.plot(x[-1:], y[-1:], "s", color="C2", ms=6, zorder=6, label="end")
+    else:
+        ax.text(0.5, 0.5, "the run stopped before its first sample:\n"
+                + textwrap.fill(result.reason, 60), transform=ax.transAxes, ha="center",
+                va="center", fontsize=8, color="C3")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("X [m]")
-    ax.set_ylabel("Y [m]")
-    ax.set_title("Desired and real path in the X-Y plane")
+    ax.set_xlabel("$X$ [m]")
+    ax.set_ylabel("$Y$ [m]")
+    ax.set_title(style.title("xy", "reference and robot path"))
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    fig.savefig(file, dpi=DPI)
-    plt.close(fig)
-    return file
+    return style.save(fig, "xy")
 
 
-def torque_plot(result: SimResult, file: Path) -> Path:
-    """Torques on a symmetric-log axis (peaks of hundreds of N m, tails near 0)."""
+def torque_plot(result: SimResult, file: Path | None = None, *,
+                style: _Style | None = None) -> Path:
+    """One axis per torque on linear scales: the transient (left) and after it (right);
+    the samples (grey) beside the average over each recording period (blue)."""
+    if style is None:
+        style = _Style(Path(file).parent, Path(file).suffix[1:] or "png", DPI, "")
     t = result.t
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(t, result["tau1"], lw=1.0, label="tau1 (wheel) [N m]")
-    ax.plot(t, result["tau2"], lw=1.0, label="tau2 (steering) [N m]")
-    ax.set_yscale("symlog", linthresh=1e-2)
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("torque [N m] (symlog)")
-    ax.set_title("Control inputs (13) at the recorded samples")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    t_tr = transient_end(t, result)
+    period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    fig, axes = plt.subplots(2, 2, figsize=(9, 5.5), sharex="col")
+    windows = ((t <= t_tr, f"transient, $t \\leq$ {t_tr:.3g} s"),
+               (t >= t_tr, f"after the transient, $t \\geq$ {t_tr:.3g} s"))
+    for row, (name, symbol, what) in enumerate((("tau1", r"\tau_1", "wheel"),
+                                                ("tau2", r"\tau_2", "steering"))):
+        sample, avg = result[name], result[f"{name}_avg"]
+        for col, (m, label) in enumerate(windows):
+            ax = axes[row, col]
+            if m.sum() > 1:
+                ax.plot(t[m], sample[m], **_SAMPLE, label="sample")
+                ax.plot(t[m], avg[m], **_AVERAGE,
+                        label=f"mean over each {1000 * period:.3g} ms")
+                if col == 1:  # scale to the mean: the samples may chatter far beyond it
+                    lo, hi = np.min(avg[m]), np.max(avg[m])
+                    pad = 0.1 * max(hi - lo, 1e-6) + 1e-6
+                    ax.set_ylim(lo - 5 * pad, hi + 5 * pad)
+            ax.axhline(0.0, color="0.7", lw=0.6)
+            ax.grid(alpha=0.3)
+            if row == 0:
+                ax.set_title(label, fontsize=9)
+            if row == 1:
+                ax.set_xlabel("time $t$ [s]")
+            ax.set_ylabel(f"${symbol}$ ({what}) [N m]")
+            ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 4))
+        if row == 0:
+            axes[row, 0].legend(loc="best", fontsize=7)
+    fig.suptitle(style.title("torques", "control inputs (13)"), fontsize=11)
     fig.tight_layout()
-    fig.savefig(file, dpi=DPI)
-    plt.close(fig)
-    return file
+    return style.save(fig, "torques")
 
 
-def paper_figures(result: SimResult, path: paths.Path, out_dir: str | Path) -> dict[str, Path]:
-    """Write Figs. 2-7 (d, theta, beta, v1 - v1*, bhat, chat, X-Y) and the torques.
-
-    Returns the written files keyed as :data:`FIGURES`.
-    """
+def write_figures(result: SimResult, path: paths.Path, out_dir: str | Path, *,
+                  fmt: str = "png", dpi: int = DPI) -> dict[str, Path]:
+    """Every figure of what the run has, keyed as :data:`FIGURES`: all of them from two
+    samples on; before that only the path (with the reason the run stopped)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    style = _Style(out, fmt, dpi, result.metadata.get("scenario", {}).get("name", ""))
+    if len(result) < 2:
+        return {"xy": xy_plot(result, path, style=style)}
     t = result.t
+    t_tr = transient_end(t, result)
     meta = result.metadata
     robot = meta.get("scenario", {}).get("robot", {})
     ctrl = meta.get("scenario", {}).get("controller", {})
     (b_l, b_u), (c_l, c_u) = meta["estimate_bounds"]
-    files = {
-        "d": _time_plot(t, result["d"], ylabel="d [m]", title="Fig. 2: response of d",
-                        file=out / FIGURES["d"]),
-        "theta": _time_plot(t, result["theta"], ylabel="theta [rad]",
-                            title="Fig. 3: response of theta", file=out / FIGURES["theta"]),
-        "beta": _time_plot(t, result["beta"], ylabel="beta [rad]",
-                           title="Fig. 4 (caption): response of beta (steering angle)",
-                           file=out / FIGURES["beta"], inset=False),
-        "v1_error": _time_plot(t, result.v1_error, ylabel="v1 - v1* [m/s]",
-                               title="Fig. 4 (text): response of v1 - v1*",
-                               file=out / FIGURES["v1_error"]),
-        "bhat": _estimate_plot(t, result["bhat"], name="bhat", interval=(b_l, b_u),
+    common = dict(style=style, t_tr=t_tr)
+    return {
+        "d": _time_plot(t, result["d"], key="d", ylabel="$d$", unit="m",
+                        what="lateral offset $d$ from the path", **common),
+        "theta": _time_plot(t, result["theta"], key="theta", ylabel=r"$\theta$", unit="rad",
+                            what=r"heading error $\theta$", **common),
+        "beta": _time_plot(t, result["beta"], key="beta", ylabel=r"$\beta$", unit="rad",
+                           what=r"steering angle $\beta$", inset=False, **common),
+        "v1_error": _time_plot(t, result.v1_error, key="v1_error", ylabel="$v_1 - v_1^*$",
+                               unit="m/s", what="speed error $v_1 - v_1^*$", **common),
+        "bhat": _estimate_plot(t, result["bhat"], key="bhat", symbol=r"\hat b", of="b = 1/l",
+                               interval=(b_l, b_u),
                                true_value=1 / robot["l"] if "l" in robot else None,
-                               center=ctrl.get("b0", math.nan), ylabel="bhat [1/m]",
-                               title="Fig. 5: response of bhat (estimate of b = 1/l)",
-                               file=out / FIGURES["bhat"]),
-        "chat": _estimate_plot(t, result["chat"], name="chat", interval=(c_l, c_u),
+                               center=ctrl.get("b0", math.nan), style=style),
+        "chat": _estimate_plot(t, result["chat"], key="chat", symbol=r"\hat c", of="c = 1/r",
+                               interval=(c_l, c_u),
                                true_value=1 / robot["r"] if "r" in robot else None,
-                               center=ctrl.get("c0", math.nan), ylabel="chat [1/m]",
-                               title="Fig. 6: response of chat (estimate of c = 1/r)",
-                               file=out / FIGURES["chat"]),
-        "xy": xy_plot(result, path, out / FIGURES["xy"]),
-        "torques": torque_plot(result, out / FIGURES["torques"]),
+                               center=ctrl.get("c0", math.nan), style=style),
+        "xy": xy_plot(result, path, style=style),
+        "torques": torque_plot(result, style=style),
     }
-    return files
+
+
+def paper_figures(result: SimResult, path: paths.Path, out_dir: str | Path) -> dict[str, Path]:
+    """Figs. 2-7 and the torques as PNG (:func:`write_figures` with the defaults)."""
+    return write_figures(result, path, out_dir)
 
 
 def _robot_outline(x, y, psi, beta, l, r):
@@ -219,7 +308,7 @@ def animate(result: SimResult, path: paths.Path, file: str | Path, *, fps: int =
     idx = np.unique(np.linspace(0, len(t) - 1, n_frames).round().astype(int))
     x, y, psi, beta = result["x"], result["y"], result["psi"], result["beta"]
     s = result["s"]
-    px, py = _path_samples(path, float(np.min(s)) - 2, float(np.max(s)) + 2)
+    _, (px, py) = _path_samples(path, float(np.min(s)) - 2, float(np.max(s)) + 2)
 
     fig, ax = plt.subplots(figsize=(6, 6))
     ax.plot(px, py, color="0.3", lw=1.2, ls="--", label="desired path")
@@ -254,12 +343,3 @@ def animate(result: SimResult, path: paths.Path, file: str | Path, *, fps: int =
     plt.close(fig)
     return file
 
-
-def write_figures(result: SimResult, path: paths.Path, out_dir: str | Path, *,
-                  fmt: str = "png", dpi: int = DPI) -> dict[str, Path]:
-    """Every figure of what the run has: all of them from two samples on, else the path."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    if len(result) > 1:
-        return paper_figures(result, path, out)
-    return {}

@@ -38,7 +38,8 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
     Inside ``|u_tilde| < delta2 / chi`` the term ``Delta = -chi^2 u_tilde /
     (chi |u_tilde| + delta2)`` acts as a gain ``chi^2 / delta2``; on the steering
     channel, whose inertia is about ``I_s``, that is a rate ``lambda ~ (kp22 +
-    chi^2 / delta2) / I_s``.  RK4 needs ``lambda dt < 2.785``, a zero-order hold
+    chi^2 / delta2) / I_s`` (in sampled mode ``delta2`` is the law's sampled-data width
+    ``max(delta2, kappa_ts chi^2 Ts / Is_min)``).  RK4 needs ``lambda dt < 2.785``, a zero-order hold
     ``lambda Ts < 2``; beyond, the torques chatter (a numerical or sampling
     limit cycle, not the continuous closed loop).
 
@@ -70,7 +71,12 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
     j = int(np.nanargmax(chi_late))
     chi = float(chi_late[j])
     c = sc.controller
-    rate = (c.Kp[1][1] + chi**2 / c.delta2) / sc.robot.I_s
+    delta2 = c.delta2
+    if sampled:
+        # The sampled-data boundary layer of the law (kappa_ts > 0) widens the steering
+        # channel's layer to kappa_ts chi^2 Ts / Is_min (derive/step4.py).
+        delta2 = max(delta2, c.kappa_ts * chi**2 * integ.Ts / c.Is_min)
+    rate = (c.Kp[1][1] + chi**2 / delta2) / sc.robot.I_s
     out = {**base, "assessable": True, "transient_end": t_tr, "chi_max_late": chi,
            "t_chi_max": float(t[late][j]), "rate_estimate": rate}
     if sampled:
