@@ -25,7 +25,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
-	$(PY) -m ruff check derive runtime tests bench
+	$(PY) -m ruff check derive runtime tests bench examples
 
 sim: $(STAMP)
 	$(PY) -m runtime.sim paper --out out/paper

@@ -19,7 +19,10 @@ def _missing(exc: ImportError) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m derive", description=__doc__)
+    ap = argparse.ArgumentParser(
+        prog="python -m derive",
+        description="Run the derivation and write the artifacts (make derive); needs the "
+                    "derive extra (SymPy).")
     ap.add_argument("--out", type=Path, default=Path("generated"),
                     help="output directory (default: generated)")
     ap.add_argument("--report", type=Path, default=None,

@@ -22,6 +22,7 @@ DeprecationWarning naming the new module (the map is :data:`runtime._moved.MOVED
 """
 
 from runtime import _moved
+from runtime._version import __version__
 from runtime.control import (
     Backend,
     BatchOutput,
@@ -51,7 +52,7 @@ from runtime.control import (
 _moved.install()
 
 __all__ = [
-    "Backend", "BatchOutput", "ControlOutput", "Controller", "ControllerError",
+    "__version__", "Backend", "BatchOutput", "ControlOutput", "Controller", "ControllerError",
     "ControllerParams", "CurvatureError", "DomainError", "EstimateOutOfBoundsError",
     "HFunction", "HeadingError", "Kernel", "LambdaForm", "LawVariant", "MarginError",
     "NonFiniteInputError", "NonFiniteOutputError", "OutsideTubeError", "SamplePeriodError",

@@ -207,7 +207,7 @@ def _measure(dest: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m runtime.export", description=__doc__.split(
-        "\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+        "\n\n")[0].replace("``", ""), formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dest", type=Path, default=Path("out/embedded"),
                     help="bundle directory (default: out/embedded)")
     ap.add_argument("--generated", type=Path, default=GENERATED_DIR,

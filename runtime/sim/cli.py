@@ -126,7 +126,7 @@ def run(args) -> int:
         return EXIT_STOPPED
     stiff = summary["stiffness"]
     if stiff.get("resolved") is False:
-        step, limit = stiff["step"], stiff["step_limit"]
+        limit = stiff["step_limit"]
         value = stiff["step_value"]
         if sc.integration.mode is Mode.SAMPLED:
             # The held torque chatters on the robot itself: a property of the loop, not of

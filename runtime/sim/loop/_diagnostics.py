@@ -9,7 +9,6 @@ from runtime.sim.loop._common import RK4_STABILITY
 from runtime.sim.result import SimResult
 from runtime.sim.scenario import Mode, Scenario
 
-
 #: Ball of the tracking errors ``max(|d| [m], |theta| [rad], |v1 - v1*| [m/s])`` whose first
 #: entry marks the end of the initial transient (the ball of ``runtime.studies.montecarlo``).
 TRANSIENT_BALL = 0.05
@@ -39,7 +38,8 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
     (chi |u_tilde| + delta2)`` acts as a gain ``chi^2 / delta2``; on the steering
     channel, whose inertia is about ``I_s``, that is a rate ``lambda ~ (kp22 +
     chi^2 / delta2) / I_s`` (in sampled mode ``delta2`` is the law's sampled-data width
-    ``max(delta2, kappa_ts chi^2 Ts / Is_min)``).  RK4 needs ``lambda dt < 2.785``, a zero-order hold
+    ``max(delta2, kappa_ts chi^2 Ts / Is_min)``).  RK4 needs ``lambda dt < 2.785``, a
+    zero-order hold
     ``lambda Ts < 2``; beyond, the torques chatter (a numerical or sampling
     limit cycle, not the continuous closed loop).
 

@@ -25,7 +25,6 @@ from runtime.sim.scenario._sections import (
 )
 from runtime.sim.scenario._validate import _choice
 
-
 _TOP = ("name", "description", "path", "speed", "initial", "robot", "controller",
         "integration", "disturbance", "friction", "noise", "saturation")
 _REQUIRED_TOP = ("path", "speed", "initial", "integration")
