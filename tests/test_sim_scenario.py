@@ -232,3 +232,24 @@ def test_integration_steps():
     integ = Integration(t_final=1.0, dt=1e-4, mode="sampled", Ts=1e-3)
     assert (integ.steps, integ.substeps, integ.record_every) == (10_000, 10, 10)
     assert LambdaForm.PAPER is not LambdaForm.DERIVED  # both selectable in TOML
+
+
+def test_run_time_law_parameters_noise_and_saturation_from_toml(tmp_path):
+    from runtime.sim.loop._run import scenario_hooks
+
+    text = (SCENARIOS / "paper_circle.toml").read_text().replace(
+        'preset = "paper"       # k2',
+        'variant = "corrected"\ntau_max = [50.0, inf]\ntau_plausible = 1e4\nIs_min = 0.03\n'
+        'preset = "paper"       # k2')
+    text += ("\n[noise]\nsigma = [0, 0.001, 0.001, 0, 0.01, 0]\nhold = 2\nseed = 5\n"
+             "\n[saturation]\ntorque_limit = [100.0, 200.0]\n")
+    f = tmp_path / "law.toml"
+    f.write_text(text)
+    sc = load_scenario(f)
+    c = sc.controller
+    assert (c.kappa_ts, c.k_b) == (2.0, 1.0)  # the corrected variant
+    assert c.tau_max == (50.0, math.inf) and c.tau_plausible == 1e4 and c.Is_min == 0.03
+    hooks = scenario_hooks(sc)
+    assert hooks.noise_sigma == (0, 0.001, 0.001, 0, 0.01, 0) and hooks.noise_hold == 2
+    assert hooks.seed == 5 and hooks.torque_limit == (100.0, 200.0)
+    assert scenario_from_dict(sc.to_dict()).noise == sc.noise  # round trip

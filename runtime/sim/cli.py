@@ -31,7 +31,7 @@ FORMATS = ("png", "pdf", "svg")
 
 
 def _parser() -> argparse.ArgumentParser:
-    doc = __doc__.split("\n\n")
+    doc = __doc__.replace("``", "").split("\n\n")
     p = argparse.ArgumentParser(prog="nhtrack-sim", description="\n\n".join(doc[:3]),
                                 epilog=doc[3], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--version", action="version", version=f"nhtrack {__version__}")
@@ -160,6 +160,13 @@ def _report(sc: Scenario, result, summary: dict, out: Path) -> None:
               f"[{_num(summary['chat']['min'], '.4g')}, {_num(summary['chat']['max'], '.4g')}], "
               f"|tau| max = [{_num(summary['tau_max_abs'][0], '.4g')}, "
               f"{_num(summary['tau_max_abs'][1], '.4g')}] N m")
+    path = summary.get("path", {})
+    if path.get("kind") == "spline":
+        k = path["max_abs_curv"]
+        print(f"  path: {path['points']} points, {path['length']:.6g} m, "
+              f"{'closed' if path['closed'] else 'open'}, R = {path['R']:.4g} m, "
+              f"max |curv'|, |curv''|, |curv'''| = {k[1]:.3g}, {k[2]:.3g}, {k[3]:.3g}, "
+              f"rms deviation {path['rms_deviation']:.3g} m")
     stiff = summary["stiffness"]
     if stiff and not stiff.get("assessable", True):
         print(f"  step resolution not assessed: {stiff['why']}")

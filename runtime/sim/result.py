@@ -187,6 +187,7 @@ class SimResult:
             "wall_time_s": meta.get("wall_time_s"),
             "steps_per_s": meta.get("steps_per_s"),
             "stiffness": meta.get("stiffness", {}),
+            "path": meta.get("path", {}),
         }
         if "step_selection" in meta:
             out["step_selection"] = meta["step_selection"]

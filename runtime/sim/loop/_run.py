@@ -216,6 +216,7 @@ class _Loop(_Continuous, _Sampled):
             "controller_backend": self.controller.backend.value,
             "plant_backend": self.plant.backend.value,
             "estimate_bounds": [list(b) for b in sc.controller.estimate_bounds],
+            "path": sc.path.describe(),
             "extrema": {k: v for k, v in self.ext.items() if v[0] <= v[1]},
             "generated": artifacts.layout().stamp,
         }

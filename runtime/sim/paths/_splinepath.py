@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from pathlib import Path as FilePath
 
 import numpy as np
@@ -15,6 +16,10 @@ from runtime.sim.paths._table import TABLE_SPACING, TabulatedPath
 
 #: Default smoothing length [m] (see :mod:`runtime.sim.paths._smoothing`).
 DEFAULT_SMOOTHING = 1.0
+#: Above this ``max|curv'''| R^4`` the path is called rough (a warning): the noise of the
+#: points, not the track, then drives the robust gain (on the shipped track: 439 at
+#: smoothing 0.5 m, 17 at 1 m, ~1e9 interpolating its 1 cm noise).
+ROUGH_CURV3 = 100.0
 #: Newton steps of u(s) after the cubic Hermite start (its error is ~1e-9 of a knot
 #: interval; one step takes it to rounding).
 NEWTON_STEPS = 1
@@ -144,6 +149,14 @@ class SplinePath(TabulatedPath):
                 f"{self._nodes[j, 0]:.4g} m (x, y = {self._nodes[j, 1]:.4g}, "
                 f"{self._nodes[j, 2]:.4g}), below min_radius = {min_radius:g} m: increase "
                 "smoothing, check the points (scale?) or lower min_radius")
+
+        k3 = float(np.max(np.abs(self._nodes[:, 9])))
+        if math.isfinite(self.R) and k3 * self.R**4 > ROUGH_CURV3:
+            warnings.warn(
+                f"SplinePath: max |curv'''| = {k3:.3g} 1/m^4 is large for a path of radius "
+                f"{self.R:.3g} m (|curv'''| R^4 = {k3 * self.R**4:.3g} > {ROUGH_CURV3:g}): the "
+                "robust gain chi and the steering torque grow with it; increase smoothing "
+                f"(now {smoothing:g} m) or spacing", RuntimeWarning, stacklevel=2)
 
     @classmethod
     def from_csv(cls, file: str | FilePath, **options) -> SplinePath:
