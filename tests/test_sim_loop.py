@@ -140,3 +140,28 @@ def test_initial_pose_in_the_world_frame():
     a, b = simulate(sc), simulate(by_pose)
     for name in ("x", "y", "psi", "d", "theta", "beta", "v1"):
         np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-12)
+
+
+def test_stiffness_covers_the_whole_run_after_the_transient():
+    """A corner in the first half of the run (the old estimate looked at the second half
+    only) sets the step limit; the initial transient does not; a run that never leaves
+    its transient is not assessed (no "needs dt < 4e-17 s")."""
+    from runtime.sim.loop import stiffness
+    from runtime.sim.result import SimResult
+
+    sc = Scenario.paper(t_final=10.0)
+    t = np.linspace(0.0, 10.0, 10001)
+    d = np.where(t < 0.6, 1.0 - t, 0.001)
+    chi = np.full_like(t, 15.0)
+    chi[t < 0.5] = 600.0                      # the initial transient's chatter window
+    chi[(t > 3.0) & (t < 3.2)] = 120.0        # a hairpin at t = 3 s
+    ch = {"d": d, "theta": np.zeros_like(t), "v1": np.full_like(t, 3.0),
+          "v1_ref": np.full_like(t, 3.0), "chi": chi}
+    s = stiffness(SimResult(t, ch, "completed"), sc)
+    assert s["assessable"] and s["transient_end"] == pytest.approx(1.5 * 0.6, abs=2e-3)
+    assert s["chi_max_late"] == 120.0 and 3.0 < s["t_chi_max"] < 3.2
+    assert s["rk4_dt_limit"] == pytest.approx(2.785 / ((1 + 120**2 / 0.1) / 0.05))
+    assert not s["resolved"]  # 20 us against a ~9.7 us limit
+    short = SimResult(t[:300], {k: v[:300] for k, v in ch.items()}, "completed")
+    s = stiffness(short, sc)
+    assert not s["assessable"] and s["resolved"] is None and "transient" in s["why"]
