@@ -93,7 +93,7 @@ def test_runtime_itself_imports_only_the_controller_runtime():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env=_env(), timeout=300, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "['_moved', 'control']"
+    assert proc.stdout.strip() == "['_moved', '_version', 'control']"
 
 
 # --- imports, statically (function bodies too) ---------------------------------------------

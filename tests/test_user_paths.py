@@ -190,7 +190,7 @@ def test_own_path_object_in_simulate_and_rollout():
 
 
 def test_rollout_on_the_track_matches_the_python_loop(track):
-    """The compiled rollout (table of interval polynomials) against runtime.simulate in
+    """The compiled rollout (table of interval polynomials) against the Python loop in
     the path frame on the same track: the same scheme, the curvature from the same
     table; a step that crosses a node extrapolates the polynomial over < 0.1 mm."""
     sc = Scenario.paper().replace(path=track)

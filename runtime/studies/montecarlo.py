@@ -16,7 +16,12 @@ local run.
 
 ``python -m runtime.studies.montecarlo --runs 1000 --out out/montecarlo`` writes
 ``summaries.csv`` (one row per run) and ``summary.json`` (settings and
-aggregates) and prints the aggregates.
+aggregates) and prints the aggregates; ``--scenario FILE.toml`` takes the base case
+from a scenario file (a user's CSV track, say).
+
+Why this module is long: the sampling, the per-run summary, the two executors
+(threads, Dask) and the CLI share one case and summary format; apart, each would
+need the others' internals.
 """
 
 from __future__ import annotations

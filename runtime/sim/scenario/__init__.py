@@ -14,10 +14,11 @@ or range.
 Private modules: ``_validate`` (the checks every section uses), ``_path`` (the
 ``[path]`` section), ``_sections`` (speed, initial state, integration,
 uncertainty), ``_scenario`` (:class:`Scenario` and its cross-section checks),
-``_toml`` (the file and dict forms).  May import: ``runtime.control.params``,
-``runtime.sim.paths`` and ``runtime.sim.plant``.
+``_noise`` (``[noise]``, ``[saturation]``), ``_toml`` (the file and dict forms).
+May import: ``runtime.control.params``, ``runtime.sim.paths`` and ``runtime.sim.plant``.
 """
 
+from runtime.sim.scenario._noise import MeasurementNoise, Saturation
 from runtime.sim.scenario._path import PathKind, PathSpec
 from runtime.sim.scenario._scenario import Scenario
 from runtime.sim.scenario._sections import (
@@ -32,6 +33,7 @@ from runtime.sim.scenario._sections import (
 )
 from runtime.sim.scenario._toml import LARGE_R, load_scenario, scenario_from_dict
 
-__all__ = ["LARGE_R", "Frame", "Friction", "InitialState", "Integration", "Mode", "PathKind",
+__all__ = ["LARGE_R", "Frame", "Friction", "InitialState", "Integration", "MeasurementNoise",
+           "Mode", "PathKind", "Saturation",
            "PathSpec", "Scenario", "SpeedKind", "SpeedProfile", "TorqueDisturbance",
            "load_scenario", "scenario_from_dict"]

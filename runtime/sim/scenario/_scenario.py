@@ -10,14 +10,13 @@ from typing import Any
 from runtime.control.params import ControllerParams, HFunction
 from runtime.sim.paths import Path, PathProjectionError
 from runtime.sim.plant import RobotParams
+from runtime.sim.scenario._noise import MeasurementNoise, Saturation
 from runtime.sim.scenario._path import PathKind, PathSpec
 from runtime.sim.scenario._sections import (
     Frame,
     Friction,
     InitialState,
     Integration,
-    MeasurementNoise,
-    Saturation,
     SpeedProfile,
     TorqueDisturbance,
 )
