@@ -118,7 +118,9 @@ def test_evaluate_matches_kernel_and_names_fields(ctrl):
     assert out == k.output()
 
 
-def test_step_advances_estimates_with_projection(ctrl):
+def test_step_advances_estimates_with_projection(cache):
+    # The paper's law (kappa_ts = 0): the torques do not depend on Ts.
+    ctrl = Controller(PAPER.with_variant("paper"), backend=Backend.COMPILED, cache_dir=cache)
     (b_l, b_u), (c_l, c_u) = PAPER.estimate_bounds
     cont = ctrl.evaluate(**POINT)
     np.testing.assert_array_equal(cont.est_next, POINT["est"])  # Ts = 0: unchanged
@@ -219,7 +221,7 @@ def test_sample_period(pair):
 def test_overflow_raises_nonfinite_output(pair):
     point = _with("v", 0, 1e200)
     for controller in pair:
-        with pytest.raises(NonFiniteOutputError, match="tau1"):
+        with pytest.raises(NonFiniteOutputError, match="tau_raw1|tau1"):
             controller.evaluate(**point)
         assert controller.batch(**point).status.tolist() == [Status.NONFINITE_OUTPUT]
 

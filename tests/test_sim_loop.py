@@ -52,6 +52,9 @@ def test_sampled_data_holds_torques_and_converges_to_continuous():
     With Ts = dt the sampled loop approaches the continuous one as Ts halves
     (0.2 s horizon, before the chatter window of t ~ 0.3-0.45 s)."""
     base = Scenario.paper(t_final=0.2, dt=1e-5).replace(integration=dict(record_interval=4e-4))
+    # The paper's law: the default's sampled-data boundary layer (kappa_ts = 2) is another
+    # law at Ts > 0 by design, not a discretization of the continuous one.
+    base = base.replace(controller=base.controller.with_variant("paper"))
     cont = simulate(base)
     errs = []
     for Ts in (4e-5, 2e-5):
