@@ -28,7 +28,8 @@ class DomainExit:
         if self.reason == "end_of_path":
             return f"reached the end of the open path at t = {self.time:.6g} s"
         if self.reason == "nonfinite":
-            return f"non-finite state or torque in the step at t = {self.time:.6g} s"
+            return (f"non-finite state or torque in the step at t = {self.time:.6g} s: "
+                    "finite state and torques fails")
         return (f"left the domain at t = {self.time:.6g} s: {self.condition} fails "
                 f"(margin {self.reason} = {self.margin:.6g})")
 
