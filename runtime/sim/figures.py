@@ -128,11 +128,14 @@ def _estimate_plot(t, y, *, key: str, symbol: str, of: str, interval,
 
 
 def _path_samples(path: paths.Path, s_lo: float, s_hi: float, n: int = 2000):
-    if path.closed:
+    """The reference path around ``[s_lo, s_hi]``: a closed path whole once the run
+    covers half a lap, else (and for an open or unbounded path) the part it covers."""
+    if path.closed and s_hi - s_lo >= 0.5 * path.length:
         s = np.linspace(0.0, path.length, n)
     else:
-        lo = max(s_lo, 0.0) if math.isfinite(path.length) else s_lo
-        hi = min(s_hi, path.length) if math.isfinite(path.length) else s_hi
+        bounded = math.isfinite(path.length) and not path.closed
+        lo = max(s_lo, 0.0) if bounded else s_lo
+        hi = min(s_hi, path.length) if bounded else s_hi
         s = np.linspace(lo, hi, n)
     return s, path.position(s)
 
@@ -154,7 +157,9 @@ def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     if len(t):
         s = result["s"]
-        s_ref, (px, py) = _path_samples(path, float(np.min(s)) - 2.0, float(np.max(s)) + 2.0)
+        margin = max(2.0, 0.2 * float(np.ptp(s)))
+        s_ref, (px, py) = _path_samples(path, float(np.min(s)) - margin,
+                                        float(np.max(s)) + margin)
     else:
         L = path.length if math.isfinite(path.length) else 20.0
         s_ref, (px, py) = _path_samples(path, 0.0, L)
@@ -172,9 +177,16 @@ def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
         idx = np.unique(np.searchsorted(t, marks).clip(0, len(t) - 1))
         ax.plot(x[idx], y[idx], "o", ms=4, color="C1", mec="k", mew=0.5, zorder=5,
                 label=f"robot every {step:g} s")
-        for i in idx[: 12]:
+        # Label the marks that stand apart (2.5 % of the drawing's extent or more).
+        span = max(float(np.ptp(np.concatenate([x, px]))),
+                   float(np.ptp(np.concatenate([y, py]))), 1e-9)
+        last = None
+        for i in idx:
+            if last is not None and math.hypot(x[i] - x[last], y[i] - y[last]) < 0.025 * span:
+                continue
             ax.annotate(f"{t[i]:g} s", (x[i], y[i]), textcoords="offset points",
                         xytext=(4, 4), fontsize=7, zorder=6)
+            last = i
     if len(t):
         ax.plot(x[:1], y[:1], "o", color="C3", ms=7, zorder=6, label="start")
         ax.plot(x[-1:], y[-1:], "s", color="C2", ms=6, zorder=6, label="end")
