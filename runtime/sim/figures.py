@@ -54,8 +54,9 @@ class _Style:
         self.out, self.fmt, self.dpi, self.scenario = out, fmt, int(dpi), scenario
 
     def title(self, key: str, what: str) -> str:
-        if self.scenario == "paper" and key in PAPER_NUMBERS:
-            return f"{PAPER_NUMBERS[key]} (Section V): {what}"
+        if self.scenario == "paper":
+            number = f"{PAPER_NUMBERS[key]} " if key in PAPER_NUMBERS else ""
+            return f"{number}(Section V): {what}" if number else f"Section V: {what}"
         return f"{self.scenario}: {what}" if self.scenario else what
 
     def save(self, fig, key: str) -> Path:
