@@ -20,7 +20,8 @@ intervals of ``dt``; defaults :data:`HORIZON`, :data:`DT`: 1 s ahead):
               + r_b (beta_cmd_k - atan(l curv_k))^2 + r_db (beta_cmd_k - beta_cmd_{k-1})^2 / dt^2
               + r_v (v_cmd_k - v*_k)^2
          + terminal 10 (q_d d_N^2 + q_th theta_N^2)
-    s.t. the model, x_0 = the measurement, |beta_k|, |beta_cmd_k| <= BETA_MAX, |theta_k| <= 1.2
+    s.t. the model, x_0 = the measurement, |beta_k|, |beta_cmd_k| <= BETA_MAX, |theta_k| <= 1.2,
+         0 <= v_cmd_k <= 1.25 v*_k
 
 Warm start: the previous primal solution shifted by one interval, and its
 multipliers (``warm_start_init_point``).  The update runs every ``dt`` (20 Hz at
@@ -46,13 +47,18 @@ from runtime.studies.compare.tracker import Tracker
 
 #: Intervals and interval length [s] of the horizon (1 s: 3 m at 3 m/s).
 HORIZON, DT = 20, 0.05
-#: Tuned weights (:mod:`.tuning`): path error, heading, speed, steering deviation
-#: from the curvature feed-forward, steering-command rate, speed command.
-WEIGHTS = dict(q_d=10.0, q_th=1.0, q_v=1.0, r_b=0.1, r_db=0.01, r_v=0.1)
+#: Weights: path error, heading, speed, steering deviation from the curvature
+#: feed-forward, steering-command rate, speed command.  ``q_d`` and ``r_db`` are tuned
+#: (:mod:`.tuning`); the others by Bryson's rule on acceptable deviations of 0.3 rad,
+#: 0.3 m/s, 3 rad (steering vs feed-forward: loose) and 3 m/s.
+WEIGHTS = dict(q_d=10.0, q_th=10.0, q_v=10.0, r_b=0.1, r_db=1.0, r_v=0.1)
 IPOPT_OPTIONS = {"print_level": 0, "sb": "yes", "max_iter": 100, "tol": 1e-6,
                  "acceptable_tol": 1e-4, "warm_start_init_point": "yes",
                  "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6,
                  "mu_init": 1e-3}
+#: Upper bound of the speed command, relative to v*(t) (the plan may not ask the speed
+#: loop for more than this to make up for the modelled lag).
+V_CMD_FACTOR = 1.25
 _OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
@@ -139,6 +145,7 @@ class NMPC(Tracker):
         self._calls = 0
         self._u = (0.0, 0.0)
         self.solve_s: list[float] = []
+        self.solve_cpu_s: list[float] = []
         self.iters: list[int] = []
         self.failures: list[str] = []
 
@@ -166,6 +173,7 @@ class NMPC(Tracker):
         p = np.array(curv + vref + [self._u[0]])
         lbx, ubx = nlp["lbx"].copy(), nlp["ubx"].copy()
         lbx[:5] = ubx[:5] = x0
+        ubx[5 * (N + 1) + 1::2] = V_CMD_FACTOR * np.array(vref[:N])
         if self._w is None:
             xs = np.column_stack([s_pred, np.full(N + 1, x0[1]), np.full(N + 1, x0[2]),
                                   np.full(N + 1, x0[3]), np.array(vref)])
@@ -176,9 +184,10 @@ class NMPC(Tracker):
             w0, args = self._w, {"lam_x0": self._lam_x, "lam_g0": self._lam_g}
         w0 = np.clip(w0, lbx, ubx)
         w0[:5] = x0
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         sol = nlp["solver"](x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=0, ubg=0, **args)
         self.solve_s.append(time.perf_counter() - t0)
+        self.solve_cpu_s.append(time.thread_time() - c0)
         st = nlp["solver"].stats()
         self.iters.append(int(st["iter_count"]))
         wsol = np.asarray(sol["x"]).ravel()
@@ -215,5 +224,6 @@ class NMPC(Tracker):
         return self._u[1], self._u[0]
 
     def stats(self) -> dict:
-        return {"solve_s": np.asarray(self.solve_s), "iterations": np.asarray(self.iters),
+        return {"solve_s": np.asarray(self.solve_s), "solve_cpu_s": np.asarray(self.solve_cpu_s),
+                "iterations": np.asarray(self.iters),
                 "failures": list(self.failures)}

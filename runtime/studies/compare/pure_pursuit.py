@@ -19,7 +19,7 @@ from runtime.studies.compare.pathframe import PathFrame
 from runtime.studies.compare.tracker import Tracker
 
 #: Tuned look-ahead gain [s] and minimum look-ahead [m] (:mod:`.tuning`).
-K_LD, L0 = 0.3, 1.0
+K_LD, L0 = 0.2, 1.0
 
 
 class PurePursuit(Tracker):

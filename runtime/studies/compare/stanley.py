@@ -24,7 +24,7 @@ from runtime.studies.compare.pathframe import PathFrame
 from runtime.studies.compare.tracker import Tracker
 
 #: Tuned cross-track gain [1/s] and softening speed [m/s] (:mod:`.tuning`).
-K, K_SOFT = 2.0, 1.0
+K, K_SOFT = 4.0, 1.0
 
 
 class Stanley(Tracker):

@@ -1,0 +1,5 @@
+"""``python -m runtime.studies.compare``: see :mod:`runtime.studies.compare.runner`."""
+
+from runtime.studies.compare.runner import main
+
+raise SystemExit(main())
