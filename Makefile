@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check bench robustness fuzz clean
+.PHONY: all derive test lint sim c-export c-check bench robustness compare compare-tune fuzz clean
 
 all: test
 
@@ -41,6 +41,15 @@ bench: $(STAMP)
 
 robustness: $(STAMP)
 	$(PY) -m runtime.studies.robustness --out out/robustness
+
+# The paper's law against pure pursuit, Stanley and NMPC (docs/comparison.md); the
+# generated tables also go into docs/comparison.md's marked block.
+compare: $(STAMP)
+	$(PY) -m runtime.studies.compare --out out/compare --docs docs/comparison.md
+
+# Re-run the peers' one tuning procedure (out/compare/tuning.json).
+compare-tune: $(STAMP)
+	$(PY) -m runtime.studies.compare.tuning --out out/compare
 
 # The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each

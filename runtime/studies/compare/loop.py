@@ -93,7 +93,8 @@ def _simulate(case: Case, tracker: Tracker, plant: Plant):
     project, curvature = geo.project, geo.curvature
     frame = PathFrame(path)
     Ts, sub = case.Ts, case.substeps
-    dt, h2, h6 = Ts / sub, Ts / (2 * sub), Ts / (6 * sub)
+    dt = Ts / sub
+    h2, h6 = dt / 2, dt / 6  # as runtime.sim.loop's sampled mode (bit-identical runs)
     n = int(round(case.t_final / Ts))
     rec = {k: np.full(n + 1, np.nan) for k in CHANNELS}
     rec["n"] = 0

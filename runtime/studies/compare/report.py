@@ -141,7 +141,10 @@ def figures(case_list, rows: list[dict], traces: dict, out: Path) -> list[str]:
                 continue
             r = status[(case.name, ctrl)]
             label = ctrl + ("" if r["completed"] else f" ({r['status']})")
-            kw = dict(color=_COLORS.get(ctrl), lw=0.9, label=label)
+            # the printed law chatters at 1 kHz: drawn underneath, so the others stay visible
+            kw = dict(color=_COLORS.get(ctrl), lw=0.9, label=label,
+                      zorder=1 if ctrl == "paper_zoh" else 2,
+                      alpha=0.6 if ctrl == "paper_zoh" else 1.0)
             axes[0].plot(tr["t"], tr["d"], **kw)
             axes[1].plot(tr["t"], tr["tau1"], **kw)
             axes[2].plot(tr["t"], tr["tau2"], **kw)
