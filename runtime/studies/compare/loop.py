@@ -130,9 +130,10 @@ def _simulate(case: Case, tracker: Tracker, plant: Plant):
             except NonFinitePose as exc:
                 raise _Stop(NONFINITE, f"t = {t:.4g} s: {exc}") from None
             s_guess = s
-            if not (abs(th) < HALF_PI and abs(x3) < HALF_PI):
-                raise _Stop(LEFT_DOMAIN, f"t = {t:.4g} s: |theta| = {abs(th):.4g} or |beta| "
-                            f"= {abs(x3):.4g} reached pi/2")
+            if not abs(th) < HALF_PI:
+                raise _Stop(LEFT_DOMAIN, f"t = {t:.4g} s: |theta| = {abs(th):.4g} reached pi/2")
+            if not abs(x3) < HALF_PI:
+                raise _Stop(LEFT_DOMAIN, f"t = {t:.4g} s: |beta| = {abs(x3):.4g} reached pi/2")
             m.t = t
             m.v_ref, m.v_ref_dot = speed(t)
             if sigma is None:
