@@ -63,31 +63,29 @@ def mpc_table(rows: list[dict]) -> str:
 
 
 def best_table(rows: list[dict]) -> str:
-    """Per scenario: the best controller on late RMS |d| and on median step time, with the
-    ratios to :data:`REFERENCE` (the other's value over the reference's)."""
-    lines = [f"| scenario | best on tracking (d RMS late) | its d RMS / {REFERENCE}'s | best on "
-             f"compute (step median) | its step / {REFERENCE}'s | failed runs |",
-             "|" + "---|" * 6]
+    """Per scenario: the best controller, and the best peer (not the paper's law), on late
+    RMS |d| and on median step time, each with its ratio to :data:`REFERENCE` (its value
+    over the reference's)."""
+    lines = [f"| scenario | best on tracking (d RMS late) | / {REFERENCE} | best peer on "
+             f"tracking | / {REFERENCE} | best on compute (step median) | / {REFERENCE} | "
+             f"best peer on compute | / {REFERENCE} | failed runs |", "|" + "---|" * 10]
     for sc in dict.fromkeys(r["scenario"] for r in rows):
         rs = [r for r in rows if r["scenario"] == sc]
         ok = [r for r in rs if r["completed"] and r["d_rms_late"] is not None]
-        ref = next((r for r in rs if r["controller"] == REFERENCE), None)
+        peers = [r for r in ok if not r["controller"].startswith("paper")]
+        ref = next((r for r in rs if r["controller"] == REFERENCE and r["completed"]), None)
         failed = ", ".join(f"{r['controller']} ({r['status']})" for r in rs
                            if not r["completed"]) or "none"
-        if not ok or ref is None:
-            lines.append(f"| {sc} | - | - | - | - | {failed} |")
-            continue
-        bt = min(ok, key=lambda r: r["d_rms_late"])
-        bc = min(ok, key=lambda r: r["step_us_median"])
-
-        def ratio(r, key, ref=ref):
-            a, b = r[key], ref[key] if ref["completed"] else None
-            return "-" if a is None or not b else f"{a / b:.3g}"
-
-        lines.append(f"| {sc} | {bt['controller']} ({_fmt(bt['d_rms_late'], 1e3)} mm) | "
-                     f"{ratio(bt, 'd_rms_late')} | {bc['controller']} "
-                     f"({_fmt(bc['step_us_median'])} us) | {ratio(bc, 'step_us_median')} | "
-                     f"{failed} |")
+        cells = []
+        for key, unit, scale in (("d_rms_late", "mm", 1e3), ("step_us_median", "us", 1.0)):
+            for pool in (ok, peers):
+                if not pool:
+                    cells += ["-", "-"]
+                    continue
+                best = min(pool, key=lambda r, key=key: r[key])
+                ratio = "-" if ref is None or not ref[key] else f"{best[key] / ref[key]:.3g}"
+                cells += [f"{best['controller']} ({_fmt(best[key], scale)} {unit})", ratio]
+        lines.append(f"| {sc} | " + " | ".join(cells) + f" | {failed} |")
     return "\n".join(lines)
 
 
