@@ -126,18 +126,21 @@ def law_program() -> Program:
     bs, tl = b.backstepping, b.torque_law
     subs = {sp.Derivative(curv, (s, k)): curv_syms[k] for k in range(CURV_ORDER, 0, -1)}
     subs[curv] = curv_syms[0]
+    placeholder_exprs = tl.placeholders
 
     def plain(e):
         # xreplace matches whole Derivative nodes before their curv(s); subs, or
         # re-evaluating the rebuilt Min/Max nodes, would take minutes here.
         with sp.evaluate(False):
-            return sp.sympify(e).xreplace(subs)
+            # The law's placeholders inlined first (their expressions use curv too).
+            return sp.sympify(e).xreplace(placeholder_exprs).xreplace(subs)
 
     diag = diag_expressions(bs, tl)
     law = law_expressions(tl)
     outputs = [*law["tau"], *law["est_dot"], *law["est_next"], *diag.values()]
-    # alpha5 and Psi11 join the CSE so that their pieces are shared with the law.
-    extra = [tl.Psi11]
+    # Psi11 and (10) as printed (whose rate chi's bound uses) join the CSE so that
+    # their pieces are shared with the law.
+    extra = [tl.Psi11, tl.bhat_dot_printed]
     exprs = [plain(e) for e in outputs + extra]
     repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"))
     placeholders = {eta_dot_bound, psi_dot_bound}
@@ -155,7 +158,7 @@ def law_program() -> Program:
     alpha5_red = reduced[n_out - len(diag) + list(diag).index("alpha5")]
     u1_red = reduced[n_out - len(diag) + list(diag).index("u1")]
     psi_red = reduced[n_out]
-    bhat_dot_red = reduced[2]
+    bhat_dot_red = reduced[n_out + 1]
     for e in (alpha5_red, psi_red, u1_red, bhat_dot_red):
         assert not _depends(e, tainted)
 

@@ -41,10 +41,16 @@ class AuditResult:
 
 
 def paper_params(lambda_paper: float) -> dict[str, float]:
+    """Section V's parameters, the Step 4 extensions at their paper (inert) values."""
+    from derive.checks import EXTENSION_INERT
+    from derive.config import EXTENSION_PARAMS
+
     return dict(k2=1, k3=1, k4=1, kp11=1, kp12=0, kp22=1, gamma1=1, gamma2=1, delta1=0.1,
                 delta2=0.1, b0=0.91, c0=2, l_min=0.8, l_max=1.4, r_min=0.2, r_max=0.6, R=5,
                 eps_v=0.1, lambda_paper=lambda_paper, m_max=2, I_max=2, Is_max=0.1,
-                g_slope_max=0)
+                g_slope_max=0,
+                **{str(sym): v for sym, v in zip(EXTENSION_PARAMS, EXTENSION_INERT,
+                                                  strict=True)})
 
 
 def _closed_loop(build: ControllerBuild):
@@ -118,7 +124,7 @@ def lyapunov_audit(n: int = 2000, seed: int = 15, lambda_paper: float = 0.0,
         return out["diag"][a5]
     rng = np.random.default_rng(seed)
     params = paper_params(lambda_paper)
-    pvec = [params.get(name, 0.0) for name in build.params]
+    pvec = [params[name] for name in build.params]
     truth = [1.0, 1.0, 0.05, 1.3, 0.4, 0.0]
     viol = viol_after = 0
     max_ex = max_ex_after = max_rb = max_rl = -np.inf

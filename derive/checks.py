@@ -14,7 +14,9 @@ import sympy as sp
 
 from derive.backstepping import b_true, bhat, bhat_dot, v1r
 from derive.config import (
+    EXTENSION_PARAMS,
     R,
+    Ts,
     b0,
     c0,
     delta1,
@@ -37,7 +39,7 @@ from derive.config import (
     v2,
 )
 from derive.model import beta, curv_syms, d, s, substitute_curvature, theta
-from derive.step4 import chat, eta_dot_bound, psi_dot_bound, v1r_dot
+from derive.step4 import chat, chat_rate_full, eta_dot_bound, psi_dot_bound, v1r_dot
 
 DPS = 50
 u2_free = sp.Symbol("u2", real=True)
@@ -47,12 +49,13 @@ ALL_SYMBOLS: tuple[sp.Symbol, ...] = (
     s, d, theta, beta, *curv_syms, bhat, chat, b_true, v1r, v1r_dot, bhat_dot, u2_free, v1, v2,
     k2, k3, k4, kp11, kp12, kp22, gamma1, gamma2, delta1, delta2, b0, c0,
     l_min, l_max, r_min, r_max, R, eps_v, lambda_paper, eta_dot_bound, psi_dot_bound,
+    *EXTENSION_PARAMS, Ts, chat_rate_full,
 )
 
 
 def mp_function(expr: sp.Expr, extra: Sequence[sp.Symbol] = ()) -> Callable[[dict], mpmath.mpf]:
     """Compile an expression to an mpmath function of a point dict {symbol: value}."""
-    e = substitute_curvature(sp.sympify(expr))
+    e = substitute_curvature(sp.sympify(expr), evaluate=False)
     syms = ALL_SYMBOLS + tuple(extra)
     missing = e.free_symbols - set(syms)
     if missing:
@@ -65,6 +68,11 @@ def mp_function(expr: sp.Expr, extra: Sequence[sp.Symbol] = ()) -> Callable[[dic
             return f(*[mpmath.mpf(point[x]) for x in syms])
 
     return call
+
+
+#: Values of EXTENSION_PARAMS at which the law is the paper's: kappa_ts = 0, m_min,
+#: Is_min (unused then), k_b = 0, no torque limit, no plausibility limit.
+EXTENSION_INERT: tuple[float, ...] = (0.0, 0.5, 0.025, 0.0, 1e30, 1e30, 1e30)
 
 
 def random_points(seed: int, n: int, *, equal_k: bool = False, margin: float = 0.9
@@ -99,6 +107,10 @@ def random_points(seed: int, n: int, *, equal_k: bool = False, margin: float = 0
             l_min: lmin, l_max: lmax, r_min: rmin, r_max: rmax, R: Rv,
             eps_v: 0.1, lambda_paper: 0.0,
             eta_dot_bound: abs(rng.normal(0, 3)), psi_dot_bound: abs(rng.normal(0, 1)),
+            # The Step 4 extensions at their paper values (inert), Ts = 0; the tests
+            # of the extensions set their own.
+            **{sym: val for sym, val in zip(EXTENSION_PARAMS, EXTENSION_INERT, strict=True)},
+            Ts: 0.0, chat_rate_full: rng.normal(0, 1.0),
         }
         # 1 - curv d > 0 is part of the domain; keep a margin.
         if 1 - pt[curv_syms[0]] * pt[d] < 0.1:

@@ -35,17 +35,22 @@ kappa_ts = sp.symbols("kappa_ts", nonnegative=True)
 m_min, Is_min = sp.symbols("m_min Is_min", positive=True)
 #: Nonlinear damping that dominates R_b = (b - bhat) u~1 L_g3 V4 (Young's inequality).
 k_b = sp.symbols("k_b", nonnegative=True)
-#: Per-channel torque limits |tau_i| <= tau_max_i (+inf: no limit).
+#: Per-channel torque limits |tau_i| <= tau_max_i (every input is finite: the runtime
+#: and the C API pass 1e30 for "no limit").
 tau_max1, tau_max2 = sp.symbols("tau_max1 tau_max2", positive=True)
 #: Plausibility threshold: a demanded |tau_i| above it raises the ``implausible`` flag.
 tau_plausible = sp.symbols("tau_plausible", positive=True)
 #: Sample period of a sampled-data controller (0: continuous time), a run-time input.
 Ts = sp.Symbol("Ts", nonnegative=True)
 
+#: The Step 4 extensions beyond the paper, in the order of the generated ``p``.
+EXTENSION_PARAMS: tuple[sp.Symbol, ...] = (
+    kappa_ts, m_min, Is_min, k_b, tau_max1, tau_max2, tau_plausible,
+)
+
 CONTROLLER_PARAMS: tuple[sp.Symbol, ...] = (
     k2, k3, k4, kp11, kp12, kp22, gamma1, gamma2, delta1, delta2, b0, c0,
-    l_min, l_max, r_min, r_max, R, eps_v, lambda_paper,
-    kappa_ts, m_min, Is_min, k_b, tau_max1, tau_max2, tau_plausible,
+    l_min, l_max, r_min, r_max, R, eps_v, lambda_paper, *EXTENSION_PARAMS,
 )
 
 # Measured velocities (quasi-velocities of (2)); q_dot = S(q) v.

@@ -200,6 +200,8 @@ def build_controller(cfg: DeriveConfig) -> ControllerBuild:
     eta_dot, psi_dot = _alpha5_and_psi_rates(conv, bs, tl, xs, bhat_dot)
     conv.bind(eta_dot_bound, eta_dot)
     conv.bind(psi_dot_bound, psi_dot)
+    for sym, expr in tl.placeholders.items():
+        conv.bind(sym, conv(expr))
 
     exprs = law_expressions(tl)
     diag_exprs = diag_expressions(bs, tl)

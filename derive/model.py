@@ -70,12 +70,17 @@ def u1_from_v(v1: sp.Expr) -> sp.Expr:
     return v1 * sp.cos(theta) / (1 - curv * d)
 
 
-def substitute_curvature(expr):
+def substitute_curvature(expr, evaluate: bool = True):
     """Replace curv(s) and its s-derivatives by the path-sample symbols curv0..curv3.
 
     Highest order first, so that ``Derivative(curv, (s, 2))`` is not mangled by
     substituting ``curv`` itself. Raises if a derivative beyond the supported
     order is left, since the generated code would have no input for it.
+
+    ``evaluate=False`` swaps whole nodes without re-evaluating the rebuilt ones
+    (``xreplace`` matches a Derivative before its curv(s)): for the torque law,
+    whose Min/Max/Piecewise nodes hold large arguments, re-evaluation by ``subs``
+    queries their signs and takes minutes.
     """
     too_high = [a for a in sp.preorder_traversal(expr)
                 if isinstance(a, sp.Derivative) and a.expr == curv
@@ -83,6 +88,11 @@ def substitute_curvature(expr):
     if too_high:
         raise ValueError(f"curvature derivative of order > {CURV_ORDER} in expression "
                          f"({too_high[0]}); the generated code has no input for it")
+    if not evaluate:
+        table = {sp.Derivative(curv, (s, k)): curv_syms[k] for k in range(CURV_ORDER, 0, -1)}
+        table[curv] = curv_syms[0]
+        with sp.evaluate(False):
+            return sp.sympify(expr).xreplace(table)
     out = expr
     for k in range(CURV_ORDER, 0, -1):
         out = out.subs(sp.Derivative(curv, (s, k)), curv_syms[k])

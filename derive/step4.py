@@ -10,7 +10,7 @@ One torque law with three run-time extensions beyond the paper, each inert at it
 * nonlinear damping (``k_b``): -k_b (b_u - b_l)^2 (L_g3 V4)^2 u~1 in the first
   channel dominates R_b = (b - bhat) u~1 L_g3 V4, the term (15) leaves uncovered
   (k_b = 0: the paper's law);
-* per-channel torque limits (``tau_max1``, ``tau_max2``, +inf: none) with the
+* per-channel torque limits (``tau_max1``, ``tau_max2``; 1e30: none) with the
   update laws held while a channel is limited (conditional adaptation).
 
 The update laws are emitted in the sliding (Filippov) form of the projection:
@@ -67,6 +67,12 @@ eta_dot_bound = sp.Symbol("eta_dot_bound", nonnegative=True)
 #: Upper bound of ||Psi_dot|| over the unknown b in [b_l, b_u] (computed by AD).
 psi_dot_bound = sp.Symbol("psi_dot_bound", nonnegative=True)
 
+#: The unprojected rate of (14), a placeholder in the projection's conditions: its
+#: expression holds the limited torque (a Piecewise), and SymPy folds a Piecewise
+#: inside a condition, which on this expression takes minutes. The converter binds
+#: it to ``TorqueLaw.chat_rate_full_expr``.
+chat_rate_full = sp.Symbol("chat_rate_full", real=True)
+
 b_l, b_u = 1 / l_max, 1 / l_min
 c_l, c_u = 1 / r_max, 1 / r_min
 
@@ -109,7 +115,14 @@ class TorqueLaw:
     chat_dot: sp.Expr
     chat_cut: sp.Expr
     xi_c: sp.Expr
+    #: The expression that ``chat_rate_full`` in ``chat_dot`` and ``chat_cut`` stands for.
+    chat_rate_full_expr: sp.Expr
     V4_known: sp.Expr
+
+    @property
+    def placeholders(self) -> dict[sp.Symbol, sp.Expr]:
+        """Symbols of the law's expressions that stand for a sub-expression."""
+        return {chat_rate_full: self.chat_rate_full_expr}
 
 
 def projection_update(estimate: sp.Expr, drive: sp.Expr, gain_drive: sp.Expr,
@@ -130,8 +143,7 @@ def projection_update(estimate: sp.Expr, drive: sp.Expr, gain_drive: sp.Expr,
     return rate, cut
 
 
-def sliding_projection_update(estimate: sp.Expr, drive: sp.Expr, gain_drive: sp.Expr,
-                              leak: sp.Expr, center: sp.Expr, lo: sp.Expr, hi: sp.Expr,
+def sliding_projection_update(estimate: sp.Expr, full: sp.Expr, lo: sp.Expr, hi: sp.Expr,
                               hold: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     """The Filippov (sliding) solution of the projection (10)/(14), and a hold.
 
@@ -145,10 +157,10 @@ def sliding_projection_update(estimate: sp.Expr, drive: sp.Expr, gain_drive: sp.
     is what a stiff (implicit) integrator needs, and it is what fixed-step RK4
     with a clamp converges to.
 
+    ``full`` is the unprojected rate ``gain drive - leak (estimate - center)``;
     ``hold`` = 1 sets the rate to zero (conditional adaptation while a torque is
     limited). Returns (rate, cut) where cut = 1 on a bound with the rate held there.
     """
-    full = gain_drive * drive - leak * (estimate - center)
     # evaluate=False throughout: SymPy would query the sign of the huge rate.
     cut = sp.Piecewise(
         (1, sp.And(sp.Le(estimate, lo), sp.Lt(full, 0, evaluate=False), evaluate=False)),
@@ -208,12 +220,20 @@ def damping_R_b(Lg3V4: sp.Expr, ut1: sp.Expr) -> sp.Expr:
 
 
 def torque_limit(tau_raw: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
-    """Per-channel limits |tau_i| <= tau_max_i; returns (applied torque, limited flags)."""
+    """Per-channel limits |tau_i| <= tau_max_i; returns (applied torque, limited flags).
+
+    Comparisons, not min/max: a NaN demand stays NaN (fmin/fmax would return the
+    limit and hide it from the guard), and on a microcontroller two compares are
+    cheaper than the libm calls.
+    """
     limits = (tau_max1, tau_max2)
-    tau = sp.Matrix([sp.Min(sp.Max(tau_raw[i], -limits[i], evaluate=False), limits[i],
-                            evaluate=False) for i in range(2)])
     limited = sp.Matrix([sp.Piecewise((1, _exceeds(tau_raw[i], limits[i])), (0, True),
                                       evaluate=False) for i in range(2)])
+    # if |x| > L then sign(x) L else x (a clamp written with min/max is what CasADi
+    # would otherwise reduce it to).
+    tau = sp.Matrix([sp.Piecewise((sp.sign(tau_raw[i], evaluate=False) * limits[i],
+                                   _exceeds(tau_raw[i], limits[i])),
+                                  (tau_raw[i], True), evaluate=False) for i in range(2)])
     return tau, limited
 
 
@@ -269,13 +289,13 @@ def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
     # (10) as printed feeds chi's bound of d(alpha5)/dt (so the torques are those of
     # the paper's law); the estimates themselves move by its sliding form.
     bhat_dot_printed, _ = update_law_bhat(bs)
-    bhat_dot, bhat_cut = sliding_projection_update(bhat, bs.zeta2, 1, delta1, b0, b_l, b_u,
-                                                   hold)
+    bhat_dot, bhat_cut = sliding_projection_update(bhat, bs.zeta2 - delta1 * (bhat - b0),
+                                                   b_l, b_u, hold)
     # (14) with the applied torque: the cross term of dV5/dt is u~' (B1 - B1_hat) tau
     # for the torque the robot receives.
     xi_c = u_tilde[0] * tau[0] * one_minus / (sp.cos(theta) * sp.cos(beta))
-    chat_dot, chat_cut = sliding_projection_update(chat, xi_c, gamma2, delta1, c0, c_l, c_u,
-                                                   hold)
+    chat_full = gamma2 * xi_c - delta1 * (chat - c0)
+    chat_dot, chat_cut = sliding_projection_update(chat, chat_rate_full, c_l, c_u, hold)
     return TorqueLaw(
         u1=u1, u_tilde=u_tilde, Psi11=Psi11, Psi_norm=Psi_norm, B1=B1, B1_hat=B1_hat,
         Lambda_derived=Lambda_derived, Lambda_paper=Lambda_paper, Lambda=Lambda,
@@ -283,5 +303,5 @@ def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
         Lg3V4=Lg3V4, damping_b=damping_b, tau_raw=tau_raw, tau=tau, limited=limited,
         implausible=implausible, hold=hold, bhat_dot_printed=bhat_dot_printed,
         bhat_dot=bhat_dot, bhat_cut=bhat_cut, chat_dot=chat_dot, chat_cut=chat_cut,
-        xi_c=xi_c, V4_known=V4,
+        xi_c=xi_c, chat_rate_full_expr=chat_full, V4_known=V4,
     )

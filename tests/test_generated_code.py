@@ -20,9 +20,31 @@ import pytest
 
 from derive.backstepping import bhat, bhat_dot, v1r
 from derive.checks import DPS, mp_function, random_points
-from derive.config import car_bounds, l_max, l_min, v1, v2
+from derive.config import (
+    Is_min,
+    Ts,
+    car_bounds,
+    delta2,
+    k_b,
+    kappa_ts,
+    l_max,
+    l_min,
+    m_min,
+    tau_max1,
+    tau_max2,
+    tau_plausible,
+    v1,
+    v2,
+)
 from derive.model import beta, curv_syms, d, s, theta
-from derive.step4 import chat, derive_torque_law, eta_dot_bound, psi_dot_bound, v1r_dot
+from derive.step4 import (
+    chat,
+    chat_rate_full,
+    derive_torque_law,
+    eta_dot_bound,
+    psi_dot_bound,
+    v1r_dot,
+)
 
 GEN = files("generated")
 MANIFEST = json.loads(GEN.joinpath("manifest.json").read_text())
@@ -58,27 +80,45 @@ def _inputs(pt):
     return dict(
         q=[pt[s], pt[d], pt[theta], pt[beta]], v=[pt[v1], pt[v2]], est=[pt[bhat], pt[chat]],
         ref=[pt[v1r], pt[v1r_dot]], path=[pt[c] for c in curv_syms],
-        p=[pt[table[n]] for n in names], Ts=0.01,
+        p=[pt[table[n]] for n in names], Ts=pt[Ts],
     )
 
 
-def test_generated_controller_matches_sympy(bs_tan, compiled):
+#: The Step 4 extensions away from their paper values: the sampled-data layer at
+#: Ts = 5 ms (a small Is_min so that it is active), the R_b damping, torque limits
+#: low enough to bind at some points (which then hold the update laws).
+EXTENDED = {kappa_ts: 2.0, Ts: 0.005, m_min: 0.3, Is_min: 0.002, k_b: 0.7,
+            tau_max1: 3.0, tau_max2: 2.0, tau_plausible: 5.0}
+DIAG_CHECKED = ("alpha5", "chi", "z4", "Pi", "Lambda1", "eta_dot_bound", "limited1",
+                "limited2", "implausible", "delta2_eff1", "delta2_eff2", "damping_b")
+
+
+@pytest.mark.parametrize("extensions", [{}, EXTENDED], ids=["paper", "extended"])
+def test_generated_controller_matches_sympy(bs_tan, compiled, extensions):
     tl = derive_torque_law(bs_tan, BOUNDS)
     extra = BOUNDS.params
     fn = {k: mp_function(e, extra) for k, e in {
         "alpha5": bs_tan.alpha5, "bhat_dot": tl.bhat_dot, "chat_dot": tl.chat_dot,
+        "bhat_dot_printed": tl.bhat_dot_printed,
         "tau1": tl.tau[0], "tau2": tl.tau[1], "chi": tl.chi, "z4": bs_tan.z4,
         "Pi": bs_tan.Pi, "Lambda1": tl.Lambda[0], "psi": tl.Psi11,
+        "limited1": tl.limited[0], "limited2": tl.limited[1], "implausible": tl.implausible,
+        "delta2_eff1": tl.delta2_eff[0], "delta2_eff2": tl.delta2_eff[1],
+        "damping_b": tl.damping_b, "chat_rate_full": tl.chat_rate_full_expr,
     }.items()}
     diag = MANIFEST["diag"]
     rng = np.random.default_rng(12)
     worst = 0.0
+    seen = {"limited": 0, "layer": 0}
     for pt in random_points(21, 8):
         pt = _point_with_bounds(pt, rng)
+        pt.update(extensions)
         out = compiled(**_inputs(pt))
         with mpmath.workdps(DPS):
+            # chi bounds d(alpha5)/dt along (10) as printed (the estimates move by its
+            # sliding form, equal to it inside the bounds).
             bd = fn["bhat_dot"](pt)
-            pt[bhat_dot] = bd
+            pt[bhat_dot] = fn["bhat_dot_printed"](pt)
             u1 = pt[v1] * mpmath.cos(pt[theta]) / (1 - pt[curv_syms[0]] * pt[d])
 
             def rate(f, b, pt=pt, u1=u1):
@@ -105,23 +145,30 @@ def test_generated_controller_matches_sympy(bs_tan, compiled):
             a5dot = max(abs(rate(fn["alpha5"], b)) for b in ends)
             pt[eta_dot_bound] = mpmath.sqrt(mpmath.mpf(pt[v1r_dot]) ** 2 + a5dot**2)
             pt[psi_dot_bound] = max(abs(rate(fn["psi"], b)) for b in ends)
+            pt[chat_rate_full] = fn["chat_rate_full"](pt)  # the placeholder of (14)
             ref = {
                 "tau1": fn["tau1"](pt), "tau2": fn["tau2"](pt), "bhat_dot": bd,
                 "chat_dot": fn["chat_dot"](pt), "alpha5": fn["alpha5"](pt),
                 "chi": fn["chi"](pt), "z4": fn["z4"](pt), "Pi": fn["Pi"](pt),
                 "Lambda1": fn["Lambda1"](pt), "eta_dot_bound": pt[eta_dot_bound],
+                **{k: fn[k](pt) for k in ("limited1", "limited2", "implausible",
+                                          "delta2_eff1", "delta2_eff2", "damping_b")},
             }
         got = {
             "tau1": out["tau"][0], "tau2": out["tau"][1], "bhat_dot": out["est_dot"][0],
             "chat_dot": out["est_dot"][1],
-            **{k: out["diag"][diag.index(k)]
-               for k in ("alpha5", "chi", "z4", "Pi", "Lambda1", "eta_dot_bound")},
+            **{k: out["diag"][diag.index(k)] for k in DIAG_CHECKED},
         }
+        seen["limited"] += int(float(ref["limited1"]) + float(ref["limited2"]) > 0)
+        seen["layer"] += int(float(ref["delta2_eff2"]) > pt[delta2] * (1 + 1e-9))
         for k, r in ref.items():
             err = abs(float(got[k]) - float(r)) / max(1.0, abs(float(r)))
             worst = max(worst, err)
             assert err <= TOL, f"{k}: C {float(got[k])!r} vs SymPy {float(r)!r} ({err:.2e})"
     assert worst < TOL
+    if extensions:
+        # The extended case must exercise the limit (and hold) and the layer somewhere.
+        assert seen["limited"] > 0 and seen["layer"] > 0, seen
 
 
 def test_serialized_functions_match_c(compiled):

@@ -156,8 +156,10 @@ def test_paper_zoh_one_khz_runs_20s(runner):
 def test_exit_mid_run_by_margin_name(runner, scheme, dt):
     """Weak gains, heading out of the tube: the run stops at the first state outside
     the domain, names the failed margin and returns no NaN; the Python loop over
-    the serialized step stops at the same state for the same reason."""
-    ctrl = dataclasses.replace(ControllerParams.paper(), k2=0.01, k3=0.01, k4=0.01)
+    the serialized step stops at the same state for the same reason.  The paper's
+    law (kappa_ts = 0): the sampled-data law keeps this ZOH run inside the domain."""
+    ctrl = dataclasses.replace(ControllerParams.paper().with_variant("paper"),
+                               k2=0.01, k3=0.01, k4=0.01)
     case = dataclasses.replace(RolloutCase.paper(t_final=2.0, scheme=scheme, dt=dt),
                                controller=ctrl, q0=(0.0, -3.0, -0.5, 0.0), v0=(3.0, 0.0))
     res = runner.run(case)

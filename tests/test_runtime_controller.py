@@ -20,6 +20,7 @@ from runtime import (
     DomainError,
     HFunction,
     LambdaForm,
+    LawVariant,
     NonFiniteInputError,
     NonFiniteOutputError,
     SamplePeriodError,
@@ -122,11 +123,15 @@ def test_step_advances_estimates_with_projection(ctrl):
     (b_l, b_u), (c_l, c_u) = PAPER.estimate_bounds
     cont = ctrl.evaluate(**POINT)
     np.testing.assert_array_equal(cont.est_next, POINT["est"])  # Ts = 0: unchanged
+    paper_law = Controller(PAPER.with_variant(LawVariant.PAPER))
     for Ts in (1e-3, 0.1, 10.0, 1e6):
         out = ctrl.step(**POINT, Ts=Ts)
         expected = np.clip(np.array(POINT["est"]) + Ts * out.est_dot, [b_l, c_l], [b_u, c_u])
         np.testing.assert_allclose(out.est_next, expected, rtol=1e-15)
-        np.testing.assert_array_equal(out.tau, cont.tau)
+        # The paper's law ignores Ts in its torques; the default (sampled-data) law
+        # only widens the robust term's layer with Ts, never narrows it.
+        np.testing.assert_array_equal(paper_law.step(**POINT, Ts=Ts).tau, cont.tau)
+        assert min(out.delta2_eff1, out.delta2_eff2) >= PAPER.delta2
 
 
 def test_lambda_form_and_h_change_the_law(cache):

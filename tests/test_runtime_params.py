@@ -16,9 +16,20 @@ PAPER = ControllerParams.paper()
 # (field, bad value, regex the message must match): every field at least once.
 BAD_VALUES = [
     *[(f, v, rf"^{f}={v!r}: must be > 0$") for f in
-      ("k2", "k3", "k4", "gamma1", "gamma2", "delta1", "delta2", "R", "eps_v", "m_max")
+      ("k2", "k3", "k4", "gamma1", "gamma2", "delta1", "delta2", "R", "eps_v", "m_max",
+       "m_min", "Is_min", "tau_plausible")
       for v in (0.0, -1.0)],
-    *[(f, -0.5, rf"^{f}=-0.5: must be >= 0$") for f in ("I_max", "Is_max", "g_slope_max")],
+    *[(f, -0.5, rf"^{f}=-0.5: must be >= 0$") for f in ("I_max", "Is_max", "g_slope_max",
+                                                         "kappa_ts", "k_b")],
+    ("m_min", 3.0, r"^m_min=3.0: must be <= m_max=2.0$"),
+    ("Is_min", 0.2, r"^Is_min=0.2: must be <= Is_max=0.1$"),
+    ("tau_max", (0.0, None),
+     r"^tau_max\[0\]=0.0: must be None \(no limit\) or in \(0, 1e\+30\] N m$"),
+    ("tau_max", (None, math.inf), r"^tau_max\[1\]=inf: must be finite$"),
+    ("tau_max", (None, 2e30), r"^tau_max\[1\]=2e\+30: must be None"),
+    ("tau_max", 100.0, r"^tau_max=100.0: must be two limits \(tau1, tau2\) in N m"),
+    ("tau_max", (1.0, 2.0, 3.0), r"^tau_max=\(1.0, 2.0, 3.0\): must be two limits"),
+    ("tau_max", ("x", None), r"^tau_max\[0\]='x': must be a real number$"),
     ("k2", math.nan, r"^k2=nan: must be finite$"),
     ("R", math.inf, r"^R=inf: must be finite$"),
     ("delta2", "abc", r"^delta2='abc': must be a real number$"),
@@ -58,8 +69,10 @@ def test_every_field_has_a_bad_value_case():
 def test_required_fields_have_no_default():
     defaults = {f.name for f in dataclasses.fields(ControllerParams)
                 if f.default is not dataclasses.MISSING}
-    # The paper is silent on the Lambda variant and on the bound parameters only.
-    assert defaults == {"lambda_form", *artifacts.layout().bound_param_defaults}
+    # The paper is silent on the Lambda variant and on the bound parameters; the Step 4
+    # extensions beyond the paper default to the sampled-data law, no damping, no limit.
+    assert defaults == {"lambda_form", *artifacts.layout().bound_param_defaults,
+                        "kappa_ts", "m_min", "Is_min", "k_b", "tau_max", "tau_plausible"}
 
 
 def test_paper_preset_is_section_v():

@@ -44,7 +44,7 @@ from runtime.control.errors import (
     Status,
     SteeringError,
 )
-from runtime.control.params import ControllerParams, HFunction, LambdaForm, LawVariant
+from runtime.control.params import NO_LIMIT, ControllerParams, HFunction, LambdaForm, LawVariant
 
 __all__ = [
     "Backend", "BatchOutput", "ControlOutput", "Controller", "ControllerError",
@@ -53,5 +53,5 @@ __all__ = [
     "NonFiniteInputError", "NonFiniteOutputError", "OutsideTubeError", "SamplePeriodError",
     "SpeedReferenceError",
     "Status", "SteeringError", "artifacts", "build", "default_threads", "errors",
-    "load_compiled", "params", "random_inputs",
+    "NO_LIMIT", "load_compiled", "params", "random_inputs",
 ]

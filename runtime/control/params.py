@@ -58,20 +58,43 @@ class LawVariant(enum.Enum):
 _BOUND_DEFAULTS = artifacts.layout().bound_param_defaults
 
 
-def _real(name: str, value, allow_inf: bool = False) -> float:
+def _real(name: str, value) -> float:
     if isinstance(value, bool):
         raise ValueError(f"{name}={value!r}: must be a real number, not a bool")
     try:
         x = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name}={value!r}: must be a real number") from None
-    if math.isnan(x) or (math.isinf(x) and not (allow_inf and x > 0)):
-        raise ValueError(f"{name}={value!r}: must be finite" + (" or +inf" if allow_inf else ""))
+    if not math.isfinite(x):
+        raise ValueError(f"{name}={value!r}: must be finite")
     return x
 
 
-#: Fields that may be +inf (no limit).
-_MAY_BE_INF = ("tau_plausible",)
+def _torque_limits(value) -> tuple[float | None, float | None]:
+    allowed = f"two limits (tau1, tau2) in N m, each None (no limit) or in (0, {NO_LIMIT:g}]"
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise ValueError(f"tau_max={value!r}: must be {allowed}") from None
+    if len(items) != 2:
+        raise ValueError(f"tau_max={value!r}: must be {allowed}")
+    out = []
+    for i, x in enumerate(items):
+        if x is None:
+            out.append(None)
+            continue
+        x = _real(f"tau_max[{i}]", x)
+        if not 0 < x <= NO_LIMIT:
+            raise ValueError(f"tau_max[{i}]={x!r}: must be None (no limit) or in "
+                             f"(0, {NO_LIMIT:g}] N m")
+        out.append(x)
+    return (out[0], out[1])
+
+
+#: The value a torque limit of ``None`` (no limit) takes in the generated law's ``p``:
+#: every input of the law is finite (the guard rejects inf), and 1e30 N m is no limit
+#: on any robot while it stays representable in single precision.
+NO_LIMIT = 1e30
 
 
 def _kp_matrix(value) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -142,11 +165,12 @@ class ControllerParams:
         Nonlinear damping that dominates the term (b - bhat) u~1 L_g3 V4 that (15)
         leaves uncovered, >= 0; 0 is the paper's law (default), > 0 the corrected law
         whose bound (15) gains 1/(4 k_b).
-    tau_max : (float, float)
-        Per-channel torque limits, > 0, +inf for none (default).  While a channel is
-        limited the update laws are held (conditional adaptation).
+    tau_max : (float or None, float or None)
+        Per-channel torque limits in N m, > 0; ``None`` for none (default; the law
+        gets :data:`NO_LIMIT`).  While a channel is limited the update laws are held
+        (conditional adaptation) and ``limited1``/``limited2`` are set in ``diag``.
     tau_plausible : float
-        A demanded |tau_i| above it raises the ``implausible`` flag, > 0 or +inf.
+        A demanded |tau_i| above it sets the ``implausible`` flag in ``diag``, > 0.
     m_max, I_max, Is_max, g_slope_max : float
         Parameters of the known bound functions f_M, f_C, f_G (assumption 2):
         m_max > 0, the others >= 0.
@@ -177,7 +201,7 @@ class ControllerParams:
     m_min: float = 0.5
     Is_min: float = 0.025
     k_b: float = 0.0
-    tau_max: tuple[float, float] = (math.inf, math.inf)
+    tau_max: tuple[float | None, float | None] = (None, None)
     tau_plausible: float = 1e6
 
     def __post_init__(self) -> None:
@@ -187,18 +211,8 @@ class ControllerParams:
         for f in dataclasses.fields(self):
             if f.name in ("Kp", "lambda_form", "tau_max"):
                 continue
-            object.__setattr__(self, f.name, _real(f.name, getattr(self, f.name),
-                                                   allow_inf=f.name in _MAY_BE_INF))
-        try:
-            limits = tuple(_real(f"tau_max[{i}]", x, allow_inf=True)
-                           for i, x in enumerate(self.tau_max))
-        except TypeError:
-            raise ValueError(f"tau_max={self.tau_max!r}: must be two limits (tau1, tau2), "
-                             "each > 0 or +inf") from None
-        if len(limits) != 2 or not all(x > 0 for x in limits):
-            raise ValueError(f"tau_max={self.tau_max!r}: must be two limits (tau1, tau2), "
-                             "each > 0 or +inf")
-        object.__setattr__(self, "tau_max", limits)
+            object.__setattr__(self, f.name, _real(f.name, getattr(self, f.name)))
+        object.__setattr__(self, "tau_max", _torque_limits(self.tau_max))
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: must be > 0")
@@ -263,7 +277,8 @@ class ControllerParams:
                   if f.name not in ("Kp", "lambda_form", "tau_max")}
         values.update(kp11=self.Kp[0][0], kp12=self.Kp[0][1], kp22=self.Kp[1][1],
                       lambda_paper=float(self.lambda_form.value),
-                      tau_max1=self.tau_max[0], tau_max2=self.tau_max[1])
+                      **{f"tau_max{i + 1}": NO_LIMIT if t is None else t
+                         for i, t in enumerate(self.tau_max)})
         order: Sequence[str] = artifacts.layout().params
         missing = [n for n in order if n not in values]
         unused = [n for n in values if n not in order]

@@ -110,6 +110,8 @@ class Scenario:
         ctrl = {f.name: getattr(c, f.name) for f in dataclasses.fields(c)}
         ctrl["Kp"] = [list(row) for row in c.Kp]
         ctrl["lambda_form"] = c.lambda_form.name.lower()
+        # TOML has no null: a channel without a torque limit is "none".
+        ctrl["tau_max"] = ["none" if t is None else t for t in c.tau_max]
         ctrl["h"] = self.h.value
         out = {"name": self.name, "description": self.description,
                "path": self.path.to_dict(), "speed": self.speed.to_dict(),

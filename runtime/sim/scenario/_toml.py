@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from pathlib import Path as FilePath
 from typing import Any
 
-from runtime.control.params import ControllerParams, HFunction, LambdaForm
+from runtime.control.params import ControllerParams, HFunction, LambdaForm, LawVariant
 from runtime.sim.plant import RobotParams
 from runtime.sim.scenario._path import _PATH_KEYS, PathKind, PathSpec
 from runtime.sim.scenario._scenario import Scenario
@@ -78,11 +78,22 @@ def _robot(t: dict[str, Any]) -> RobotParams:
 def _controller(t: dict[str, Any], path: PathSpec) -> tuple[ControllerParams, HFunction]:
     preset = t.pop("preset", None)
     h = _choice("controller.h", t.pop("h", "tan"), HFunction)
+    variant = t.pop("variant", None)
+    if variant is not None:
+        variant = _choice("controller.variant", variant, LawVariant)
+        for k, v in variant.fields.items():
+            t.setdefault(k, v)
     if "lambda_form" in t:
         t["lambda_form"] = _choice("controller.lambda_form", t["lambda_form"], LambdaForm)
+    if "tau_max" in t:
+        limits = t["tau_max"]
+        if not isinstance(limits, (list, tuple)) or len(limits) != 2:
+            raise ValueError(f"controller.tau_max = {limits!r}: must be two limits "
+                             "[tau1, tau2] in N m, each a number > 0 or \"none\"")
+        t["tau_max"] = tuple(None if x == "none" else x for x in limits)
     for k, v in t.items():
-        if k not in ("Kp", "lambda_form") and (isinstance(v, bool)
-                                               or not isinstance(v, (int, float))):
+        if k not in ("Kp", "lambda_form", "tau_max") and (isinstance(v, bool)
+                                                          or not isinstance(v, (int, float))):
             raise ValueError(f"controller.{k} = {v!r}: must be a real number")
     if preset is not None and preset != "paper":
         raise ValueError(f"controller.preset = {preset!r}: must be 'paper'")

@@ -13,7 +13,7 @@
  *   xs       (n_steps + 1) x NX, row k = state at t = k dt (row 0 = x0)
  *   tau      n_steps x NTAU, torques applied in step k (computed at its start)
  *   margins  (n_steps + 1) x NMARGIN, domain margins at state k
- *   diag     n_steps x NDIAG (diagnostics at the start of step k) or NULL
+ *   diag     n_steps x n_diag (diagnostics at the start of step k) or NULL
  *   done     on return: the loop stopped at state *done; rows 0..*done of xs
  *            and margins and 0..*done-1 of tau and diag are valid
  *   returns  0: every state inside the domain (*done == n_steps);
@@ -38,7 +38,7 @@
 typedef int (*nht_step_fn)(const casadi_real** arg, casadi_real** res, casadi_int* iw,
                            casadi_real* w, int mem);
 
-enum { NX = 8, NTAU = 2, NMARGIN = 9, NDIAG = 19, N_IN = 6, N_OUT = 4 };
+enum { NX = 8, NTAU = 2, NMARGIN = 9, N_IN = 6, N_OUT = 4 };
 
 static long numel(const casadi_int* sp) { return (long)(sp[0] * sp[1]); }
 
@@ -81,6 +81,9 @@ NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
   casadi_real* res[64];
   casadi_int iw[64];
   casadi_real w[NHT_MAX_WORK], scratch[NX + NTAU];
+  /* The diagnostics' length is the generated step's own (manifest "diag"). */
+  const long ndiag =
+      numel(scheme ? rollout_step_zoh_sparsity_out(3) : rollout_step_sparsity_out(3));
   long k;
   int i, status;
   if (scheme)
@@ -100,7 +103,7 @@ NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
     res[0] = xs + (k + 1) * NX;
     res[1] = tau + k * NTAU;
     res[2] = margins + k * NMARGIN;
-    res[3] = diag ? diag + k * NDIAG : 0;
+    res[3] = diag ? diag + k * ndiag : 0;
     step(arg, res, iw, w, 0);
     *done = k;
     if ((status = failed_margin(res[2], strict))) return status;
