@@ -107,8 +107,7 @@ def test_the_mpc_solve_succeeds():
 
 def test_the_loop_reproduces_runtime_sim(tmp_path):
     """The paper's law in the comparison loop is runtime.sim.loop's sampled mode, exactly."""
-    params = dataclasses.replace(ControllerParams.paper().with_variant(LawVariant.SAMPLED),
-                                 tau_max=(1e12, 1e12))
+    params = ControllerParams.paper().with_variant(LawVariant.SAMPLED)
     sc = Scenario.paper().replace(controller=params, integration=dict(
         mode=Mode.SAMPLED, Ts=1e-3, dt=2.5e-4, t_final=2.0, record_interval=1e-3))
     ref = simulate(sc)

@@ -21,11 +21,6 @@ from runtime.control import errors as control_errors
 from runtime.studies.compare.knowledge import Knowledge, Measurement
 from runtime.studies.compare.tracker import Tracker
 
-#: Stands for "no limit" in ``tau_max``: the guard of main at efa2f9e refuses +inf in
-#: the parameter vector (every input must be finite), and min(max(tau, -L), L) with
-#: L = 1e12 is bit-identical to no limit for every torque the loop can survive.
-UNLIMITED = 1e12
-
 
 class PaperLaw(Tracker):
     """The paper's controller, sampled every ``Ts``."""
@@ -35,7 +30,7 @@ class PaperLaw(Tracker):
         self.variant = LawVariant(variant)
         self.name = {LawVariant.PAPER: "paper_zoh", LawVariant.SAMPLED: "paper_sampled",
                      LawVariant.CORRECTED: "paper_corrected"}[self.variant]
-        limits = tuple(UNLIMITED if not math.isfinite(x) else float(x) for x in know.tau_max)
+        limits = tuple(float(x) if math.isfinite(x) else None for x in know.tau_max)
         self.params = dataclasses.replace(know.params.with_variant(self.variant),
                                           tau_max=limits)
         self.controller = Controller(self.params)
