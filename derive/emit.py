@@ -20,6 +20,7 @@ from pathlib import Path
 import casadi as ca
 import sympy as sp
 
+from derive.c_postprocess import postprocess_c, postprocess_h
 from derive.config import DeriveConfig, HFunction
 from derive.controller import DIAG_NAMES, DOMAIN_MARGINS, INPUTS, ControllerBuild, build_controller
 from derive.plant import plant_functions
@@ -107,9 +108,9 @@ def _write_c(tmp: Path, cf: CFile, stamp: str) -> None:
     for f in cf.functions:
         cg.add(f)
     cg.generate(str(tmp) + os.sep)
-    for ext in (".c", ".h"):
-        p = tmp / f"{cf.stem}{ext}"
-        p.write_text(f"/* {stamp} */\n" + p.read_text())
+    c_path, h_path = tmp / f"{cf.stem}.c", tmp / f"{cf.stem}.h"
+    c_path.write_text(f"/* {stamp} */\n" + postprocess_c(c_path.read_text(), h_path.name))
+    h_path.write_text(f"/* {stamp} */\n" + postprocess_h(h_path.read_text(), h_path.name))
 
 
 def plant_c_file() -> CFile:

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from derive.c_postprocess import postprocess_c, postprocess_h
+
 SUFFIX = "_f32"
 FLOAT_OPTIONS = {"with_header": True, "casadi_real": "float"}
 
@@ -112,8 +114,9 @@ def write_float_c(out_dir: Path, stem: str, functions: Iterable[ca.Function],
         cg.add(f)
     cg.generate(str(out_dir) + os.sep)
     names = (f"{stem}.c", f"{stem}.h")
-    for name in names:
+    for name, fix in zip(names, (postprocess_c, postprocess_h), strict=True):
         p = Path(out_dir) / name
+        # Strict-flag fixes first: the float rewrite then covers the text they add.
         p.write_text(f"/* {stamp} Single precision: derive/single_precision.py. */\n"
-                     + to_single_precision(p.read_text()))
+                     + to_single_precision(fix(p.read_text(), names[1])))
     return names

@@ -31,8 +31,9 @@ B        := build
 STD      := -std=c99 -pedantic -Wall -Wextra -Werror -ffp-contract=off -I.
 # Extra warnings on the hand-written API and example.
 API_WARN := -Wconversion -Wshadow -Wstrict-prototypes -Wmissing-prototypes
-# CasADi's standard signature passes iw, w and mem, unused by these functions.
-GEN_WARN := -Wno-unused-parameter
+# The generated files take the strict flags too (derive/c_postprocess.py marks
+# CasADi's unused parameters, makes its helpers static and includes each header).
+GEN_WARN := -Wmissing-prototypes -Wstrict-prototypes
 # The float build must not contain double arithmetic (the API code also gets
 # -Wconversion, which includes -Wfloat-conversion; on the generated code clang would
 # flag CasADi's float-valued logic `a||b` under it, so only -Wdouble-promotion there).

@@ -453,7 +453,8 @@ def test_float_c_is_the_double_c_rewritten():
     undone = f32.replace("#define casadi_real_f32 float\n",
                          "#ifndef casadi_real\n#define casadi_real double\n#endif\n")
     undone = re.sub(r"\bcasadi_real_f32\b", "casadi_real", undone)
-    undone = undone.replace("_f32", "")  # the function names and the CASADI_PREFIX
+    # The function names, the CASADI_PREFIX, the header name and its include guard.
+    undone = undone.replace("_f32", "").replace("_F32", "")
     undone = re.sub(r"(?<![\w.])((?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?)f\b", r"\1", undone)
     undone = re.sub(r"(?<![\w.])(" + "|".join(MATH_FUNCTIONS) + r")f\(", r"\1(", undone)
     a = undone.splitlines()[1:]
@@ -477,5 +478,5 @@ def test_single_precision_rewrite_and_check(tmp_path):
     check_single_precision('a0=(2.f*a1); /* 2.5 in a comment */ s="1.5";')
     if HAVE_CC:
         subprocess.run(["cc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror",
-                        "-Wno-unused-parameter", "-Wdouble-promotion", "-c",
+                        "-Wmissing-prototypes", "-Wdouble-promotion", "-c",
                         str(tmp_path / names[0]), "-o", str(tmp_path / "toy.o")], check=True)

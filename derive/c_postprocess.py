@@ -1,0 +1,157 @@
+"""Make CasADi's C output compile under any strict flags, without per-file options.
+
+CasADi 3.8.2 writes C that fails ``-std=c99 -Wall -Wextra -Werror -pedantic
+-Wmissing-prototypes``: its calling convention passes ``iw``, ``w`` and ``mem``
+to functions that do not use them, its helpers (``casadi_sq``, ``casadi_fmax``,
+...) are exported non-static symbols without prototypes, the ``.c`` does not
+include its own header (so no exported function has a previous prototype), and
+the header has no include guard. Firmware projects compile vendored files with
+their own flags, so :func:`postprocess_c` and :func:`postprocess_h` fix the text:
+
+- every parameter a function body does not use is marked ``(void)name;``;
+- the helpers become ``static`` (and are dropped where nothing calls them);
+- ``casadi_fmax``/``casadi_fmin`` become comparisons, ``x > y ? x : y``: on a
+  Cortex-M4F newlib's ``fmaxf`` is a call through ``__fpclassifyf`` (about 5 % of
+  a controller step). For finite arguments the result is the same value;
+  they differ only for a NaN argument, where C99's fmax returns the other
+  argument and the comparison returns ``y`` (the callers check every output for
+  NaN either way);
+- the ``.c`` includes its header right after the type macros;
+- the header gets an include guard.
+
+The rewrite is textual and deterministic, so ``generated/`` stays a golden file;
+it applies to the double and (before the float rewrite of
+``derive/single_precision.py``) the float build alike.
+"""
+
+from __future__ import annotations
+
+import re
+
+#: Canonical bodies of CasADi's scalar helpers: ``x > y ? x : y`` instead of ``fmax``.
+HELPERS = {
+    "casadi_sq": "static casadi_real casadi_sq(casadi_real x) { return x*x; }",
+    "casadi_fabs": "static casadi_real casadi_fabs(casadi_real x) { return fabs(x); }",
+    "casadi_fmax": "static casadi_real casadi_fmax(casadi_real x, casadi_real y) "
+                   "{ return x>y ? x : y; }",
+    "casadi_fmin": "static casadi_real casadi_fmin(casadi_real x, casadi_real y) "
+                   "{ return x<y ? x : y; }",
+}
+
+# A top-level function definition: return type, name, parameter list, then either
+# "{" ending the line (body up to the next line that is exactly "}") or a one-line body.
+_DEF = re.compile(r"^(?P<head>[A-Za-z_][\w \*]*?[ \*])(?P<name>[A-Za-z_]\w*)"
+                  r"\((?P<params>[^()]*)\)\s*\{(?P<rest>.*)$")
+_IDENT = re.compile(r"[A-Za-z_]\w*")
+# A declaration at the top of a body: "  casadi_real a0, *w1=w+3;" (no call, no brace).
+_DECL = re.compile(r"^\s+(?:const\s+)?(?:casadi_real|casadi_int|casadi_real_f32|int)\b[^(){}]*;\s*$")
+_INSERT_INCLUDE_BEFORE = "/* Add prefix to internal symbols */\n"
+
+
+def _param_names(params: str) -> list[str]:
+    if params.strip() in ("", "void"):
+        return []
+    names = []
+    for p in params.split(","):
+        idents = _IDENT.findall(p)
+        if idents:
+            names.append(idents[-1])
+    return names
+
+
+def _split_functions(lines: list[str]) -> list[tuple[int, int, re.Match]]:
+    """(first line, last line, match) of every top-level function definition."""
+    out, i = [], 0
+    while i < len(lines):
+        m = _DEF.match(lines[i])
+        if m is None:
+            i += 1
+            continue
+        if m.group("rest").strip():  # one-line body: "{ return x*x;}"
+            out.append((i, i, m))
+            i += 1
+            continue
+        j = i + 1
+        while j < len(lines) and lines[j] != "}":
+            j += 1
+        if j == len(lines):
+            raise ValueError(f"line {i + 1}: no closing brace for {m.group('name')}")
+        out.append((i, j, m))
+        i = j + 1
+    return out
+
+
+def _mark_unused(lines: list[str]) -> list[str]:
+    out, pos = [], 0
+    for first, last, m in _split_functions(lines):
+        out += lines[pos:first]
+        if first == last:
+            body_idents = set(_IDENT.findall(m.group("rest")))
+            unused = [p for p in _param_names(m.group("params")) if p not in body_idents]
+            if unused:
+                raise ValueError(f"one-line function {m.group('name')} has unused parameters "
+                                 f"{unused}: not handled")
+            out.append(lines[first])
+        else:
+            body = lines[first + 1:last]
+            body_idents = set(_IDENT.findall("\n".join(body)))
+            unused = [p for p in _param_names(m.group("params")) if p not in body_idents]
+            # After the leading declarations, so C90-style -Wdeclaration-after-statement
+            # holds too.
+            n_decl = 0
+            while n_decl < len(body) and _DECL.match(body[n_decl]):
+                n_decl += 1
+            out.append(lines[first])
+            out += body[:n_decl] + [f"  (void){p};" for p in unused] + body[n_decl:]
+            out.append(lines[last])
+        pos = last + 1
+    return out + lines[pos:]
+
+
+def _make_helpers_static(lines: list[str]) -> list[str]:
+    """Helpers (non-exported casadi_* definitions) static; unused ones dropped."""
+    text = "\n".join(lines)
+    out, pos = [], 0
+    for first, last, m in _split_functions(lines):
+        name, head = m.group("name"), m.group("head")
+        out += lines[pos:first]
+        pos = last + 1
+        if head.startswith(("static", "CASADI_SYMBOL_EXPORT")) or not name.startswith("casadi_"):
+            out += lines[first:last + 1]
+            continue
+        calls = len(re.findall(rf"\b{name}\(", text)) - 1
+        if calls == 0:
+            continue  # e.g. a helper only the other function of the file needed
+        if name in HELPERS:
+            out.append(HELPERS[name])
+        else:
+            out.append("static " + lines[first])
+            out += lines[first + 1:last + 1]
+    return out + lines[pos:]
+
+
+def postprocess_c(text: str, header: str) -> str:
+    """The CasADi ``.c`` text made strict-clean; ``header`` is its own header's file name."""
+    if _INSERT_INCLUDE_BEFORE not in text:
+        raise ValueError("CasADi C layout changed: no 'Add prefix to internal symbols' comment")
+    text = text.replace(_INSERT_INCLUDE_BEFORE,
+                        f'#include "{header}"\n\n' + _INSERT_INCLUDE_BEFORE, 1)
+    lines = _make_helpers_static(text.split("\n"))
+    lines = _mark_unused(lines)
+    # Collapse the blank lines a dropped helper leaves behind.
+    return re.sub(r"\n{3,}", "\n\n", "\n".join(lines))
+
+
+def include_guard(header: str) -> str:
+    return re.sub(r"[^0-9A-Za-z]", "_", header).upper() + "_INCLUDED"
+
+
+def postprocess_h(text: str, header: str) -> str:
+    """The CasADi header with an include guard (after CasADi's leading comment)."""
+    guard = include_guard(header)
+    m = re.search(r"\*/\n", text)
+    if m is None or "#ifdef __cplusplus" not in text:
+        raise ValueError("CasADi header layout changed: no leading comment")
+    body = text[m.end():]
+    return (text[:m.end()] + f"#ifndef {guard}\n#define {guard}\n\n" + body.rstrip("\n")
+            + f"\n\n#endif /* {guard} */\n")
