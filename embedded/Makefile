@@ -7,6 +7,10 @@
 #                  deviation on the host; writes build/figures.md into README.md
 #   make check     warnings (gcc, clang), figures, QEMU runs vs host; fails on a
 #                  tolerance violation; writes build/check.md into README.md
+#   make bench     instructions per nhtrack_step on both targets under QEMU -icount
+#                  (min/mean/max, paper trajectory and random in-domain states), the
+#                  traced instruction mix and a cycle estimate; writes build/bench.md
+#                  into README.md (also run by make check)
 #   make run-m7 / run-m4f   run one ARM example under QEMU
 #   make fuzz      libFuzzer + ASan + UBSan on the API (fuzz/fuzz_nhtrack.c): the
 #                  double, float and h = identity builds, FUZZ_SECONDS each (-j3 runs
@@ -40,7 +44,7 @@ GEN_WARN := -Wmissing-prototypes -Wstrict-prototypes
 F32_WARN := -Wdouble-promotion
 HOST_OPT ?= -O2
 
-HDRS := nhtrack.h nhtrack_layout.h nhtrack_controller.h nhtrack_controller_f32.h nhtrack_plant.h
+HDRS := nhtrack.h nhtrack_layout.h nhtrack_params.h nhtrack_controller.h nhtrack_controller_f32.h nhtrack_plant.h
 
 # Tolerance of `make check` for the double build on target (relative to the largest
 # magnitude of each column group; see README.md). The float build on target is held
@@ -72,12 +76,12 @@ ARM_EVERY ?= 1
 ARM_CT_STEPS ?= 12000
 ARM_CT_EVERY ?= 50
 
-.PHONY: all host arm arm-replay figures check warnings run-m7 run-m4f clean \
+.PHONY: all host arm arm-replay figures bench check warnings run-m7 run-m4f clean \
         fuzz sanitize fuzz-coverage $(foreach b,f64 f32 lin,fuzz-$(b))
 all: host
 
 # ---------------------------------------------------------------- host
-$(B)/host/f64 $(B)/host/f32 $(B)/warn $(B)/qemu:
+$(B)/host/f64 $(B)/host/f32 $(B)/warn $(B)/qemu $(B)/bench:
 	mkdir -p $@
 
 # Generated files (nhtrack_*.c) get GEN_WARN, hand-written ones API_WARN; the float
@@ -122,6 +126,10 @@ m4f_BOARD := mps2-an386
 ARM_CONFIGS := m7-O2 m7-Os m4f-O2 m4f-Os
 ARM_SECT := -ffunction-sections -fdata-sections -fstack-usage
 
+comma := ,
+# -icount shift=7: the virtual clock advances 2^7 ns per executed instruction, so
+# SysTick counts instructions (arm/bench.c calibrates the ratio).
+QEMU_ICOUNT = timeout 600 $(QEMU) -M $(1) -icount shift=7 -nographic -monitor none -serial none -semihosting-config enable=on,target=native $(2) -kernel $(3)
 QEMU_RUN = timeout 600 $(QEMU) -M $(1) -nographic -monitor none -serial none -semihosting-config enable=on,target=native -kernel $(2)
 
 # $(1) = config (m7-O2), $(2) = target (m7), $(3) = optimisation (O2)
@@ -164,6 +172,22 @@ $(B)/$(1)/figures.txt: $(B)/$(1)/probe.elf $(B)/$(1)/probe_empty.elf $(B)/$(1)/e
 	  $(ARM_NM) $(B)/$(1)/probe.elf | $(AWK) '$$$$NF ~ /^(_?malloc|free|calloc|realloc|_malloc_r|_free_r|_sbrk|_sbrk_r)$$$$/ { n++ } END { print "heap_symbols", n + 0 }'; \
 	  $(ARM_OBJDUMP) -d $(B)/$(1)/probe.elf | $(AWK) -v root=nhtrack_step -f tools/stack.awk $(B)/$(1)/nhtrack.su $(B)/$(1)/$($(2)_CTRL).su -; \
 	} > $$@
+$(B)/$(1)/bench.o: arm/bench.c $(HDRS) $(B)/replay_table.h | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
+$(B)/$(1)/trace.o: arm/bench.c $(HDRS) $(B)/replay_table.h | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) -DNHTRACK_BENCH_TRACE=1 '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
+$(B)/$(1)/bench.elf: $(addprefix $(B)/$(1)/,startup.o bench.o nhtrack.o $($(2)_CTRL).o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+$(B)/$(1)/trace.elf: $(addprefix $(B)/$(1)/,startup.o trace.o nhtrack.o $($(2)_CTRL).o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+$(B)/bench/$(1).txt: $(B)/$(1)/bench.elf | $(B)/bench
+	$(call QEMU_ICOUNT,$($(2)_BOARD),,$$<) > $$@
+$(B)/bench/$(1)-mix.txt: $(B)/$(1)/trace.elf tools/trace_mix.awk | $(B)/bench
+	$(call QEMU_ICOUNT,$($(2)_BOARD),-singlestep -d exec$$(comma)nochain -D $(B)/bench/$(1)-trace.log,$$<) > /dev/null
+	{ $(ARM_NM) $(B)/$(1)/nhtrack.o | $(AWK) '$$$$2 ~ /^[Tt]$$$$/ { print "api", $$$$3 }'; \
+	  $(ARM_NM) $(B)/$(1)/$($(2)_CTRL).o | $(AWK) '$$$$2 ~ /^[Tt]$$$$/ { print "law", $$$$3 }'; } > $(B)/bench/$(1)-groups.txt
+	$(ARM_OBJDUMP) -d $(B)/$(1)/trace.elf > $(B)/bench/$(1)-disasm.txt
+	$(AWK) -v cfg=$(1) -v mark=nhtrack_bench_mark -f tools/trace_mix.awk $(B)/bench/$(1)-groups.txt $(B)/bench/$(1)-disasm.txt $(B)/bench/$(1)-trace.log > $$@
 $(B)/qemu/$(1).txt: $(B)/$(1)/example.elf | $(B)/qemu
 	$(call QEMU_RUN,$($(2)_BOARD),$$<) > $$@ || [ $$$$? -eq 3 ]
 $(B)/qemu/$(1)-ct.txt: $(B)/$(1)/example-ct.elf | $(B)/qemu
@@ -229,6 +253,22 @@ figures: $(B)/figures.md
 	@cat $<
 	@$(AWK) -v tag=figures -v file=$< -f tools/fill_readme.awk README.md > README.md.tmp && mv README.md.tmp README.md
 
+# ---------------------------------------------------------------- bench
+# Instructions per nhtrack_step on the emulated targets (arm/bench.c under QEMU
+# -icount; min/mean/max over the paper trajectory and random in-domain states), one
+# step traced instruction by instruction for the mix and the cycle estimate
+# (tools/trace_mix.awk); writes build/bench.md into README.md.
+BENCH_OUT := $(foreach c,$(ARM_CONFIGS),$(B)/bench/$(c).txt $(B)/bench/$(c)-mix.txt)
+$(B)/bench.md: $(BENCH_OUT) tools/bench_table.awk
+	$(AWK) -f tools/bench_table.awk $(BENCH_OUT) > $@
+
+bench:
+	@test -n "$(HAVE_ARM)" || { echo "bench: $(ARM_CC) not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)"; exit 1; }
+	@test -n "$(HAVE_QEMU)" || { echo "bench: $(QEMU) not found (apt-get install qemu-system-arm)"; exit 1; }
+	@$(MAKE) --no-print-directory $(B)/bench.md
+	@cat $(B)/bench.md
+	@$(AWK) -v tag=bench -v file=$(B)/bench.md -f tools/fill_readme.awk README.md > README.md.tmp && mv README.md.tmp README.md
+
 # ---------------------------------------------------------------- check
 QEMU_OUT := $(foreach c,$(ARM_CONFIGS),$(B)/qemu/$(c).txt $(B)/qemu/$(c)-ct.txt $(B)/qemu/$(c)-replay.txt)
 
@@ -249,6 +289,8 @@ check: warnings figures $(addprefix $(B)/host/,f64-arm.txt f32-arm.txt f64-arm-c
 	} > $(B)/check.md
 	@cat $(B)/check.md
 	@$(AWK) -v tag=check -v file=$(B)/check.md -f tools/fill_readme.awk README.md > README.md.tmp && mv README.md.tmp README.md
+	@echo
+	@$(MAKE) --no-print-directory bench
 	@! grep -q FAIL $(B)/check.md
 
 # ---------------------------------------------------------------- fuzz, sanitizers

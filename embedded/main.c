@@ -69,16 +69,12 @@ typedef struct scenario {
 
 static void section_v(scenario *sc)
 {
-    nhtrack_params *p = &sc->prm;
-    p->k2 = 1; p->k3 = 1; p->k4 = 1;
-    p->kp11 = 1; p->kp12 = 0; p->kp22 = 1;
-    p->gamma1 = 1; p->gamma2 = 1;
-    p->delta1 = (nhtrack_real)0.1; p->delta2 = (nhtrack_real)0.1;
-    p->b0 = (nhtrack_real)0.91; p->c0 = 2;
-    p->l_min = (nhtrack_real)0.8; p->l_max = (nhtrack_real)1.4;
-    p->r_min = (nhtrack_real)0.2; p->r_max = (nhtrack_real)0.6;
-    p->R = 5; p->eps_v = (nhtrack_real)0.1; p->lambda_paper = 0;
-    p->m_max = 2; p->I_max = 2; p->Is_max = (nhtrack_real)0.1; p->g_slope_max = 0;
+    /* k2 = k3 = k4 = 1, Kp = I, gamma1 = gamma2 = 1, delta1 = delta2 = 0.1,
+     * b0 = 0.91, c0 = 2, l in [0.8, 1.4], r in [0.2, 0.6], R = 5, eps_v = 0.1, ...:
+     * runtime ControllerParams.paper(), every field (params.def). */
+    static const nhtrack_params paper = NHTRACK_PARAMS_PAPER;
+    const nhtrack_params *p = &sc->prm;
+    sc->prm = paper;
     sc->ref.v1 = 3; sc->ref.v1_dot = 0;
     sc->curv = 0.2;
     sc->path.curv = (nhtrack_real)sc->curv;

@@ -4,12 +4,19 @@
  * The domain conditions are not re-implemented here: the generated domain
  * function computes the margins, and nhtrack_layout.h (written by
  * `python -m runtime.export` from generated/manifest.json) gives their order and
- * strictness. Only the finiteness checks and the parameter rules are hand-written.
+ * strictness, and nhtrack_params.h (written from the manifest and params.def)
+ * gives the parameter fields in the generated order with their per-field rules.
+ * Only the finiteness checks and the rules between parameters are hand-written.
  */
 #include "nhtrack.h"
 
 #include <math.h>
 #include <stddef.h>
+
+/* GCC and clang define __FINITE_MATH_ONLY__ as 0 by default, 1 under the flags. */
+#if defined(__FAST_MATH__) || (defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__)
+#error "nhtrack.c must not be compiled with -ffast-math or -ffinite-math-only: its status checks need isfinite() and IEEE comparisons with NaN (a NaN input would return NHTRACK_OK)"
+#endif
 
 #ifdef NHTRACK_SINGLE_PRECISION
 #include "nhtrack_controller_f32.h"
@@ -65,8 +72,13 @@ NHTRACK_STATIC_ASSERT(sizeof(generated_real) == sizeof(nhtrack_real), real_type_
 /* Work arrays are sized from the generated constants and must hold our argument lists. */
 NHTRACK_STATIC_ASSERT(LAW_SZ_ARG >= NHTRACK_N_IN && LAW_SZ_RES >= NHTRACK_N_OUT, law_work);
 NHTRACK_STATIC_ASSERT(DOM_SZ_ARG >= NHTRACK_DOMAIN_N_IN && DOM_SZ_RES >= 1, domain_work);
-/* The hand-written structs name every generated entry exactly once. */
-NHTRACK_STATIC_ASSERT(NHTRACK_SIZE_P == 23, params_struct_complete);
+/* nhtrack_params is the generated p vector field by field (nhtrack_params.h). */
+#define NHTRACK_COUNT_FIELD(field, index, rule) +1
+NHTRACK_STATIC_ASSERT((0 NHTRACK_PARAM_LIST(NHTRACK_COUNT_FIELD)) == NHTRACK_SIZE_P,
+                      params_list_complete);
+NHTRACK_STATIC_ASSERT(sizeof(nhtrack_params) == NHTRACK_SIZE_P * sizeof(nhtrack_real),
+                      params_struct_complete);
+/* The hand-written diagnostics struct names every generated entry exactly once. */
 NHTRACK_STATIC_ASSERT(NHTRACK_SIZE_DIAG == 19, diagnostics_struct_complete);
 NHTRACK_STATIC_ASSERT(NHTRACK_N_MARGINS == 9, one_status_per_margin);
 /* Status codes of the domain conditions follow the generated margin order. */
@@ -92,52 +104,23 @@ static int is_estimate_margin(int i)
         || i == NHTRACK_MARGIN_CHAT_ABOVE_C_L || i == NHTRACK_MARGIN_CHAT_BELOW_C_U;
 }
 
+/* 1 if every x[i] is finite: x * 0 is +-0 for a finite x and NaN for inf or NaN, so
+ * the sum is 0 exactly when all are finite (two FPU operations per entry, no branch). */
 static int all_finite(const nhtrack_real *x, int n)
 {
+    nhtrack_real z = 0;
     int i;
     for (i = 0; i < n; ++i) {
-        if (!isfinite(x[i])) {
-            return 0;
-        }
+        z += x[i] * 0;
     }
-    return 1;
-}
-
-/* Index of the first NaN or Inf in x[0..n-1], or n if there is none. */
-static int first_nonfinite(const nhtrack_real *x, int n)
-{
-    int i = 0;
-    while (i < n && isfinite(x[i])) {
-        ++i;
-    }
-    return i;
+    return z == 0;
 }
 
 static void pack_params(const nhtrack_params *prm, nhtrack_real p[NHTRACK_SIZE_P])
 {
-    p[NHTRACK_P_K2] = prm->k2;
-    p[NHTRACK_P_K3] = prm->k3;
-    p[NHTRACK_P_K4] = prm->k4;
-    p[NHTRACK_P_KP11] = prm->kp11;
-    p[NHTRACK_P_KP12] = prm->kp12;
-    p[NHTRACK_P_KP22] = prm->kp22;
-    p[NHTRACK_P_GAMMA1] = prm->gamma1;
-    p[NHTRACK_P_GAMMA2] = prm->gamma2;
-    p[NHTRACK_P_DELTA1] = prm->delta1;
-    p[NHTRACK_P_DELTA2] = prm->delta2;
-    p[NHTRACK_P_B0] = prm->b0;
-    p[NHTRACK_P_C0] = prm->c0;
-    p[NHTRACK_P_L_MIN] = prm->l_min;
-    p[NHTRACK_P_L_MAX] = prm->l_max;
-    p[NHTRACK_P_R_MIN] = prm->r_min;
-    p[NHTRACK_P_R_MAX] = prm->r_max;
-    p[NHTRACK_P_R] = prm->R;
-    p[NHTRACK_P_EPS_V] = prm->eps_v;
-    p[NHTRACK_P_LAMBDA_PAPER] = prm->lambda_paper;
-    p[NHTRACK_P_M_MAX] = prm->m_max;
-    p[NHTRACK_P_I_MAX] = prm->I_max;
-    p[NHTRACK_P_IS_MAX] = prm->Is_max;
-    p[NHTRACK_P_G_SLOPE_MAX] = prm->g_slope_max;
+#define NHTRACK_PACK(field, index, rule) p[NHTRACK_P_##index] = prm->field;
+    NHTRACK_PARAM_LIST(NHTRACK_PACK)
+#undef NHTRACK_PACK
 }
 
 static void unpack_diag(const nhtrack_real g[NHTRACK_SIZE_DIAG], nhtrack_diagnostics *d)
@@ -185,86 +168,163 @@ static void safe_output(nhtrack_output *out, const nhtrack_state *state, int kee
     }
 }
 
-/* The message for a NaN or Inf parameter: its name and its allowed range. */
-static const char *const nonfinite_why[NHTRACK_SIZE_P] = {
-    [NHTRACK_P_K2] = "k2 is not finite (must be > 0)",
-    [NHTRACK_P_K3] = "k3 is not finite (must be > 0)",
-    [NHTRACK_P_K4] = "k4 is not finite (must be > 0)",
-    [NHTRACK_P_KP11] = "kp11 is not finite (Kp must be positive definite)",
-    [NHTRACK_P_KP12] = "kp12 is not finite (Kp must be positive definite)",
-    [NHTRACK_P_KP22] = "kp22 is not finite (Kp must be positive definite)",
-    [NHTRACK_P_GAMMA1] = "gamma1 is not finite (must be > 0)",
-    [NHTRACK_P_GAMMA2] = "gamma2 is not finite (must be > 0)",
-    [NHTRACK_P_DELTA1] = "delta1 is not finite (must be > 0)",
-    [NHTRACK_P_DELTA2] = "delta2 is not finite (must be > 0)",
-    [NHTRACK_P_B0] = "b0 is not finite (must lie in [1/l_max, 1/l_min])",
-    [NHTRACK_P_C0] = "c0 is not finite (must lie in [1/r_max, 1/r_min])",
-    [NHTRACK_P_L_MIN] = "l_min is not finite (must satisfy 0 < l_min <= l_max)",
-    [NHTRACK_P_L_MAX] = "l_max is not finite (must satisfy 0 < l_min <= l_max)",
-    [NHTRACK_P_R_MIN] = "r_min is not finite (must satisfy 0 < r_min <= r_max)",
-    [NHTRACK_P_R_MAX] = "r_max is not finite (must satisfy 0 < r_min <= r_max)",
-    [NHTRACK_P_R] = "R is not finite (must be > 0)",
-    [NHTRACK_P_EPS_V] = "eps_v is not finite (must be > 0)",
-    [NHTRACK_P_LAMBDA_PAPER] = "lambda_paper is not finite (must lie in [0, 1])",
-    [NHTRACK_P_M_MAX] = "m_max is not finite (must be >= 0)",
-    [NHTRACK_P_I_MAX] = "I_max is not finite (must be >= 0)",
-    [NHTRACK_P_IS_MAX] = "Is_max is not finite (must be >= 0)",
-    [NHTRACK_P_G_SLOPE_MAX] = "g_slope_max is not finite (must be >= 0)",
-};
+#ifdef NHTRACK_NO_STATUS_STRINGS
+#define TEXT(s) ""
+#else
+#define TEXT(s) s
+#endif
 
-nhtrack_status nhtrack_validate(const nhtrack_params *prm, const char **why)
+/* Per-field rules of params.def (the RULE column of NHTRACK_PARAM_LIST): the
+ * condition (false for NaN) and its text. */
+#define RULE_OK_POSITIVE(x) ((x) > 0 && isfinite(x))
+#define RULE_OK_NONNEGATIVE(x) ((x) >= 0 && isfinite(x))
+#define RULE_OK_REAL(x) isfinite(x)
+#define RULE_OK_UNIT(x) ((x) >= 0 && (x) <= 1)
+#define RULE_OK_POSITIVE_OR_INF(x) ((x) > 0)
+#define RULE_TEXT_POSITIVE "> 0"
+#define RULE_TEXT_NONNEGATIVE ">= 0"
+#define RULE_TEXT_REAL "a finite number"
+#define RULE_TEXT_UNIT "in [0, 1]"
+#define RULE_TEXT_POSITIVE_OR_INF "> 0 or +inf"
+/* Only a rule that admits +inf calls a non-finite value "violated". */
+#define RULE_INF_OK_POSITIVE 0
+#define RULE_INF_OK_NONNEGATIVE 0
+#define RULE_INF_OK_REAL 0
+#define RULE_INF_OK_UNIT 0
+#define RULE_INF_OK_POSITIVE_OR_INF 1
+
+/* NULL if the parameters are valid, else the violated rule. */
+static const char *violated_rule(const nhtrack_params *prm)
 {
-    const char *bad = NULL;
-    nhtrack_real p[NHTRACK_SIZE_P];
-    int i;
+    const nhtrack_real one = NHTRACK_R(1.0);
+    /* One test per field, unrolled (no table walk: this runs in every nhtrack_step). */
+#define NHTRACK_CHECK_FIELD(field, index, rule)                                             \
+    if (!RULE_OK_##rule(prm->field)) {                                                      \
+        return RULE_INF_OK_##rule || isfinite(prm->field)                                   \
+                   ? TEXT(#field " must be " RULE_TEXT_##rule)                              \
+                   : TEXT(#field " is not finite (must be " RULE_TEXT_##rule ")");          \
+    }
+    NHTRACK_PARAM_LIST(NHTRACK_CHECK_FIELD)
+#undef NHTRACK_CHECK_FIELD
+    /* Rules between fields; the negated comparisons also reject NaN. */
+    if (!(prm->kp11 * prm->kp22 - prm->kp12 * prm->kp12 > 0)) {
+        return TEXT("Kp must be positive definite: kp11 > 0 and kp11*kp22 - kp12^2 > 0");
+    }
+    if (!(prm->l_min <= prm->l_max)) {
+        return TEXT("wheelbase bounds must satisfy 0 < l_min <= l_max");
+    }
+    if (!isfinite(one / prm->l_min)) {
+        /* A subnormal l_min passes > 0, but b_u = 1/l_min would be inf. */
+        return TEXT("l_min too small: 1/l_min (the bound b_u of bhat) must be finite");
+    }
+    if (!(prm->r_min <= prm->r_max)) {
+        return TEXT("wheel radius bounds must satisfy 0 < r_min <= r_max");
+    }
+    if (!isfinite(one / prm->r_min)) {
+        return TEXT("r_min too small: 1/r_min (the bound c_u of chat) must be finite");
+    }
+    if (!(prm->b0 >= one / prm->l_max && prm->b0 <= one / prm->l_min)) {
+        return TEXT("b0 must lie in [1/l_max, 1/l_min]");
+    }
+    if (!(prm->c0 >= one / prm->r_max && prm->c0 <= one / prm->r_min)) {
+        return TEXT("c0 must lie in [1/r_max, 1/r_min]");
+    }
+    return NULL;
+}
+
+/* Validate into a handle: cfg is written only when the parameters are valid. */
+static nhtrack_status configure(nhtrack_config *cfg, const nhtrack_params *prm,
+                                const char **why)
+{
+    const char *bad;
     if (prm == NULL) {
         if (why != NULL) {
-            *why = "params is NULL";
+            *why = TEXT("params is NULL");
         }
         return NHTRACK_ERR_NULL_POINTER;
     }
-    pack_params(prm, p);
-    i = first_nonfinite(p, NHTRACK_SIZE_P);
-    /* The negated comparisons also reject NaN. */
-    if (i < NHTRACK_SIZE_P) {
-        bad = nonfinite_why[i];
-    } else if (!(prm->k2 > 0 && prm->k3 > 0 && prm->k4 > 0)) {
-        bad = "k2, k3, k4 must be > 0";
-    } else if (!(prm->kp11 > 0 && prm->kp11 * prm->kp22 - prm->kp12 * prm->kp12 > 0)) {
-        bad = "Kp must be positive definite: kp11 > 0 and kp11*kp22 - kp12^2 > 0";
-    } else if (!(prm->gamma1 > 0 && prm->gamma2 > 0)) {
-        bad = "gamma1, gamma2 must be > 0";
-    } else if (!(prm->delta1 > 0 && prm->delta2 > 0)) {
-        bad = "delta1, delta2 must be > 0";
-    } else if (!(prm->l_min > 0 && prm->l_min <= prm->l_max)) {
-        bad = "wheelbase bounds must satisfy 0 < l_min <= l_max";
-    } else if (!isfinite(NHTRACK_R(1.0) / prm->l_min)) {
-        /* A subnormal l_min passes > 0, but b_u = 1/l_min would be inf. */
-        bad = "l_min too small: 1/l_min (the bound b_u of bhat) must be finite";
-    } else if (!(prm->r_min > 0 && prm->r_min <= prm->r_max)) {
-        bad = "wheel radius bounds must satisfy 0 < r_min <= r_max";
-    } else if (!isfinite(NHTRACK_R(1.0) / prm->r_min)) {
-        bad = "r_min too small: 1/r_min (the bound c_u of chat) must be finite";
-    } else if (!(prm->b0 >= NHTRACK_R(1.0) / prm->l_max
-                 && prm->b0 <= NHTRACK_R(1.0) / prm->l_min)) {
-        bad = "b0 must lie in [1/l_max, 1/l_min]";
-    } else if (!(prm->c0 >= NHTRACK_R(1.0) / prm->r_max
-                 && prm->c0 <= NHTRACK_R(1.0) / prm->r_min)) {
-        bad = "c0 must lie in [1/r_max, 1/r_min]";
-    } else if (!(prm->R > 0)) {
-        bad = "R must be > 0";
-    } else if (!(prm->eps_v > 0)) {
-        bad = "eps_v must be > 0";
-    } else if (!(prm->lambda_paper >= 0 && prm->lambda_paper <= 1)) {
-        bad = "lambda_paper must lie in [0, 1]";
-    } else if (!(prm->m_max >= 0 && prm->I_max >= 0 && prm->Is_max >= 0
-                 && prm->g_slope_max >= 0)) {
-        bad = "m_max, I_max, Is_max, g_slope_max must be >= 0";
-    }
+    bad = violated_rule(prm);
     if (why != NULL) {
         *why = bad;
     }
-    return bad == NULL ? NHTRACK_OK : NHTRACK_ERR_INVALID_PARAMS;
+    if (bad != NULL) {
+        return NHTRACK_ERR_INVALID_PARAMS;
+    }
+    if (cfg != NULL) {
+        pack_params(prm, cfg->p);
+        cfg->b_l = NHTRACK_R(1.0) / prm->l_max;
+        cfg->b_u = NHTRACK_R(1.0) / prm->l_min;
+        cfg->c_l = NHTRACK_R(1.0) / prm->r_max;
+        cfg->c_u = NHTRACK_R(1.0) / prm->r_min;
+        cfg->valid = NHTRACK_CONFIG_VALID;
+    }
+    return NHTRACK_OK;
+}
+
+nhtrack_status nhtrack_validate(const nhtrack_params *prm, const char **why)
+{
+    return configure(NULL, prm, why);
+}
+
+nhtrack_status nhtrack_configure(nhtrack_config *cfg, const nhtrack_params *params,
+                                 const char **why)
+{
+    if (cfg == NULL) {
+        if (why != NULL) {
+            *why = TEXT("cfg is NULL");
+        }
+        return NHTRACK_ERR_NULL_POINTER;
+    }
+    return configure(cfg, params, why);
+}
+
+static int configured(const nhtrack_config *cfg)
+{
+    return cfg->valid == NHTRACK_CONFIG_VALID;
+}
+
+nhtrack_status nhtrack_reset(nhtrack_state *state, const nhtrack_config *cfg)
+{
+    if (state == NULL || cfg == NULL) {
+        return NHTRACK_ERR_NULL_POINTER;
+    }
+    if (!configured(cfg)) {
+        return NHTRACK_ERR_INVALID_PARAMS;
+    }
+    state->bhat = cfg->p[NHTRACK_P_B0];
+    state->chat = cfg->p[NHTRACK_P_C0];
+    return NHTRACK_OK;
+}
+
+static nhtrack_real clamp(nhtrack_real x, nhtrack_real lo, nhtrack_real hi)
+{
+    return x < lo ? lo : (x > hi ? hi : x);
+}
+
+nhtrack_status nhtrack_retune(nhtrack_config *cfg, nhtrack_state *state,
+                              const nhtrack_params *params, const char **why)
+{
+    nhtrack_config c;
+    nhtrack_status st;
+    if (cfg == NULL || state == NULL) {
+        if (why != NULL) {
+            *why = cfg == NULL ? TEXT("cfg is NULL") : TEXT("state is NULL");
+        }
+        return NHTRACK_ERR_NULL_POINTER;
+    }
+    st = configure(&c, params, why);
+    if (st != NHTRACK_OK) {
+        return st;
+    }
+    if (!(isfinite(state->bhat) && isfinite(state->chat))) {
+        return NHTRACK_ERR_NONFINITE_INPUT;
+    }
+    /* The bounds are the divisions the generated domain function makes, so a
+     * projected estimate has margin exactly 0 (valid: the conditions are >= 0). */
+    state->bhat = clamp(state->bhat, c.b_l, c.b_u);
+    state->chat = clamp(state->chat, c.c_l, c.c_u);
+    *cfg = c;
+    return NHTRACK_OK;
 }
 
 nhtrack_status nhtrack_init(nhtrack_state *state, const nhtrack_params *params)
@@ -273,7 +333,7 @@ nhtrack_status nhtrack_init(nhtrack_state *state, const nhtrack_params *params)
     if (state == NULL) {
         return NHTRACK_ERR_NULL_POINTER;
     }
-    st = nhtrack_validate(params, NULL);
+    st = configure(NULL, params, NULL);
     if (st != NHTRACK_OK) {
         return st;
     }
@@ -283,13 +343,13 @@ nhtrack_status nhtrack_init(nhtrack_state *state, const nhtrack_params *params)
 }
 
 /* The common body of step and evaluate. `enforce_estimates`: check margins 5-8. */
-static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_params *prm,
+static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_config *cfg,
                               const nhtrack_measurement *meas, const nhtrack_reference *ref,
                               const nhtrack_path_sample *path, nhtrack_real Ts,
                               int enforce_estimates, nhtrack_output *out)
 {
     nhtrack_real q[NHTRACK_SIZE_Q], v[NHTRACK_SIZE_V], e[NHTRACK_SIZE_EST];
-    nhtrack_real r[NHTRACK_SIZE_REF], c[NHTRACK_SIZE_PATH], p[NHTRACK_SIZE_P];
+    nhtrack_real r[NHTRACK_SIZE_REF], c[NHTRACK_SIZE_PATH];
     nhtrack_real tau[NHTRACK_SIZE_TAU], est_dot[NHTRACK_SIZE_EST_DOT];
     nhtrack_real est_next[NHTRACK_SIZE_EST_NEXT], diag[NHTRACK_SIZE_DIAG];
     const generated_real *arg[LAW_SZ_ARG > DOM_SZ_ARG ? LAW_SZ_ARG : DOM_SZ_ARG];
@@ -297,20 +357,18 @@ static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_params *pr
     /* CasADi work vectors, sized by the generated constants (+1: no zero-length arrays). */
     casadi_int iw[(LAW_SZ_IW > DOM_SZ_IW ? LAW_SZ_IW : DOM_SZ_IW) + 1];
     generated_real w[(LAW_SZ_W > DOM_SZ_W ? LAW_SZ_W : DOM_SZ_W) + 1];
-    nhtrack_status st;
     int i;
 
     if (out == NULL) {
         return NHTRACK_ERR_NULL_POINTER;
     }
-    if (est == NULL || prm == NULL || meas == NULL || ref == NULL || path == NULL) {
+    if (est == NULL || cfg == NULL || meas == NULL || ref == NULL || path == NULL) {
         safe_output(out, est, 0);
         return NHTRACK_ERR_NULL_POINTER;
     }
-    st = nhtrack_validate(prm, NULL);
-    if (st != NHTRACK_OK) {
+    if (!configured(cfg)) {
         safe_output(out, est, 0);
-        return st;
+        return NHTRACK_ERR_INVALID_PARAMS;
     }
     if (!(isfinite(Ts) && Ts >= 0)) {
         safe_output(out, est, 0);
@@ -330,7 +388,6 @@ static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_params *pr
     c[NHTRACK_PATH_CURV1] = path->curv_1;
     c[NHTRACK_PATH_CURV2] = path->curv_2;
     c[NHTRACK_PATH_CURV3] = path->curv_3;
-    pack_params(prm, p);
     if (!(all_finite(q, NHTRACK_SIZE_Q) && all_finite(v, NHTRACK_SIZE_V)
           && all_finite(e, NHTRACK_SIZE_EST) && all_finite(r, NHTRACK_SIZE_REF)
           && all_finite(c, NHTRACK_SIZE_PATH))) {
@@ -343,7 +400,7 @@ static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_params *pr
     arg[NHTRACK_DOMAIN_IN_EST] = e;
     arg[NHTRACK_DOMAIN_IN_REF] = r;
     arg[NHTRACK_DOMAIN_IN_PATH] = c;
-    arg[NHTRACK_DOMAIN_IN_P] = p;
+    arg[NHTRACK_DOMAIN_IN_P] = cfg->p;
     res[0] = out->margin;
     if (DOM(arg, res, iw, w, 0) != 0) {
         safe_output(out, est, 0);
@@ -364,7 +421,7 @@ static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_params *pr
     arg[NHTRACK_IN_EST] = e;
     arg[NHTRACK_IN_REF] = r;
     arg[NHTRACK_IN_PATH] = c;
-    arg[NHTRACK_IN_P] = p;
+    arg[NHTRACK_IN_P] = cfg->p;
     arg[NHTRACK_IN_TS] = &Ts;
     res[NHTRACK_OUT_TAU] = tau;
     res[NHTRACK_OUT_EST_DOT] = est_dot;
@@ -387,12 +444,13 @@ static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_params *pr
     return NHTRACK_OK;
 }
 
-nhtrack_status nhtrack_step(nhtrack_state *state, const nhtrack_params *params,
-                            const nhtrack_measurement *meas, const nhtrack_reference *ref,
-                            const nhtrack_path_sample *path, nhtrack_real Ts,
-                            nhtrack_output *out)
+nhtrack_status nhtrack_step_validated(nhtrack_state *state, const nhtrack_config *cfg,
+                                      const nhtrack_measurement *meas,
+                                      const nhtrack_reference *ref,
+                                      const nhtrack_path_sample *path, nhtrack_real Ts,
+                                      nhtrack_output *out)
 {
-    const nhtrack_status st = run_law(state, params, meas, ref, path, Ts, 1, out);
+    const nhtrack_status st = run_law(state, cfg, meas, ref, path, Ts, 1, out);
     if (st == NHTRACK_OK) {
         state->bhat = out->bhat_next;
         state->chat = out->chat_next;
@@ -400,12 +458,56 @@ nhtrack_status nhtrack_step(nhtrack_state *state, const nhtrack_params *params,
     return st;
 }
 
+nhtrack_status nhtrack_evaluate_validated(const nhtrack_state *est, const nhtrack_config *cfg,
+                                          const nhtrack_measurement *meas,
+                                          const nhtrack_reference *ref,
+                                          const nhtrack_path_sample *path,
+                                          nhtrack_output *out)
+{
+    return run_law(est, cfg, meas, ref, path, NHTRACK_R(0.0), 0, out);
+}
+
+/* The checked calls: validate into a handle on the stack, then the same body.
+ * Pointers are checked first, as documented, then the parameters. */
+static nhtrack_status configure_for_call(nhtrack_config *cfg, const nhtrack_state *est,
+                                         const nhtrack_params *params,
+                                         const nhtrack_measurement *meas,
+                                         const nhtrack_reference *ref,
+                                         const nhtrack_path_sample *path, nhtrack_output *out)
+{
+    nhtrack_status st;
+    if (out == NULL) {
+        return NHTRACK_ERR_NULL_POINTER;
+    }
+    if (est == NULL || params == NULL || meas == NULL || ref == NULL || path == NULL) {
+        safe_output(out, est, 0);
+        return NHTRACK_ERR_NULL_POINTER;
+    }
+    st = configure(cfg, params, NULL);
+    if (st != NHTRACK_OK) {
+        safe_output(out, est, 0);
+    }
+    return st;
+}
+
+nhtrack_status nhtrack_step(nhtrack_state *state, const nhtrack_params *params,
+                            const nhtrack_measurement *meas, const nhtrack_reference *ref,
+                            const nhtrack_path_sample *path, nhtrack_real Ts,
+                            nhtrack_output *out)
+{
+    nhtrack_config cfg;
+    const nhtrack_status st = configure_for_call(&cfg, state, params, meas, ref, path, out);
+    return st != NHTRACK_OK ? st : nhtrack_step_validated(state, &cfg, meas, ref, path, Ts, out);
+}
+
 nhtrack_status nhtrack_evaluate(const nhtrack_state *est, const nhtrack_params *params,
                                 const nhtrack_measurement *meas,
                                 const nhtrack_reference *ref,
                                 const nhtrack_path_sample *path, nhtrack_output *out)
 {
-    return run_law(est, params, meas, ref, path, NHTRACK_R(0.0), 0, out);
+    nhtrack_config cfg;
+    const nhtrack_status st = configure_for_call(&cfg, est, params, meas, ref, path, out);
+    return st != NHTRACK_OK ? st : nhtrack_evaluate_validated(est, &cfg, meas, ref, path, out);
 }
 
 int nhtrack_margin_is_strict(int i)
@@ -414,6 +516,13 @@ int nhtrack_margin_is_strict(int i)
     return i >= 0 && i < NHTRACK_N_MARGINS ? (int)strict[i] : -1;
 }
 
+#ifdef NHTRACK_NO_STATUS_STRINGS
+const char *nhtrack_status_string(nhtrack_status status)
+{
+    (void)status;
+    return "";
+}
+#else
 const char *nhtrack_status_string(nhtrack_status status)
 {
     static const char *const violated[NHTRACK_N_MARGINS] = NHTRACK_MARGIN_VIOLATED_INIT;
@@ -438,4 +547,35 @@ const char *nhtrack_status_string(nhtrack_status status)
     default:
         return "unknown status";
     }
+}
+#endif
+
+long nhtrack_version(void)
+{
+    return NHTRACK_VERSION;
+}
+
+#define NHTRACK_STR_(x) #x
+#define NHTRACK_STR(x) NHTRACK_STR_(x)
+#ifdef NHTRACK_SINGLE_PRECISION
+#define NHTRACK_CFG_REAL " real=float"
+#else
+#define NHTRACK_CFG_REAL " real=double"
+#endif
+#ifdef NHTRACK_H_IDENTITY
+#define NHTRACK_CFG_H " h=identity"
+#else
+#define NHTRACK_CFG_H " h=tan"
+#endif
+#ifdef NHTRACK_NO_STATUS_STRINGS
+#define NHTRACK_CFG_STRINGS " status-strings=off"
+#else
+#define NHTRACK_CFG_STRINGS " status-strings=on"
+#endif
+
+const char *nhtrack_build_config(void)
+{
+    return "nhtrack " NHTRACK_STR(NHTRACK_VERSION_MAJOR) "." NHTRACK_STR(NHTRACK_VERSION_MINOR)
+           "." NHTRACK_STR(NHTRACK_VERSION_PATCH) NHTRACK_CFG_REAL NHTRACK_CFG_H
+           NHTRACK_CFG_STRINGS " derive=" NHTRACK_DERIVE_SHA256 " casadi=" NHTRACK_CASADI_VERSION;
 }

@@ -6,14 +6,23 @@
  * C99, no dynamic memory, no mutable globals, reentrant: every call works only on
  * the structs it is given and on a bounded stack frame.
  *
- * Build options (define them the same way for every file of the bundle):
+ * Build options (define them the same way for every file that includes this header):
  *   NHTRACK_SINGLE_PRECISION  nhtrack_real is float and the float controller
  *                             (nhtrack_controller_f32.c, sinf/cosf/... only) is used;
  *                             default: double with nhtrack_controller.c.
+ *                             Every public function has a precision-specific symbol
+ *                             (nhtrack_step_f32 / nhtrack_step_f64; the macros below
+ *                             map the plain names), so an application compiled for one
+ *                             precision and linked with nhtrack.c of the other fails to
+ *                             link instead of passing float* as double*.
+ * Options of nhtrack.c only (they do not change this interface):
  *   NHTRACK_H_IDENTITY        use the variant with h(d) = d (straight paths, curv = 0)
  *                             instead of h(d) = (2R/pi) tan(pi d / (2R)).
- * Do not compile with -ffast-math: the status checks rely on isfinite() and on
- * IEEE comparisons with NaN.
+ *   NHTRACK_NO_STATUS_STRINGS nhtrack_status_string() and the `why` of
+ *                             nhtrack_validate() return "" (saves the flash of the texts).
+ * nhtrack.c refuses to compile under -ffast-math or -ffinite-math-only (#error): the
+ * status checks rely on isfinite() and on IEEE comparisons with NaN.
+ * nhtrack_build_config() reports the version and the options a library was built with.
  */
 #ifndef NHTRACK_H
 #define NHTRACK_H
@@ -24,11 +33,38 @@
 extern "C" {
 #endif
 
+/* Version of this API (semantic versioning: a major change breaks callers). */
+#define NHTRACK_VERSION_MAJOR 0
+#define NHTRACK_VERSION_MINOR 2
+#define NHTRACK_VERSION_PATCH 0
+#define NHTRACK_VERSION \
+    (NHTRACK_VERSION_MAJOR * 10000L + NHTRACK_VERSION_MINOR * 100L + NHTRACK_VERSION_PATCH)
+
 #ifdef NHTRACK_SINGLE_PRECISION
 typedef float nhtrack_real;
+#define NHTRACK_API_NAME(name) name##_f32
 #else
 typedef double nhtrack_real;
+#define NHTRACK_API_NAME(name) name##_f64
 #endif
+
+/* Application code writes the plain names; the linker sees the precision's. */
+#define nhtrack_validate NHTRACK_API_NAME(nhtrack_validate)
+#define nhtrack_init NHTRACK_API_NAME(nhtrack_init)
+#define nhtrack_step NHTRACK_API_NAME(nhtrack_step)
+#define nhtrack_evaluate NHTRACK_API_NAME(nhtrack_evaluate)
+#define nhtrack_configure NHTRACK_API_NAME(nhtrack_configure)
+#define nhtrack_reset NHTRACK_API_NAME(nhtrack_reset)
+#define nhtrack_retune NHTRACK_API_NAME(nhtrack_retune)
+#define nhtrack_step_validated NHTRACK_API_NAME(nhtrack_step_validated)
+#define nhtrack_evaluate_validated NHTRACK_API_NAME(nhtrack_evaluate_validated)
+#define nhtrack_margin_is_strict NHTRACK_API_NAME(nhtrack_margin_is_strict)
+#define nhtrack_status_string NHTRACK_API_NAME(nhtrack_status_string)
+#define nhtrack_version NHTRACK_API_NAME(nhtrack_version)
+#define nhtrack_build_config NHTRACK_API_NAME(nhtrack_build_config)
+
+/* nhtrack_params (written from generated/manifest.json by the export). */
+#include "nhtrack_params.h"
 
 /** Measured configuration q and velocities v of the robot, in path coordinates. */
 typedef struct nhtrack_measurement {
@@ -54,27 +90,26 @@ typedef struct nhtrack_path_sample {
     nhtrack_real curv_3; /**< d^3 curv / ds^3 [1/m^4] */
 } nhtrack_path_sample;
 
-/** Gains and known bounds (paper, Sections III-V). Check with nhtrack_validate(). */
-typedef struct nhtrack_params {
-    nhtrack_real k2, k3, k4;         /**< backstepping gains, > 0 */
-    nhtrack_real kp11, kp12, kp22;   /**< Kp = [[kp11, kp12], [kp12, kp22]], positive definite */
-    nhtrack_real gamma1, gamma2;     /**< adaptation gains of bhat (10) and chat (14), > 0 */
-    nhtrack_real delta1, delta2;     /**< leakage of (10), (14) and robust-term width, > 0 */
-    nhtrack_real b0, c0;             /**< leakage centres, b0 in [b_l, b_u], c0 in [c_l, c_u] */
-    nhtrack_real l_min, l_max;       /**< wheelbase bounds, 0 < l_min <= l_max, 1/l_min finite [m] */
-    nhtrack_real r_min, r_max;       /**< wheel radius bounds, 0 < r_min <= r_max, 1/r_min finite [m] */
-    nhtrack_real R;                  /**< |d| < R is required, R > 0 [m] */
-    nhtrack_real eps_v;              /**< v1* >= eps_v > 0 is required [m/s] */
-    nhtrack_real lambda_paper;       /**< in [0, 1]: 1 = printed Lambda_1, 0 = derived one */
-    nhtrack_real m_max, I_max, Is_max; /**< bounds of mass and inertias, >= 0 */
-    nhtrack_real g_slope_max;        /**< bound of g sin(slope), >= 0 [m/s^2] */
-} nhtrack_params;
-
 /** Controller state: the estimates bhat of b = 1/l and chat of c = 1/r. */
 typedef struct nhtrack_state {
     nhtrack_real bhat; /**< in [b_l, b_u] = [1/l_max, 1/l_min] */
     nhtrack_real chat; /**< in [c_l, c_u] = [1/r_max, 1/r_min] */
 } nhtrack_state;
+
+/**
+ * Parameters validated once (nhtrack_configure, nhtrack_retune): the handle the
+ * per-step calls nhtrack_step_validated / nhtrack_evaluate_validated take, so a step
+ * does not re-validate. Caller-allocated; treat the fields as private (a handle
+ * that nhtrack_configure did not fill, e.g. zeroed memory, is rejected with
+ * NHTRACK_ERR_INVALID_PARAMS).
+ */
+typedef struct nhtrack_config {
+    nhtrack_real p[NHTRACK_SIZE_P];  /**< the parameters in the generated p order */
+    nhtrack_real b_l, b_u, c_l, c_u; /**< estimate intervals [1/l_max, 1/l_min], [1/r_max, 1/r_min] */
+    unsigned long valid;             /**< NHTRACK_CONFIG_VALID once configured */
+} nhtrack_config;
+
+#define NHTRACK_CONFIG_VALID 0x6E687472UL /* "nhtr" */
 
 /** Intermediate quantities of the control law (paper notation). */
 typedef struct nhtrack_diagnostics {
@@ -126,7 +161,7 @@ typedef enum nhtrack_status {
 /**
  * Check the parameters. Returns NHTRACK_OK or NHTRACK_ERR_INVALID_PARAMS; when
  * `why` is not NULL it receives a static string naming the violated rule
- * (NULL when valid).
+ * (NULL when valid; "" under NHTRACK_NO_STATUS_STRINGS).
  */
 nhtrack_status nhtrack_validate(const nhtrack_params *params, const char **why);
 
@@ -136,6 +171,8 @@ nhtrack_status nhtrack_init(nhtrack_state *state, const nhtrack_params *params);
 /**
  * One sample period of the sampled-data controller.
  *
+ * Validates the parameters on every call; see nhtrack_step_validated() for the
+ * call that takes a handle validated once.
  * Computes the torques at the measurement and advances the estimates by the
  * projection of (10), (14) over Ts:
  *   (bhat, chat) <- clamp((bhat, chat) + Ts * (bhat_dot, chat_dot))
@@ -166,11 +203,62 @@ nhtrack_status nhtrack_evaluate(const nhtrack_state *est, const nhtrack_params *
                                 const nhtrack_reference *ref,
                                 const nhtrack_path_sample *path, nhtrack_output *out);
 
+/**
+ * Validate `params` once and store them in the handle `cfg` (see nhtrack_config).
+ * Same rules and `why` as nhtrack_validate(); on error `cfg` is left unchanged (a
+ * handle that was valid stays valid with its old parameters).
+ */
+nhtrack_status nhtrack_configure(nhtrack_config *cfg, const nhtrack_params *params,
+                                 const char **why);
+
+/** state = (b0, c0) of a configured handle. State untouched on error. */
+nhtrack_status nhtrack_reset(nhtrack_state *state, const nhtrack_config *cfg);
+
+/**
+ * Run-time re-tuning: validate `params` once, store them in `cfg`, and project the
+ * current estimates into the new intervals:
+ *   bhat <- min(max(bhat, 1/l_max), 1/l_min), chat <- min(max(chat, 1/r_max), 1/r_min)
+ * (the projection of (10), (14); an estimate already inside is unchanged), so that
+ * new bounds which exclude the current estimate do not latch the controller into a
+ * domain error. All or nothing: on an error (invalid parameters, NULL, a
+ * non-finite estimate) neither `cfg` nor `state` changes.
+ */
+nhtrack_status nhtrack_retune(nhtrack_config *cfg, nhtrack_state *state,
+                              const nhtrack_params *params, const char **why);
+
+/**
+ * nhtrack_step() with parameters validated by nhtrack_configure() / nhtrack_retune():
+ * the same checks (except the parameter rules, replaced by a check that `cfg` is a
+ * configured handle), outputs and safe value.
+ */
+nhtrack_status nhtrack_step_validated(nhtrack_state *state, const nhtrack_config *cfg,
+                                      const nhtrack_measurement *meas,
+                                      const nhtrack_reference *ref,
+                                      const nhtrack_path_sample *path, nhtrack_real Ts,
+                                      nhtrack_output *out);
+
+/** nhtrack_evaluate() with a configured handle (see nhtrack_step_validated()). */
+nhtrack_status nhtrack_evaluate_validated(const nhtrack_state *est, const nhtrack_config *cfg,
+                                          const nhtrack_measurement *meas,
+                                          const nhtrack_reference *ref,
+                                          const nhtrack_path_sample *path,
+                                          nhtrack_output *out);
+
 /** 1 if margin i is strict (> 0 required), 0 if >= 0 suffices, -1 if i is out of range. */
 int nhtrack_margin_is_strict(int i);
 
-/** Short English description of a status ("ok", "|d| < R violated", ...). */
+/** Short English description of a status ("ok", "|d| < R violated", ...); "" when
+ *  nhtrack.c was built with NHTRACK_NO_STATUS_STRINGS. */
 const char *nhtrack_status_string(nhtrack_status status);
+
+/** NHTRACK_VERSION of the library (compare with the header's to catch a stale build). */
+long nhtrack_version(void);
+
+/**
+ * The version and build configuration of the library, e.g.
+ * "nhtrack 0.2.0 real=double h=tan status-strings=on derive=8ca4e789c1277dd4 casadi=3.8.2".
+ */
+const char *nhtrack_build_config(void);
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -37,9 +37,9 @@ EMBEDDED_DIR = Path(__file__).resolve().parents[1] / "embedded"
 #: Files copied from embedded/ (relative paths are kept).
 EMBEDDED_FILES = (
     "nhtrack.h", "nhtrack.c", "main.c", "Makefile",
-    "arm/startup.c", "arm/mps2.ld", "arm/probe.c",
+    "arm/startup.c", "arm/mps2.ld", "arm/probe.c", "arm/bench.c",
     "tools/compare.awk", "tools/stack.awk", "tools/sizes.awk", "tools/figure_row.awk",
-    "tools/fill_readme.awk",
+    "tools/fill_readme.awk", "tools/trace_mix.awk", "tools/bench_table.awk",
     "fuzz/fuzz_nhtrack.c", "fuzz/fuzz_nhtrack.h", "fuzz/standalone.c",
 )
 #: Controller functions the API needs, and the plant function of the example.
@@ -95,6 +95,10 @@ def layout_header(man: dict) -> str:
         "#ifndef NHTRACK_LAYOUT_H",
         "#define NHTRACK_LAYOUT_H",
         "",
+        "/* What produced the generated C (reported by nhtrack_build_config()). */",
+        f"#define NHTRACK_DERIVE_SHA256 {_c_string(man['derive_source_sha256'][:16])}",
+        f"#define NHTRACK_CASADI_VERSION {_c_string(man['versions']['casadi'])}",
+        "",
         f"/* Inputs and outputs of {CONTROLLER} (and {CONTROLLER_LIN}). */",
         *_block_defines("NHTRACK_", law["inputs"], "IN"),
         *_block_defines("NHTRACK_", law["outputs"], "OUT"),
@@ -142,6 +146,91 @@ def layout_header(man: dict) -> str:
     return "\n".join(lines)
 
 
+# ---------------------------------------------------------------- nhtrack_params.h
+
+#: The C API's per-parameter rules and docs (one line per p entry).
+PARAMS_SPEC = EMBEDDED_DIR / "params.def"
+#: Rule of params.def -> (token of NHTRACK_PARAM_LIST, text in the struct's comments).
+PARAM_RULES = {">0": ("POSITIVE", "> 0"), ">=0": ("NONNEGATIVE", ">= 0"),
+               "real": ("REAL", "finite"), "[0,1]": ("UNIT", "in [0, 1]"),
+               ">0|inf": ("POSITIVE_OR_INF", "> 0, +inf = off")}
+
+
+def read_params_spec(text: str) -> dict[str, dict]:
+    """``params.def`` as name -> {rule, paper, unit, description}, in file order."""
+    spec = {}
+    for no, line in enumerate(text.splitlines(), 1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        fields = line.split(None, 4)
+        if len(fields) != 5 or fields[1] not in PARAM_RULES:
+            raise ExportError(f"params.def line {no}: want 'name rule paper unit description' "
+                              f"with a rule of {sorted(PARAM_RULES)}: {line!r}")
+        name, rule, paper, unit, desc = fields
+        try:
+            value = float(paper)
+        except ValueError:
+            raise ExportError(f"params.def line {no}: paper value {paper!r} is not a number"
+                              ) from None
+        spec[name] = {"rule": rule, "paper": value, "unit": unit, "description": desc}
+    return spec
+
+
+def _c_real_literal(x: float) -> str:
+    if x == float("inf"):
+        return "(nhtrack_real)INFINITY"
+    return f"(nhtrack_real){x!r}"
+
+
+def params_header(man: dict, spec: dict[str, dict]) -> str:
+    """Text of ``nhtrack_params.h``: the struct, its X-macro list and the paper preset."""
+    names = list(man["params"])
+    missing = [n for n in names if n not in spec]
+    stale = [n for n in spec if n not in names]
+    if missing or stale:
+        raise ExportError(f"generated/manifest.json params without a line in {PARAMS_SPEC.name}: "
+                          f"{missing}; lines without a p entry: {stale} (add or remove them "
+                          "in embedded/params.def)")
+    width = max(len(n) for n in names)
+    lines = [
+        f"/* {man['_stamp']} */",
+        "/* nhtrack_params.h: written by `python -m runtime.export` from",
+        " * generated/manifest.json and embedded/params.def. DO NOT EDIT: run `make c-export`.",
+        " * Included by nhtrack.h (after nhtrack_real). */",
+        "#ifndef NHTRACK_PARAMS_H",
+        "#define NHTRACK_PARAMS_H",
+        "",
+        "/** Gains and known bounds (paper, Sections III-V), in the order of the generated",
+        " *  p vector. Check with nhtrack_validate() or nhtrack_configure(). */",
+        "typedef struct nhtrack_params {",
+    ]
+    for n in names:
+        e = spec[n]
+        unit = "" if e["unit"] == "-" else f" [{e['unit']}]"
+        lines.append(f"    nhtrack_real {n};{' ' * (width - len(n))} /**< {e['description']}"
+                     f"{unit}; {PARAM_RULES[e['rule']][1]} */")
+    lines += [
+        "} nhtrack_params;",
+        "",
+        "/* X(field, INDEX, RULE) for every field, in p order: p[NHTRACK_P_<INDEX>] = field;",
+        " * RULE is the per-field rule of nhtrack_validate (NHTRACK_RULE_<RULE>). */",
+        "#define NHTRACK_PARAM_LIST(X) \\",
+    ]
+    lines += [f"    X({n}, {c_ident(n)}, {PARAM_RULES[spec[n]['rule']][0]}) \\" for n in names]
+    lines[-1] = lines[-1][:-2]
+    lines += [
+        "",
+        "/* The paper's Section V parameters (runtime ControllerParams.paper()):",
+        " *   nhtrack_params prm = NHTRACK_PARAMS_PAPER; */",
+        "#define NHTRACK_PARAMS_PAPER { \\",
+    ]
+    lines += [f"    {_c_real_literal(spec[n]['paper'])}, /* {n} */ \\" for n in names]
+    lines[-1] = lines[-1].replace(", /*", "  /*", 1)
+    lines.append("}")
+    lines += ["", "#endif /* NHTRACK_PARAMS_H */", ""]
+    return "\n".join(lines)
+
+
 def _generated_files(man: dict) -> list[str]:
     files = {fns["c_file"] for name, fns in man["functions"].items()
              if name in (CONTROLLER, DOMAIN, PLANT)}
@@ -175,6 +264,8 @@ def export(dest: Path, measure: bool = True, generated_dir: Path = GENERATED_DIR
     for name in _generated_files(man):
         shutil.copyfile(generated_dir / name, dest / name)
     (dest / "nhtrack_layout.h").write_text(layout_header(man))
+    (dest / "nhtrack_params.h").write_text(
+        params_header(man, read_params_spec(PARAMS_SPEC.read_text())))
     readme = (EMBEDDED_DIR / "README.md.in").read_text()
     readme = readme.replace("@STAMP@", man["_stamp"])
     readme = readme.replace("@PARAMS@", ", ".join(man["params"]))

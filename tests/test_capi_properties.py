@@ -36,7 +36,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.control import currently_in_test_context
 
-from runtime.export import export
+from runtime.export import PARAMS_SPEC, export, read_params_spec
 
 REPO = Path(__file__).resolve().parents[1]
 MANIFEST = json.loads((REPO / "generated" / "manifest.json").read_text())
@@ -58,14 +58,29 @@ DIAG = tuple(MANIFEST["diag"])
 OUT = ("tau1", "tau2", "bhat_dot", "chat_dot", "bhat_next", "chat_next")
 
 # The paper's Section V parameters (bundle example, embedded/main.c).
-PAPER = dict(k2=1.0, k3=1.0, k4=1.0, kp11=1.0, kp12=0.0, kp22=1.0, gamma1=1.0, gamma2=1.0,
-             delta1=0.1, delta2=0.1, b0=0.91, c0=2.0, l_min=0.8, l_max=1.4, r_min=0.2,
-             r_max=0.6, R=5.0, eps_v=0.1, lambda_paper=0.0, m_max=2.0, I_max=2.0,
-             Is_max=0.1, g_slope_max=0.0)
+# Per-field rules and the paper's values: embedded/params.def (as nhtrack_params.h).
+SPEC = read_params_spec(PARAMS_SPEC.read_text())
+PAPER = {name: SPEC[name]["paper"] for name in PARAMS}
 POINT = dict(meas=(0.0, 1.0, -0.7328, -0.041, 0.5, 0.1), ref=(3.0, 0.0),
              path=(0.2, 0.0, 0.0, 0.0), state=(0.91, 2.0))
 
 HAVE_CC = shutil.which("cc") is not None
+
+
+class _Plain:
+    """Attribute access by the names application code writes: ``nhtrack_step`` ->
+    the symbol ``nhtrack_step_f64``; other symbols as they are."""
+
+    def __init__(self, lib: ctypes.CDLL, suffix: str):
+        self._lib, self._suffix = lib, suffix
+
+    def __getattr__(self, name: str):
+        if name.startswith("nhtrack_"):
+            fn = getattr(self._lib, name + self._suffix)
+        else:
+            fn = getattr(self._lib, name)
+        setattr(self, name, fn)
+        return fn
 
 
 class CApi:
@@ -86,7 +101,13 @@ class CApi:
         self.Params, self.State, self.Diag = (struct("Params", PARAMS), struct("State", STATE),
                                               struct("Diag", DIAG))
         self.Out = struct("Out", OUT, [("diag", self.Diag), ("margin", real * len(MARGINS))])
-        lib = self.lib = ctypes.CDLL(str(lib_path))
+        self.Config = type("Config", (ctypes.Structure,), {"_fields_": [
+            ("p", real * len(PARAMS)), ("b_l", real), ("b_u", real), ("c_l", real),
+            ("c_u", real), ("valid", ctypes.c_ulong)]})
+        # The public functions have precision-specific symbols (nhtrack.h); bind the
+        # plain names to them.
+        raw = ctypes.CDLL(str(lib_path))
+        lib = self.lib = _Plain(raw, "_" + prec)
         P = ctypes.POINTER
         lib.nhtrack_step.argtypes = [P(self.State), P(self.Params), P(self.Meas), P(self.Ref),
                                      P(self.Path), real, P(self.Out)]
@@ -97,8 +118,17 @@ class CApi:
         lib.nhtrack_status_string.argtypes = [ctypes.c_int]
         lib.nhtrack_status_string.restype = ctypes.c_char_p
         lib.nhtrack_margin_is_strict.argtypes = [ctypes.c_int]
+        C = P(self.Config)
+        lib.nhtrack_configure.argtypes = [C, P(self.Params), P(ctypes.c_char_p)]
+        lib.nhtrack_retune.argtypes = [C, P(self.State), P(self.Params), P(ctypes.c_char_p)]
+        lib.nhtrack_reset.argtypes = [P(self.State), C]
+        lib.nhtrack_step_validated.argtypes = [P(self.State), C, P(self.Meas), P(self.Ref),
+                                               P(self.Path), real, P(self.Out)]
+        lib.nhtrack_evaluate_validated.argtypes = [P(self.State), C, P(self.Meas), P(self.Ref),
+                                                   P(self.Path), P(self.Out)]
         for fn in ("nhtrack_step", "nhtrack_evaluate", "nhtrack_validate", "nhtrack_init",
-                   "nhtrack_margin_is_strict"):
+                   "nhtrack_margin_is_strict", "nhtrack_configure", "nhtrack_retune",
+                   "nhtrack_reset", "nhtrack_step_validated", "nhtrack_evaluate_validated"):
             getattr(lib, fn).restype = ctypes.c_int
 
     def r(self, x: float):
@@ -132,7 +162,8 @@ def _layout_source() -> str:
     src = [LAYOUT_C]
     for cname, fields in (("measurement", MEAS), ("reference", REF), ("path_sample", PATH),
                           ("params", PARAMS), ("state", STATE), ("diagnostics", DIAG),
-                          ("output", (*OUT, "diag", "margin"))):
+                          ("output", (*OUT, "diag", "margin")),
+                          ("config", ("p", "b_l", "b_u", "c_l", "c_u", "valid"))):
         src.append(f"T({cname}, " + ", ".join(f"offsetof(nhtrack_{cname}, {f})"
                                                for f in fields) + ")")
     return "\n".join(src) + "\n"
@@ -141,9 +172,11 @@ def _layout_source() -> str:
 def _check_layout(api: CApi) -> None:
     for cname, cls in (("measurement", api.Meas), ("reference", api.Ref),
                        ("path_sample", api.Path), ("params", api.Params),
-                       ("state", api.State), ("diagnostics", api.Diag), ("output", api.Out)):
+                       ("state", api.State), ("diagnostics", api.Diag), ("output", api.Out),
+                       ("config", api.Config)):
         names = [f for f, _ in cls._fields_]
-        got = list((ctypes.c_size_t * (1 + len(names))).in_dll(api.lib, f"nht_layout_{cname}"))
+        got = list((ctypes.c_size_t * (1 + len(names))).in_dll(api.lib._lib,
+                                                               f"nht_layout_{cname}"))
         want = [ctypes.sizeof(cls)] + [getattr(cls, f).offset for f in names]
         assert got == want, (f"ctypes mirror of nhtrack_{cname} differs from nhtrack.h "
                              f"(sizeof, offsets: C {got}, here {want}): update this test")
@@ -393,6 +426,9 @@ def test_repeated_steps_keep_the_estimates_in_their_intervals(api, steps):
 
 # Invalid values of every field (the paper's values elsewhere): NaN and +-inf for all,
 # plus values that break each rule of nhtrack_validate in both precisions.
+# Values that break each per-field rule of params.def, for every field.
+_BREAK_RULE = {">0": [0.0, -0.0, -1.0, -1e-30], ">=0": [-1e-30, -1.0], "real": [],
+               "[0,1]": [-0.1, 1.5, -1e-30], ">0|inf": [0.0, -1.0]}
 RULE_BREAKERS = {
     "k2": [0.0, -1.0], "k3": [0.0, -0.0], "k4": [-1e-30],
     "kp11": [0.0, -1.0], "kp12": [1.0, -1.0, 1e200], "kp22": [0.0, -1.0],
@@ -404,11 +440,15 @@ RULE_BREAKERS = {
     "lambda_paper": [-0.1, 1.5, -1e-30], "m_max": [-1.0], "I_max": [-1e-30],
     "Is_max": [-0.1], "g_slope_max": [-9.81],
 }
-INVALID = [(f, v) for f in PARAMS for v in [math.nan, math.inf, -math.inf, *RULE_BREAKERS[f]]]
+_NONFINITE = {f: [math.nan, -math.inf] + ([] if SPEC[f]["rule"] == ">0|inf" else [math.inf])
+              for f in PARAMS}
+INVALID = [(f, v) for f in PARAMS
+           for v in dict.fromkeys([*_NONFINITE[f], *RULE_BREAKERS.get(f, []),
+                                   *_BREAK_RULE[SPEC[f]["rule"]]])]
 
 
 def test_every_parameter_field_is_enumerated():
-    assert set(RULE_BREAKERS) == set(PARAMS)
+    assert set(RULE_BREAKERS) <= set(PARAMS) and set(SPEC) == set(PARAMS)
 
 
 @pytest.mark.parametrize(("field", "value"), INVALID, ids=[f"{f}={v!r}" for f, v in INVALID])
@@ -474,18 +514,19 @@ def _valid_in_python(api: CApi, prm) -> bool:
     r = api.r
     p = {f: r(getattr(prm, f)) for f in PARAMS}
     one = r(1.0)
+    per_field = {">0": lambda x: np.isfinite(x) and x > 0,
+                 ">=0": lambda x: np.isfinite(x) and x >= 0,
+                 "real": lambda x: np.isfinite(x),
+                 "[0,1]": lambda x: np.isfinite(x) and 0 <= x <= 1,
+                 ">0|inf": lambda x: x > 0}
     with np.errstate(all="ignore"):
         return bool(
-            all(np.isfinite(x) for x in p.values())
-            and all(p[f] > 0 for f in ("k2", "k3", "k4", "gamma1", "gamma2", "delta1",
-                                        "delta2", "R", "eps_v"))
+            all(per_field[SPEC[f]["rule"]](x) for f, x in p.items())
             and p["kp11"] > 0 and p["kp11"] * p["kp22"] - p["kp12"] * p["kp12"] > 0
             and 0 < p["l_min"] <= p["l_max"] and np.isfinite(one / p["l_min"])
             and 0 < p["r_min"] <= p["r_max"] and np.isfinite(one / p["r_min"])
             and one / p["l_max"] <= p["b0"] <= one / p["l_min"]
-            and one / p["r_max"] <= p["c0"] <= one / p["r_min"]
-            and 0 <= p["lambda_paper"] <= 1
-            and all(p[f] >= 0 for f in ("m_max", "I_max", "Is_max", "g_slope_max")))
+            and one / p["r_max"] <= p["c0"] <= one / p["r_min"])
 
 
 @settings(max_examples=300, deadline=None)
@@ -553,3 +594,96 @@ def test_status_strings_and_margin_strictness(api):
         assert api.status_string(bad) == "unknown status"
     for bad in (-1, len(MARGINS), 2**31 - 1):
         assert api.lib.nhtrack_margin_is_strict(bad) == -1
+
+
+# ------------------------------------------------------------------ validated handle, re-tuning
+
+
+def _cfg_fields(cfg) -> tuple:
+    """A handle's contents without its padding bytes."""
+    return (bytes(cfg.p), cfg.b_l, cfg.b_u, cfg.c_l, cfg.c_u, cfg.valid)
+
+
+def _configured(api: CApi, prm) -> ctypes.Structure:
+    cfg = api.Config()
+    why = ctypes.c_char_p(b"unset")
+    assert api.lib.nhtrack_configure(cfg, prm, ctypes.byref(why)) == OK, why.value
+    assert why.value is None
+    return cfg
+
+
+@settings(max_examples=200, deadline=None)
+@given(base=inside(), edits=st.lists(st.tuples(st.sampled_from(_ENTRIES), _wild), max_size=2),
+       Ts=st.one_of(st.floats(0, 1), _wild))
+def test_validated_step_is_the_checked_step(api, base, edits, Ts):
+    """Same status, outputs and state, byte for byte, with the handle validated once."""
+    for (group, i), value in edits:
+        base[group][i] = value
+    prm, meas, ref, path, state = structs(api, base)
+    cfg = _configured(api, prm)
+    s1, s2 = api.State(*state), api.State(*state)
+    o1, o2 = api.Out(), api.Out()
+    st1 = api.lib.nhtrack_step(s1, prm, meas, ref, path, Ts, o1)
+    st2 = api.lib.nhtrack_step_validated(s2, cfg, meas, ref, path, Ts, o2)
+    assert st1 == st2 and bytes(o1) == bytes(o2) and bytes(s1) == bytes(s2)
+    st1 = api.lib.nhtrack_evaluate(s1, prm, meas, ref, path, o1)
+    st2 = api.lib.nhtrack_evaluate_validated(s2, cfg, meas, ref, path, o2)
+    assert st1 == st2 and bytes(o1) == bytes(o2)
+
+
+@st.composite
+def bounds(draw):
+    """Valid wheelbase and radius bounds with leakage centres inside their intervals."""
+    l_min = draw(st.floats(0.3, 2.0))
+    l_max = draw(st.floats(l_min, 3.0))
+    r_min = draw(st.floats(0.1, 0.7))
+    r_max = draw(st.floats(r_min, 1.0))
+    return dict(l_min=l_min, l_max=l_max, r_min=r_min, r_max=r_max,
+                b0=2 / (l_min + l_max), c0=2 / (r_min + r_max))
+
+
+@settings(max_examples=300, deadline=None)
+@given(new=bounds(), bhat=st.floats(0.2, 4.0), chat=st.floats(0.5, 11.0))
+def test_retune_projects_the_estimates(api, new, bhat, chat):
+    """New bounds that exclude the estimates do not latch: the estimates are projected."""
+    r = api.r
+    prm = api.params(**new)
+    if api.validate(prm)[0] != OK:  # b0, c0 rounded out of a float interval: skip
+        return
+    cfg = _configured(api, api.params())
+    state = api.State(bhat, chat)
+    b = (r(bhat), r(chat))
+    assert api.lib.nhtrack_retune(cfg, state, prm, None) == OK
+    b_l, b_u = r(1.0) / r(prm.l_max), r(1.0) / r(prm.l_min)
+    c_l, c_u = r(1.0) / r(prm.r_max), r(1.0) / r(prm.r_min)
+    assert state.bhat == min(max(b[0], b_l), b_u) and state.chat == min(max(b[1], c_l), c_u)
+    assert _cfg_fields(cfg) == _cfg_fields(_configured(api, prm))
+    # The controller runs on: no estimate-interval error after the projection.
+    out = api.Out()
+    status = api.lib.nhtrack_step_validated(state, cfg, api.Meas(*POINT["meas"]),
+                                            api.Ref(*POINT["ref"]), api.Path(*POINT["path"]),
+                                            1e-3, out)
+    assert status in (OK, NONFINITE_OUTPUT) and not 6 <= status <= 9
+
+
+@pytest.mark.parametrize(("field", "value"), INVALID[:40], ids=[f"{f}={v!r}"
+                                                               for f, v in INVALID[:40]])
+def test_retune_is_all_or_nothing(api, field, value):
+    cfg = _configured(api, api.params())
+    before_cfg = _cfg_fields(cfg)
+    state = api.State(*POINT["state"])
+    before = bytes(state)
+    why = ctypes.c_char_p(b"unset")
+    assert api.lib.nhtrack_retune(cfg, state, api.params(**{field: value}),
+                                  ctypes.byref(why)) == INVALID_PARAMS
+    assert _cfg_fields(cfg) == before_cfg and bytes(state) == before
+    assert why.value is not None and field in why.value.decode()
+
+
+def test_unconfigured_handle_is_rejected(api):
+    cfg, state, out = api.Config(), api.State(*POINT["state"]), api.Out()
+    assert api.lib.nhtrack_step_validated(state, cfg, api.Meas(*POINT["meas"]),
+                                          api.Ref(*POINT["ref"]), api.Path(*POINT["path"]),
+                                          1e-3, out) == INVALID_PARAMS
+    assert (out.tau1, out.tau2) == (0, 0)
+    assert api.lib.nhtrack_reset(state, cfg) == INVALID_PARAMS

@@ -116,7 +116,8 @@ def python_rk4():
 
 
 def test_bundle_is_self_contained(bundle):
-    for name in ("nhtrack.h", "nhtrack.c", "nhtrack_layout.h", "main.c", "Makefile",
+    for name in ("nhtrack.h", "nhtrack.c", "nhtrack_layout.h", "nhtrack_params.h", "main.c",
+                 "Makefile", "arm/bench.c",
                  "README.md", "arm/startup.c", "arm/mps2.ld", "nhtrack_controller.c",
                  "nhtrack_controller_f32.c", "nhtrack_plant.c"):
         assert (bundle / name).is_file(), name
@@ -146,6 +147,39 @@ def test_layout_header_follows_manifest(bundle):
     header = (bundle / "nhtrack.h").read_text()
     for i, m in enumerate(margins):
         assert re.search(rf"NHTRACK_ERR_{c_ident(m['name'])} = {i + 1},", header), m["name"]
+
+
+def test_params_header_follows_manifest_and_spec(bundle):
+    """nhtrack_params.h: every p entry a field, in order; the paper preset is Python's."""
+    from runtime.export import PARAMS_SPEC, read_params_spec
+    from runtime.params import ControllerParams
+
+    text = (bundle / "nhtrack_params.h").read_text()
+    struct = re.search(r"typedef struct nhtrack_params \{(.*?)\} nhtrack_params;", text, re.S)
+    fields = re.findall(r"nhtrack_real (\w+);", struct.group(1))
+    assert fields == MANIFEST["params"]
+    listed = re.findall(r"^    X\((\w+), (\w+), (\w+)\)", text, re.M)
+    assert [(f, i) for f, i, _ in listed] == [(f, c_ident(f)) for f in MANIFEST["params"]]
+    spec = read_params_spec(PARAMS_SPEC.read_text())
+    paper = ControllerParams.paper().to_vector()
+    assert [spec[n]["paper"] for n in MANIFEST["params"]] == list(paper)
+
+
+def test_export_names_a_parameter_without_a_spec_line(tmp_path):
+    gen = tmp_path / "gen"
+    shutil.copytree(GENERATED, gen, ignore=shutil.ignore_patterns("__pycache__"))
+    man = json.loads((gen / "manifest.json").read_text())
+    man["params"] = [*man["params"], "tau_max9"]
+    for f in man["functions"].values():
+        for block in f["inputs"]:
+            if block["name"] == "p":
+                block["entries"] = man["params"]
+                block["size"] = len(man["params"])
+    (gen / "manifest.json").write_text(json.dumps(man))
+    proc = subprocess.run([sys.executable, "-m", "runtime.export", "--dest",
+                           str(tmp_path / "b"), "--generated", str(gen), "--no-measure"],
+                          cwd=REPO, capture_output=True, text=True)
+    assert proc.returncode == 1 and "tau_max9" in proc.stderr and "params.def" in proc.stderr
 
 
 def test_export_reads_files_only():
@@ -256,12 +290,8 @@ static int failures = 0;
     ++failures; } } while (0)
 
 static void paper(nhtrack_params *p) {
-    p->k2 = 1; p->k3 = 1; p->k4 = 1; p->kp11 = 1; p->kp12 = 0; p->kp22 = 1;
-    p->gamma1 = 1; p->gamma2 = 1; p->delta1 = (nhtrack_real)0.1; p->delta2 = (nhtrack_real)0.1;
-    p->b0 = (nhtrack_real)0.91; p->c0 = 2; p->l_min = (nhtrack_real)0.8;
-    p->l_max = (nhtrack_real)1.4; p->r_min = (nhtrack_real)0.2; p->r_max = (nhtrack_real)0.6;
-    p->R = 5; p->eps_v = (nhtrack_real)0.1; p->lambda_paper = 0;
-    p->m_max = 2; p->I_max = 2; p->Is_max = (nhtrack_real)0.1; p->g_slope_max = 0;
+    static const nhtrack_params paper_prm = NHTRACK_PARAMS_PAPER;
+    *p = paper_prm;
 }
 
 static int finite_out(const nhtrack_output *o) {
@@ -397,6 +427,82 @@ int main(void) {
     CHECK(nhtrack_margin_is_strict(NHTRACK_MARGIN_D_WITHIN_R) == 1);
     CHECK(nhtrack_margin_is_strict(NHTRACK_MARGIN_V1_REF_AT_LEAST_EPS_V) == 0);
     CHECK(nhtrack_margin_is_strict(NHTRACK_N_MARGINS) == -1);
+    CHECK(nhtrack_version() == NHTRACK_VERSION);
+    CHECK(strstr(nhtrack_build_config(), sizeof(nhtrack_real) == 4 ? "real=float" : "real=double")
+          != NULL);
+
+    /* Validated handle: the same outputs as the checked call, bit for bit. */
+    {
+        nhtrack_config cfg, cfg0, zero_cfg;
+        nhtrack_state s1, s2;
+        nhtrack_output o1, o2;
+        const nhtrack_real b_u_new = (nhtrack_real)1 / (nhtrack_real)1.2;
+        memset(&zero_cfg, 0, sizeof zero_cfg);
+        why = "unset";
+        CHECK(nhtrack_configure(&cfg, &p, &why) == NHTRACK_OK && why == NULL);
+        CHECK(nhtrack_init(&s1, &p) == NHTRACK_OK && nhtrack_reset(&s2, &cfg) == NHTRACK_OK);
+        CHECK(memcmp(&s1, &s2, sizeof s1) == 0);
+        for (i = 0; i < 200; ++i) {
+            m = m0; m.d = (nhtrack_real)(1.0 - 0.004 * i); m.v1 = (nhtrack_real)(0.01 * i);
+            memset(&o1, 0, sizeof o1); memset(&o2, 0, sizeof o2);
+            CHECK(nhtrack_step(&s1, &p, &m, &r0, &c0, Ts, &o1)
+                  == nhtrack_step_validated(&s2, &cfg, &m, &r0, &c0, Ts, &o2));
+            CHECK(memcmp(&o1, &o2, sizeof o1) == 0 && memcmp(&s1, &s2, sizeof s1) == 0);
+            CHECK(nhtrack_evaluate(&s1, &p, &m, &r0, &c0, &o1)
+                  == nhtrack_evaluate_validated(&s2, &cfg, &m, &r0, &c0, &o2));
+            CHECK(memcmp(&o1, &o2, sizeof o1) == 0);
+        }
+        /* A handle nhtrack_configure did not fill is rejected, with the safe output. */
+        s2 = s1;
+        CHECK(nhtrack_step_validated(&s2, &zero_cfg, &m0, &r0, &c0, Ts, &o2)
+              == NHTRACK_ERR_INVALID_PARAMS);
+        CHECK(o2.tau1 == 0 && memcmp(&s1, &s2, sizeof s1) == 0);
+        CHECK(nhtrack_reset(&s2, &zero_cfg) == NHTRACK_ERR_INVALID_PARAMS);
+        CHECK(nhtrack_step_validated(&s2, NULL, &m0, &r0, &c0, Ts, &o2) == NHTRACK_ERR_NULL_POINTER);
+        /* Invalid parameters leave a configured handle as it was. */
+        cfg0 = cfg;
+        bad = p; bad.gamma1 = 0;
+        CHECK(nhtrack_configure(&cfg, &bad, &why) == NHTRACK_ERR_INVALID_PARAMS
+              && why != NULL && strstr(why, "gamma1") != NULL);
+        CHECK(memcmp(&cfg, &cfg0, sizeof cfg) == 0);
+        CHECK(nhtrack_configure(NULL, &p, NULL) == NHTRACK_ERR_NULL_POINTER);
+
+        /* Re-tuning: l_min = 1.2 excludes bhat = 0.91 (b_u = 1/1.2 = 0.833). The
+         * checked call with the new bounds latches into a domain error; retune
+         * projects the estimate onto the new bound and the controller runs on. */
+        CHECK(nhtrack_init(&s1, &p) == NHTRACK_OK && s1.bhat == p.b0);
+        bad = p; bad.l_min = (nhtrack_real)1.2; bad.b0 = (nhtrack_real)0.8;
+        s2 = s1;
+        CHECK(nhtrack_step(&s2, &bad, &m0, &r0, &c0, Ts, &o1) == NHTRACK_ERR_BHAT_BELOW_B_U);
+        why = "unset";
+        CHECK(nhtrack_retune(&cfg, &s1, &bad, &why) == NHTRACK_OK && why == NULL);
+        CHECK(s1.bhat == b_u_new && s1.chat == p.c0); /* chat inside: unchanged */
+        CHECK(nhtrack_step_validated(&s1, &cfg, &m0, &r0, &c0, Ts, &o1) == NHTRACK_OK);
+        CHECK(s1.bhat <= b_u_new && s1.bhat >= (nhtrack_real)1 / bad.l_max);
+        for (i = 0; i < 100; ++i) {
+            CHECK(nhtrack_step_validated(&s1, &cfg, &m0, &r0, &c0, Ts, &o1) == NHTRACK_OK);
+        }
+        /* Back to the old bounds: the estimate is inside them, nothing moves. */
+        s2 = s1;
+        CHECK(nhtrack_retune(&cfg, &s1, &p, NULL) == NHTRACK_OK && memcmp(&s1, &s2, sizeof s1) == 0);
+        /* All or nothing: invalid parameters or a NaN estimate change neither. */
+        cfg0 = cfg; s2 = s1;
+        bad = p; bad.l_min = 2; /* > l_max */
+        CHECK(nhtrack_retune(&cfg, &s1, &bad, &why) == NHTRACK_ERR_INVALID_PARAMS && why != NULL);
+        CHECK(memcmp(&cfg, &cfg0, sizeof cfg) == 0 && memcmp(&s1, &s2, sizeof s1) == 0);
+        bad = p; bad.r_min = (nhtrack_real)0.3; bad.c0 = 3;
+        s1.chat = (nhtrack_real)NAN;
+        s2 = s1;
+        CHECK(nhtrack_retune(&cfg, &s1, &bad, &why) == NHTRACK_ERR_NONFINITE_INPUT);
+        CHECK(memcmp(&cfg, &cfg0, sizeof cfg) == 0 && memcmp(&s1, &s2, sizeof s1) == 0);
+        CHECK(nhtrack_retune(NULL, &s1, &p, NULL) == NHTRACK_ERR_NULL_POINTER);
+        CHECK(nhtrack_retune(&cfg, NULL, &p, NULL) == NHTRACK_ERR_NULL_POINTER);
+        /* chat above the new c_u = 1/0.3 is projected down. */
+        s1.chat = 5;
+        CHECK(nhtrack_retune(&cfg, &s1, &bad, NULL) == NHTRACK_OK);
+        CHECK(s1.chat == (nhtrack_real)1 / (nhtrack_real)0.3);
+        CHECK(nhtrack_step_validated(&s1, &cfg, &m0, &r0, &c0, Ts, &o1) == NHTRACK_OK);
+    }
 
     /* Property: never a non-finite output with NHTRACK_OK; errors leave the state
      * unchanged with zero torques. Inputs over and beyond the domain. */
@@ -439,6 +545,99 @@ def test_api_contract(host_build, tmp_path, prec):
                     str(host_build / prec / f"{ctrl}.o"), "-lm", "-o", str(exe)], check=True)
     proc = subprocess.run([str(exe)], capture_output=True, text=True)
     assert proc.returncode == 0 and "ALL PASS" in proc.stdout, proc.stdout
+
+
+# ---------------------------------------------------------------- misuse is a build error
+
+APP = r"""
+#include "nhtrack.h"
+int main(void) {
+    nhtrack_params p = NHTRACK_PARAMS_PAPER;
+    nhtrack_state st;
+    return nhtrack_init(&st, &p) != NHTRACK_OK;
+}
+"""
+
+
+def _cc(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", *args],
+                          capture_output=True, text=True)
+
+
+@needs_cc
+@pytest.mark.parametrize(("app", "lib"), [("f32", "f64"), ("f64", "f32")])
+def test_precision_mismatch_does_not_link(host_build, tmp_path, app, lib):
+    """An application compiled for one precision, linked with nhtrack.c of the other."""
+    bundle = host_build.parents[1]
+    src = tmp_path / "app.c"
+    src.write_text(APP)
+    defs = ["-DNHTRACK_SINGLE_PRECISION"] if app == "f32" else []
+    ctrl = "nhtrack_controller_f32.o" if lib == "f32" else "nhtrack_controller.o"
+    objs = [str(host_build / lib / "nhtrack.o"), str(host_build / lib / ctrl)]
+    bad = _cc(*defs, f"-I{bundle}", str(src), *objs, "-lm", "-o", str(tmp_path / "app"))
+    assert bad.returncode != 0
+    assert re.search(rf"undefined reference to .nhtrack_init_{app}", bad.stderr), bad.stderr
+    # The matching pair links and runs.
+    good_defs = ["-DNHTRACK_SINGLE_PRECISION"] if lib == "f32" else []
+    good = _cc(*good_defs, f"-I{bundle}", str(src), *objs, "-lm", "-o", str(tmp_path / "app"))
+    assert good.returncode == 0, good.stderr
+    assert subprocess.run([str(tmp_path / "app")]).returncode == 0
+
+
+@needs_cc
+@pytest.mark.parametrize("cc", ["cc", "clang"])
+@pytest.mark.parametrize("flag", ["-ffast-math", "-ffinite-math-only"])
+def test_fast_math_does_not_compile(bundle, tmp_path, cc, flag):
+    if shutil.which(cc) is None:
+        pytest.skip(f"{cc} not found")
+    for defs in ([], ["-DNHTRACK_SINGLE_PRECISION"]):
+        proc = subprocess.run([cc, "-std=c99", flag, *defs, f"-I{bundle}", "-c",
+                               str(bundle / "nhtrack.c"), "-o", str(tmp_path / "x.o")],
+                              capture_output=True, text=True)
+        assert proc.returncode != 0 and "-ffast-math" in proc.stderr, proc.stderr
+    proc = subprocess.run([cc, "-std=c99", f"-I{bundle}", "-c", str(bundle / "nhtrack.c"),
+                           "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+
+
+@needs_cc
+def test_build_config_and_no_status_strings(host_build, tmp_path):
+    bundle = host_build.parents[1]
+    src = tmp_path / "cfg.c"
+    src.write_text(r"""
+#include "nhtrack.h"
+#include <stdio.h>
+int main(void) {
+    nhtrack_params p = NHTRACK_PARAMS_PAPER;
+    const char *why = 0;
+    int status;
+    p.k2 = -1;
+    status = (int)nhtrack_validate(&p, &why);
+    printf("%ld\n%s\n%s\n%d\n[%s]\n", nhtrack_version(), nhtrack_build_config(),
+           nhtrack_status_string(NHTRACK_ERR_D_WITHIN_R), status, why ? why : "NULL");
+    return 0;
+}
+""")
+    out = {}
+    for opts in ([], ["-DNHTRACK_NO_STATUS_STRINGS", "-DNHTRACK_H_IDENTITY"]):
+        exe = tmp_path / f"cfg{len(opts)}"
+        proc = _cc(*opts, "-O1", f"-I{bundle}", str(src), str(bundle / "nhtrack.c"),
+                   str(bundle / "nhtrack_controller.c"), "-lm", "-o", str(exe))
+        assert proc.returncode == 0, proc.stderr
+        out[len(opts)] = subprocess.run([str(exe)], capture_output=True, text=True,
+                                        check=True).stdout.split("\n")[:5]
+    version, config, text, status, why = out[0]
+    header = (bundle / "nhtrack.h").read_text()
+    major, minor, patch = (re.search(rf"#define NHTRACK_VERSION_{k} (\d+)", header).group(1)
+                           for k in ("MAJOR", "MINOR", "PATCH"))
+    assert int(version) == int(major) * 10000 + int(minor) * 100 + int(patch)
+    assert config == (f"nhtrack {major}.{minor}.{patch} real=double h=tan status-strings=on "
+                      f"derive={MANIFEST['derive_source_sha256'][:16]} "
+                      f"casadi={MANIFEST['versions']['casadi']}")
+    assert (text, status, why) == ("|d| < R violated", "11", "[k2 must be > 0]")
+    # Compiled out: empty strings; the status (and why != NULL when invalid) unchanged.
+    assert "h=identity status-strings=off" in out[2][1]
+    assert out[2][2:] == ["", "11", "[]"]
 
 
 # ---------------------------------------------------------------- single precision

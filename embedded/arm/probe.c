@@ -21,10 +21,12 @@ int main(void)
     nhtrack_path_sample c;
     nhtrack_output out;
     const nhtrack_real x = source;
-    p.k2 = p.k3 = p.k4 = p.kp11 = p.kp22 = p.gamma1 = p.gamma2 = x;
+    /* Every field from the volatile source (no constant table in the figure). */
+#define NHTRACK_PROBE_SET(field, index, rule) p.field = x;
+    NHTRACK_PARAM_LIST(NHTRACK_PROBE_SET)
+#undef NHTRACK_PROBE_SET
     p.kp12 = p.lambda_paper = p.g_slope_max = 0;
     p.delta1 = p.delta2 = p.eps_v = p.Is_max = x / 10;
-    p.l_min = p.l_max = p.r_min = p.r_max = p.b0 = p.c0 = x;
     p.R = p.m_max = p.I_max = 2 * x;
     m.s = m.d = m.theta = m.beta = m.v1 = m.v2 = x / 10;
     r.v1 = x;

@@ -100,20 +100,21 @@ typedef struct fuzz_case {
     nhtrack_real Ts;
 } fuzz_case;
 
-#define FIELDS(X)                                                                          \
+/* The reals of a case; the parameters are every field of nhtrack_params.h. */
+#define FIELDS_IN(X)                                                                       \
     X(meas.s) X(meas.d) X(meas.theta) X(meas.beta) X(meas.v1) X(meas.v2)                   \
     X(ref.v1) X(ref.v1_dot)                                                                \
-    X(path.curv) X(path.curv_1) X(path.curv_2) X(path.curv_3)                              \
-    X(prm.k2) X(prm.k3) X(prm.k4) X(prm.kp11) X(prm.kp12) X(prm.kp22)                      \
-    X(prm.gamma1) X(prm.gamma2) X(prm.delta1) X(prm.delta2) X(prm.b0) X(prm.c0)            \
-    X(prm.l_min) X(prm.l_max) X(prm.r_min) X(prm.r_max) X(prm.R) X(prm.eps_v)              \
-    X(prm.lambda_paper) X(prm.m_max) X(prm.I_max) X(prm.Is_max) X(prm.g_slope_max)         \
-    X(state.bhat) X(state.chat) X(Ts)
+    X(path.curv) X(path.curv_1) X(path.curv_2) X(path.curv_3)
+#define FIELDS_STATE(X) X(state.bhat) X(state.chat) X(Ts)
 
 #define FIELD_OFFSET(m) offsetof(fuzz_case, m),
 #define FIELD_NAME(m) #m,
-static const size_t field_offset[] = {FIELDS(FIELD_OFFSET)};
-static const char *const field_name[] = {FIELDS(FIELD_NAME)};
+#define PRM_OFFSET(field, index, rule) offsetof(fuzz_case, prm.field),
+#define PRM_NAME(field, index, rule) "prm." #field,
+static const size_t field_offset[] = {FIELDS_IN(FIELD_OFFSET) NHTRACK_PARAM_LIST(PRM_OFFSET)
+                                      FIELDS_STATE(FIELD_OFFSET)};
+static const char *const field_name[] = {FIELDS_IN(FIELD_NAME) NHTRACK_PARAM_LIST(PRM_NAME)
+                                         FIELDS_STATE(FIELD_NAME)};
 #define N_FIELDS ((int)(sizeof field_offset / sizeof field_offset[0]))
 
 static nhtrack_real *field(fuzz_case *c, int f)
@@ -127,17 +128,10 @@ static nhtrack_real field_value(const fuzz_case *c, int f)
 }
 
 /* nhtrack_params field -> generated parameter index (as nhtrack.c packs them). */
-#define PARAM_FIELDS(X)                                                                    \
-    X(k2, K2) X(k3, K3) X(k4, K4) X(kp11, KP11) X(kp12, KP12) X(kp22, KP22)                \
-    X(gamma1, GAMMA1) X(gamma2, GAMMA2) X(delta1, DELTA1) X(delta2, DELTA2) X(b0, B0)      \
-    X(c0, C0) X(l_min, L_MIN) X(l_max, L_MAX) X(r_min, R_MIN) X(r_max, R_MAX) X(R, R)      \
-    X(eps_v, EPS_V) X(lambda_paper, LAMBDA_PAPER) X(m_max, M_MAX) X(I_max, I_MAX)         \
-    X(Is_max, IS_MAX) X(g_slope_max, G_SLOPE_MAX)
-
 static void pack_params(const nhtrack_params *prm, nhtrack_real p[NHTRACK_SIZE_P])
 {
-#define PACK(field, index) p[NHTRACK_P_##index] = prm->field;
-    PARAM_FIELDS(PACK)
+#define PACK(field, index, rule) p[NHTRACK_P_##index] = prm->field;
+    NHTRACK_PARAM_LIST(PACK)
 #undef PACK
 }
 
@@ -155,15 +149,8 @@ static int field_index(const char *name)
 
 static void paper_params(nhtrack_params *p)
 {
-    p->k2 = 1; p->k3 = 1; p->k4 = 1;
-    p->kp11 = 1; p->kp12 = 0; p->kp22 = 1;
-    p->gamma1 = 1; p->gamma2 = 1;
-    p->delta1 = R_(0.1); p->delta2 = R_(0.1);
-    p->b0 = R_(0.91); p->c0 = 2;
-    p->l_min = R_(0.8); p->l_max = R_(1.4);
-    p->r_min = R_(0.2); p->r_max = R_(0.6);
-    p->R = 5; p->eps_v = R_(0.1); p->lambda_paper = 0;
-    p->m_max = 2; p->I_max = 2; p->Is_max = R_(0.1); p->g_slope_max = 0;
+    static const nhtrack_params paper = NHTRACK_PARAMS_PAPER;
+    *p = paper;
 }
 
 static void baseline(fuzz_case *c, int which)
@@ -414,21 +401,31 @@ static int all_zero(const nhtrack_real *x, int n)
     return 1;
 }
 
+/* The per-field rules of params.def (the RULE column of NHTRACK_PARAM_LIST). */
+enum { FUZZ_RULE_POSITIVE, FUZZ_RULE_NONNEGATIVE, FUZZ_RULE_REAL, FUZZ_RULE_UNIT,
+       FUZZ_RULE_POSITIVE_OR_INF };
+static int rule_ok(int rule, nhtrack_real x)
+{
+    switch (rule) {
+    case FUZZ_RULE_POSITIVE: return isfinite(x) && x > 0;
+    case FUZZ_RULE_NONNEGATIVE: return isfinite(x) && x >= 0;
+    case FUZZ_RULE_UNIT: return isfinite(x) && x >= 0 && x <= 1;
+    case FUZZ_RULE_POSITIVE_OR_INF: return !isnan(x) && x > 0;
+    default: return isfinite(x);
+    }
+}
+
 /* The parameter rules as nhtrack.h and the bundle README state them. */
 static int params_valid(const nhtrack_params *p)
 {
-    nhtrack_real x[NHTRACK_SIZE_P];
-    pack_params(p, x);
-    return all_finite(x, NHTRACK_SIZE_P)
-        && p->k2 > 0 && p->k3 > 0 && p->k4 > 0 && p->gamma1 > 0 && p->gamma2 > 0
-        && p->delta1 > 0 && p->delta2 > 0 && p->R > 0 && p->eps_v > 0
-        && p->kp11 > 0 && p->kp11 * p->kp22 - p->kp12 * p->kp12 > 0
+#define RULE_OK(field, index, rule) && rule_ok(FUZZ_RULE_##rule, p->field)
+    return 1 NHTRACK_PARAM_LIST(RULE_OK)
+#undef RULE_OK
+        && p->kp11 * p->kp22 - p->kp12 * p->kp12 > 0
         && p->l_min > 0 && p->l_min <= p->l_max && p->r_min > 0 && p->r_min <= p->r_max
         && isfinite(R_(1.0) / p->l_min) && isfinite(R_(1.0) / p->r_min)
         && p->b0 >= R_(1.0) / p->l_max && p->b0 <= R_(1.0) / p->l_min
-        && p->c0 >= R_(1.0) / p->r_max && p->c0 <= R_(1.0) / p->r_min
-        && p->lambda_paper >= 0 && p->lambda_paper <= 1
-        && p->m_max >= 0 && p->I_max >= 0 && p->Is_max >= 0 && p->g_slope_max >= 0;
+        && p->c0 >= R_(1.0) / p->r_max && p->c0 <= R_(1.0) / p->r_min;
 }
 
 static int is_estimate_margin(int i)
