@@ -16,9 +16,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="output directory (default: generated)")
     ap.add_argument("--report", type=Path, default=None,
                     help="also write the derivation report (docs/derivation-report.md)")
+    ap.add_argument("--share-reciprocals", action="store_true",
+                    help="compute each repeated divisor's reciprocal once (faster on an MCU; "
+                    "rounds differently from the committed generated/, see derive/emit.py)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    man = generate(args.out)
+    man = generate(args.out, share_reciprocals=args.share_reciprocals)
     dt = time.perf_counter() - t0
     if args.report is not None:
         from derive.config import DeriveConfig

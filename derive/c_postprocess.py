@@ -17,6 +17,8 @@ their own flags, so :func:`postprocess_c` and :func:`postprocess_h` fix the text
   argument and the comparison returns ``y`` (the callers check every output for
   NaN either way);
 - the ``.c`` includes its header right after the type macros;
+- the marker ``r=copysign(r,b);`` of a shared reciprocal (derive/reciprocals.py) is
+  printed as the reciprocal itself (the same value);
 - the header gets an include guard.
 
 The rewrite is textual and deterministic, so ``generated/`` stays a golden file;
@@ -130,8 +132,26 @@ def _make_helpers_static(lines: list[str]) -> list[str]:
     return out + lines[pos:]
 
 
+# derive/reciprocals.py marks a shared reciprocal r = 1/b as copysign(r, b), the same
+# value (CasADi would fold a plain a * (1/b) back into a / b): print it as r.
+_RECIPROCAL_MARKER = re.compile(r"^( *)(\w+)=copysign\((\w+),(\w+)\);\n", re.M)
+
+
+def _unmark_reciprocals(text: str) -> str:
+    def plain(m: re.Match) -> str:
+        indent, dst, src = m.group(1), m.group(2), m.group(3)
+        return "" if dst == src else f"{indent}{dst}={src};\n"
+
+    text = _RECIPROCAL_MARKER.sub(plain, text)
+    code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    if re.search(r"\bcopysign\(", code):
+        raise ValueError("a copysign call that is not a shared-reciprocal marker")
+    return text
+
+
 def postprocess_c(text: str, header: str) -> str:
     """The CasADi ``.c`` text made strict-clean; ``header`` is its own header's file name."""
+    text = _unmark_reciprocals(text)
     if _INSERT_INCLUDE_BEFORE not in text:
         raise ValueError("CasADi C layout changed: no 'Add prefix to internal symbols' comment")
     text = text.replace(_INSERT_INCLUDE_BEFORE,

@@ -8,6 +8,7 @@ moved into place once complete, so a failed derivation leaves ``generated/`` as 
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -24,6 +25,7 @@ from derive.c_postprocess import postprocess_c, postprocess_h
 from derive.config import DeriveConfig, HFunction
 from derive.controller import DIAG_NAMES, DOMAIN_MARGINS, INPUTS, ControllerBuild, build_controller
 from derive.plant import plant_functions
+from derive.reciprocals import share_reciprocals as shared_reciprocals
 from derive.rollout import rollout_functions
 
 DERIVE_DIR = Path(__file__).resolve().parent
@@ -118,8 +120,16 @@ def plant_c_file() -> CFile:
     return CFile("nhtrack_plant", tuple(plant_functions()))
 
 
-def generate(out_dir: Path, cfg: DeriveConfig | None = None) -> dict:
+def generate(out_dir: Path, cfg: DeriveConfig | None = None, *,
+             share_reciprocals: bool = False) -> dict:
     """Derive every artifact and move it into ``out_dir`` atomically per file.
+
+    ``share_reciprocals``: compute each repeated divisor's reciprocal once
+    (derive/reciprocals.py; about a quarter of the law's cycles on a Cortex-M). Off for
+    the committed ``generated/``: the law then rounds differently (an ulp per
+    rewritten division), which moves the rounding-sensitive results of the
+    simulation and robustness tests (chattering transients, exits from the domain);
+    a bundle can be exported from a derivation with it on. Recorded in the manifest.
 
     Returns the manifest.
     """
@@ -129,6 +139,11 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None) -> dict:
     builds = {h: build_controller(DeriveConfig(h=h, bounds=cfg.bounds, name=cfg.name,
                                                R_default=cfg.R_default))
               for h in HFunction}
+    if share_reciprocals:
+        # Before anything (C, serialized functions, the rollout) is made from the law.
+        builds = {h: dataclasses.replace(b, controller=shared_reciprocals(b.controller),
+                                         domain=shared_reciprocals(b.domain))
+                  for h, b in builds.items()}
     c_files = [CFile(cfg.name, (*[b.controller for b in builds.values()],
                                 builds[HFunction.TAN].domain))]
     plant = plant_c_file()
@@ -151,6 +166,7 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None) -> dict:
             json.dumps({"_stamp": stamp, "functions": serialized}, indent=1, sort_keys=True)
             + "\n")
         man = manifest(builds, c_files, src_hash, cfg)
+        man["shared_reciprocals"] = share_reciprocals
         man["single_precision"] = {
             "c_file": f"{f32_stem}.c",
             "functions": {f.name(): f.name() + SUFFIX for f in c_files[0].functions},
