@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check bench robustness fuzz clean
+.PHONY: all derive test lint sim c-export c-check c-bench bench robustness fuzz clean
 
 all: test
 
@@ -30,11 +30,25 @@ lint: $(STAMP)
 sim: $(STAMP)
 	$(PY) -m runtime.sim paper --out out/paper
 
+# SHARE_RECIPROCALS=1: the bundle from a derivation with shared reciprocals
+# (python -m derive --share-reciprocals, in out/generated-reciprocals): about a
+# quarter fewer cycles per step on a Cortex-M; it rounds differently from the
+# committed generated/ that the Python runtime uses (derive/emit.py).
+RECIP_GEN := out/generated-reciprocals
 c-export: $(STAMP)
+ifeq ($(SHARE_RECIPROCALS),1)
+	$(PY) -m derive --out $(RECIP_GEN) --share-reciprocals
+	$(PY) -m runtime.export --dest $(DEST) --generated $(RECIP_GEN)
+else
 	$(PY) -m runtime.export --dest $(DEST)
+endif
 
 c-check: c-export
 	$(MAKE) -C $(DEST) check
+
+# Instructions per nhtrack_step on the emulated Cortex-M7 / M4F (also part of c-check).
+c-bench: c-export
+	$(MAKE) -C $(DEST) bench
 
 bench: $(STAMP)
 	$(PY) -m bench --out out/bench

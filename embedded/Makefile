@@ -119,10 +119,12 @@ m7_CPU   := -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard
 m7_DEFS  :=
 m7_CTRL  := nhtrack_controller
 m7_BOARD := mps2-an500
+m7_SUF   := _f64
 m4f_CPU  := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 m4f_DEFS := -DNHTRACK_SINGLE_PRECISION
 m4f_CTRL := nhtrack_controller_f32
 m4f_BOARD := mps2-an386
+m4f_SUF  := _f32
 ARM_CONFIGS := m7-O2 m7-Os m4f-O2 m4f-Os
 ARM_SECT := -ffunction-sections -fdata-sections -fstack-usage
 
@@ -162,15 +164,19 @@ $(B)/$(1)/replay.elf: $(addprefix $(B)/$(1)/,startup.o main_replay.o nhtrack.o $
 	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
 $(B)/$(1)/probe.elf: $(addprefix $(B)/$(1)/,startup.o probe.o nhtrack.o $($(2)_CTRL).o) arm/mps2.ld
 	$(ARM_CC) $($(2)_CPU) --specs=nosys.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+$(B)/$(1)/probe_nogc.elf: $(addprefix $(B)/$(1)/,startup.o probe.o nhtrack.o $($(2)_CTRL).o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=nosys.specs -T arm/mps2.ld $$(filter %.o,$$^) -lm -o $$@
 $(B)/$(1)/probe_empty.elf: $(addprefix $(B)/$(1)/,startup.o probe_empty.o) arm/mps2.ld
 	$(ARM_CC) $($(2)_CPU) --specs=nosys.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
 # One row of the figures table: flash, RAM, static stack, heap.
-$(B)/$(1)/figures.txt: $(B)/$(1)/probe.elf $(B)/$(1)/probe_empty.elf $(B)/$(1)/example.elf tools/sizes.awk tools/stack.awk
+$(B)/$(1)/figures.txt: $(B)/$(1)/probe.elf $(B)/$(1)/probe_empty.elf $(B)/$(1)/probe_nogc.elf $(B)/$(1)/example.elf tools/sizes.awk tools/stack.awk
 	{ $(ARM_SIZE) -A $(B)/$(1)/probe.elf | $(AWK) -v tag=with -f tools/sizes.awk; \
+	  $(ARM_SIZE) -A $(B)/$(1)/probe_nogc.elf | $(AWK) -v tag=nogc -f tools/sizes.awk; \
 	  $(ARM_SIZE) -A $(B)/$(1)/probe_empty.elf | $(AWK) -v tag=without -f tools/sizes.awk; \
 	  $(ARM_SIZE) -A $(B)/$(1)/nhtrack.o $(B)/$(1)/$($(2)_CTRL).o | $(AWK) -v tag=objects -f tools/sizes.awk; \
 	  $(ARM_NM) $(B)/$(1)/probe.elf | $(AWK) '$$$$NF ~ /^(_?malloc|free|calloc|realloc|_malloc_r|_free_r|_sbrk|_sbrk_r)$$$$/ { n++ } END { print "heap_symbols", n + 0 }'; \
-	  $(ARM_OBJDUMP) -d $(B)/$(1)/probe.elf | $(AWK) -v root=nhtrack_step -f tools/stack.awk $(B)/$(1)/nhtrack.su $(B)/$(1)/$($(2)_CTRL).su -; \
+	  $(ARM_OBJDUMP) -d $(B)/$(1)/probe.elf | $(AWK) -v root=nhtrack_step$($(2)_SUF) -f tools/stack.awk $(B)/$(1)/nhtrack.su $(B)/$(1)/$($(2)_CTRL).su -; \
+	  $(ARM_OBJDUMP) -d $(B)/$(1)/probe.elf | $(AWK) -v root=nhtrack_step_validated$($(2)_SUF) -v tag=stack_validated -f tools/stack.awk $(B)/$(1)/nhtrack.su $(B)/$(1)/$($(2)_CTRL).su -; \
 	} > $$@
 $(B)/$(1)/bench.o: arm/bench.c $(HDRS) $(B)/replay_table.h | $(B)/$(1)
 	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
@@ -233,14 +239,15 @@ $(B)/replay_table.h: $(B)/host/f64.txt
 FIG_ROWS := $(if $(HAVE_ARM),$(foreach c,$(ARM_CONFIGS),$(B)/$(c)/figures.txt))
 
 $(B)/figures.md: $(addprefix $(B)/host/,f64.txt f32.txt replay-f64.txt replay-f32.txt f64-ct.txt f32-ct.txt replay-ct-f64.txt replay-ct-f32.txt) $(FIG_ROWS) tools/compare.awk tools/figure_row.awk
-	{ echo "| target | build | opt | flash (text+rodata) | RAM (data+bss) | stack, worst case | heap |"; \
-	  echo "|---|---|---|---|---|---|---|"; \
+	{ echo "| target | build | opt | flash (text+rodata) | RAM (data+bss) | stack, worst case: nhtrack_step_validated | nhtrack_step | heap |"; \
+	  echo "|---|---|---|---|---|---|---|---|"; \
 	  if [ -n "$(HAVE_ARM)" ]; then for c in $(ARM_CONFIGS); do \
 	    $(AWK) -v cfg=$$c -f tools/figure_row.awk $(B)/$$c/figures.txt; \
-	  done; else echo "| ($(ARM_CC) not found: no ARM rows) | | | | | | |"; fi; \
+	  done; else echo "| ($(ARM_CC) not found: no ARM rows) | | | | | | | |"; fi; \
 	  echo; \
 	  if [ -n "$(HAVE_ARM)" ]; then for c in $(ARM_CONFIGS); do \
-	    printf -- "- stack chain %s: " $$c; grep '^chain' $(B)/$$c/figures.txt | cut -d' ' -f2-; done; echo; fi; \
+	    printf -- "- stack chain %s: " $$c; grep '^chain ' $(B)/$$c/figures.txt | cut -d' ' -f2-; done; echo; \
+	    for c in $(ARM_CONFIGS); do $(AWK) -v cfg=$$c '$$1 == "with" { w = $$2 } $$1 == "nogc" { n = $$2 } END { printf "- without --gc-sections, %s: %d B more flash (the h = d variant, CasADi'"'"'s metadata functions)\n", cfg, n - w }' $(B)/$$c/figures.txt; done; echo; fi; \
 	  echo "Float build vs double build (host), as errors relative to each group's scale:"; \
 	  echo; \
 	  $(AWK) -v label="law along the double zoh trajectory, Ts = $(DT) s, $(STEPS) periods (replay: tau; bhat_dot, chat_dot; state)" -f tools/compare.awk $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt; \

@@ -181,17 +181,11 @@ static void safe_output(nhtrack_output *out, const nhtrack_state *state, int kee
 #define RULE_OK_REAL(x) isfinite(x)
 #define RULE_OK_UNIT(x) ((x) >= 0 && (x) <= 1)
 #define RULE_OK_POSITIVE_OR_INF(x) ((x) > 0)
-#define RULE_TEXT_POSITIVE "> 0"
-#define RULE_TEXT_NONNEGATIVE ">= 0"
-#define RULE_TEXT_REAL "a finite number"
+#define RULE_TEXT_POSITIVE "finite and > 0"
+#define RULE_TEXT_NONNEGATIVE "finite and >= 0"
+#define RULE_TEXT_REAL "finite"
 #define RULE_TEXT_UNIT "in [0, 1]"
 #define RULE_TEXT_POSITIVE_OR_INF "> 0 or +inf"
-/* Only a rule that admits +inf calls a non-finite value "violated". */
-#define RULE_INF_OK_POSITIVE 0
-#define RULE_INF_OK_NONNEGATIVE 0
-#define RULE_INF_OK_REAL 0
-#define RULE_INF_OK_UNIT 0
-#define RULE_INF_OK_POSITIVE_OR_INF 1
 
 /* NULL if the parameters are valid, else the violated rule. */
 static const char *violated_rule(const nhtrack_params *prm)
@@ -200,9 +194,7 @@ static const char *violated_rule(const nhtrack_params *prm)
     /* One test per field, unrolled (no table walk: this runs in every nhtrack_step). */
 #define NHTRACK_CHECK_FIELD(field, index, rule)                                             \
     if (!RULE_OK_##rule(prm->field)) {                                                      \
-        return RULE_INF_OK_##rule || isfinite(prm->field)                                   \
-                   ? TEXT(#field " must be " RULE_TEXT_##rule)                              \
-                   : TEXT(#field " is not finite (must be " RULE_TEXT_##rule ")");          \
+        return TEXT(#field " must be " RULE_TEXT_##rule);                                   \
     }
     NHTRACK_PARAM_LIST(NHTRACK_CHECK_FIELD)
 #undef NHTRACK_CHECK_FIELD

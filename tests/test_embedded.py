@@ -634,7 +634,7 @@ int main(void) {
     assert config == (f"nhtrack {major}.{minor}.{patch} real=double h=tan status-strings=on "
                       f"derive={MANIFEST['derive_source_sha256'][:16]} "
                       f"casadi={MANIFEST['versions']['casadi']}")
-    assert (text, status, why) == ("|d| < R violated", "11", "[k2 must be > 0]")
+    assert (text, status, why) == ("|d| < R violated", "11", "[k2 must be finite and > 0]")
     # Compiled out: empty strings; the status (and why != NULL when invalid) unchanged.
     assert "h=identity status-strings=off" in out[2][1]
     assert out[2][2:] == ["", "11", "[]"]

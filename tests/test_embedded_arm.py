@@ -83,7 +83,7 @@ def test_figures_in_readme(checked):
     dest, _ = checked
     readme = (dest / "README.md").read_text()
     assert "Not measured at export" not in readme and "Not run yet" not in readme
-    rows = [s for s in readme.splitlines() if s.startswith("| Cortex-M")]
+    rows = [s for s in readme.splitlines() if s.startswith("| Cortex-M") and "(mps2-" in s]
     assert len(rows) == 4, readme
     for row in rows:
         assert "(library objects: 0 B)" in row, row      # no .data/.bss of our own
@@ -112,3 +112,29 @@ def test_float_objects_have_no_double_arithmetic(checked):
         "sin", "cos", "tan", "tanh", "sqrt", "fabs", "fmax", "fmin", "pow", "exp", "log"}}
     assert not double, sorted(double)
     assert {"sinf", "cosf", "tanf"} <= undefined
+
+
+def test_bench_table_in_readme(checked):
+    """`make check` ran `make bench`: instructions per step for the four builds."""
+    dest, _ = checked
+    readme = (dest / "README.md").read_text()
+    assert "Not measured at export: run `make bench`" not in readme
+    rows = [r for r in readme.splitlines() if r.startswith("| Cortex-M") and " / " in r]
+    assert len(rows) == 4, readme
+    for c in CONFIGS:
+        text = (dest / "build" / "bench" / f"{c}.txt").read_text()
+        # The calibration reads a 2001-instruction loop back to within one instruction.
+        check = float(re.search(r"^# check: loop of 2001 instructions measures ([0-9.]+)",
+                                text, re.M).group(1))
+        assert abs(check - 2001) <= 1, text
+        bench = {m[0]: [float(x) for x in m[1:]] for m in
+                 re.findall(r"^bench (\S+) \d+ (\S+) (\S+) (\S+)$", text, re.M)}
+        step, validated = bench["step_paper"], bench["step_validated_paper"]
+        law = bench["law_paper"]
+        assert 1000 < law[1] < validated[1] < step[1] < 10000, bench
+        # The handle saves the validation: about what nhtrack_validate costs alone.
+        saving = step[1] - validated[1]
+        assert 0.5 * bench["validate_paper"][1] < saving < 2 * bench["validate_paper"][1]
+        mix = (dest / "build" / "bench" / f"{c}-mix.txt").read_text()
+        total = int(re.search(r"^mix \S+ instructions (\d+) unknown 0$", mix, re.M).group(1))
+        assert abs(total - step[1]) < 0.05 * step[1], (total, step)

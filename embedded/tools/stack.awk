@@ -5,7 +5,8 @@
 # in its body: push/stmdb (4 B per core register), vpush/vstmdb (8 B per d
 # register, 4 B per s register) and sub sp, #N. Calls: bl/blx and branches to
 # another function's entry (tail calls, counted as calls: an over-estimate).
-# Worst case of f = frame(f) + max over callees. Prints "stack N [flags]" and the chain.
+# Worst case of f = frame(f) + max over callees. Prints "stack N [flags]" and the chain
+# ("TAG N [flags]", "TAG_chain ..." with -v tag=TAG).
 function nregs(list,    n, i, parts, r, a, b, total, w) {
     gsub(/[{}]/, "", list); n = split(list, parts, /, */); total = 0
     for (i = 1; i <= n; i++) {
@@ -55,8 +56,9 @@ cur == "" { next }
 END {
     if (!(root in asm)) { print "stack 0 root-not-found:" root; exit 1 }
     total = worst(root)
-    print "stack", total, flags
+    if (tag == "") tag = "stack"
+    print tag, total, flags
     chain = ""; f = root
     while (f != "") { chain = chain (chain == "" ? "" : " > ") f "(" frame(f) ((f in su) ? ",su" : ",asm") ")"; f = next_of[f] }
-    print "chain", chain
+    print (tag == "stack" ? "chain" : tag "_chain"), chain
 }
