@@ -1,7 +1,9 @@
 /*
  * Coverage-guided fuzz target of the nhtrack C API: nhtrack_validate, nhtrack_init,
  * nhtrack_step and nhtrack_evaluate, with the contract of nhtrack.h checked as an
- * oracle on every call (abort() on a violation, so libFuzzer reports it):
+ * oracle on every call (abort() on a violation, so libFuzzer reports it); every call
+ * is repeated through the validated handle (nhtrack_configure + the _validated
+ * calls: byte-identical results) and nhtrack_retune is checked on each case:
  *
  *   - the status is the one nhtrack.h documents for the input, computed here
  *     independently: pointers, parameter rules, Ts, finiteness, the first failing
@@ -601,6 +603,56 @@ static void check_validate_and_init(fuzz_case *c, int null_arg)
     }
 }
 
+/* The _validated call with a handle configured from the case's parameters: the same
+ * status, output and state as the checked call, byte for byte (an invalid parameter
+ * set leaves the handle unconfigured: NHTRACK_ERR_INVALID_PARAMS, as the checked call). */
+static void check_validated(const fuzz_case *c, int step, const nhtrack_state *before,
+                            nhtrack_status st_checked, const nhtrack_output *out_checked)
+{
+    const char *call = step ? "nhtrack_step_validated" : "nhtrack_evaluate_validated";
+    nhtrack_config cfg;
+    nhtrack_state s = *before;
+    nhtrack_output out;
+    nhtrack_status st;
+    memset(&cfg, 0, sizeof cfg);
+    (void)nhtrack_configure(&cfg, &c->prm, NULL);
+    memset(&out, 0x5a, sizeof out);
+    st = step ? nhtrack_step_validated(&s, &cfg, &c->meas, &c->ref, &c->path, c->Ts, &out)
+              : nhtrack_evaluate_validated(&s, &cfg, &c->meas, &c->ref, &c->path, &out);
+    REQUIRE(call, st == st_checked, st);
+    REQUIRE(call, memcmp(&out, out_checked, sizeof out) == 0, st);
+    REQUIRE(call, SAME(s, c->state), st);
+}
+
+/* nhtrack_retune from the paper's parameters to the case's: all or nothing, and a
+ * success projects the state onto the new intervals. */
+static void check_retune(const fuzz_case *c)
+{
+    static const nhtrack_params paper = NHTRACK_PARAMS_PAPER;
+    nhtrack_config cfg, cfg0;
+    nhtrack_state s = c->state;
+    const char *why = NULL;
+    const int valid = params_valid(&c->prm);
+    const int finite = isfinite(s.bhat) && isfinite(s.chat);
+    nhtrack_status st;
+    REQUIRE("nhtrack_configure", nhtrack_configure(&cfg, &paper, NULL) == NHTRACK_OK, 0);
+    cfg0 = cfg;
+    st = nhtrack_retune(&cfg, &s, &c->prm, &why);
+    REQUIRE("nhtrack_retune", st == (!valid ? NHTRACK_ERR_INVALID_PARAMS
+                                     : !finite ? NHTRACK_ERR_NONFINITE_INPUT : NHTRACK_OK), st);
+    REQUIRE("nhtrack_retune", (why == NULL) == valid, st);
+    if (st != NHTRACK_OK) {
+        REQUIRE("nhtrack_retune", SAME(s, c->state) && memcmp(&cfg, &cfg0, sizeof cfg) == 0, st);
+    } else {
+        const nhtrack_real b_l = R_(1.0) / c->prm.l_max, b_u = R_(1.0) / c->prm.l_min;
+        const nhtrack_real c_l = R_(1.0) / c->prm.r_max, c_u = R_(1.0) / c->prm.r_min;
+        const nhtrack_real b = c->state.bhat, h = c->state.chat;
+        const nhtrack_real b_want = b < b_l ? b_l : (b > b_u ? b_u : b);
+        const nhtrack_real c_want = h < c_l ? c_l : (h > c_u ? c_u : h);
+        REQUIRE("nhtrack_retune", SAME(s.bhat, b_want) && SAME(s.chat, c_want), st);
+    }
+}
+
 /* One nhtrack_step (step != 0) or nhtrack_evaluate call on the case, checked. */
 static nhtrack_status check_call(fuzz_case *c, int step, int null_arg)
 {
@@ -640,6 +692,9 @@ static nhtrack_status check_call(fuzz_case *c, int step, int null_arg)
     if (out != NULL) {
         check_output(call, st, &e, out, state != NULL ? &before : NULL, &c->prm);
     }
+    if (null_arg == NULL_NONE || null_arg == NULL_WHY) {
+        check_validated(c, step, &before, st, &out_buf);
+    }
     return st;
 }
 
@@ -670,6 +725,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     current = &c;
 
     check_validate_and_init(&c, null_arg);
+    check_retune(&c);
     (void)check_call(&c, 0, null_arg);
     for (k = 0; k < steps; ++k) {
         if (check_call(&c, 1, null_arg) != NHTRACK_OK) {
