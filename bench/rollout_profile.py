@@ -23,8 +23,9 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from runtime import ControllerParams, artifacts, build
-from runtime.plant import RobotParams
+from runtime import ControllerParams
+from runtime.control import artifacts, build
+from runtime.sim.plant import RobotParams
 
 _HARNESS = r"""
 #include <stdio.h>

@@ -60,19 +60,19 @@ F32_LOOP_FACTOR := 4
 #   periods Ts = DT (the paper's 20 s at 1 kHz), every EVERY-th printed;
 # - rk4, the continuous-time loop: CT_STEPS RK4 steps of CT_DT (the robust term is
 #   stiff: RK4 needs dt < ~48 us here; 20 us as in Scenario.paper()), for 2 s.
-# The ARM examples run the closed loops for ARM_STEPS (zoh) and ARM_CT_STEPS (rk4)
-# only: switching events of the law (projection cut, chattering robust term) turn
-# last-bit differences between newlib's and glibc's libm into jumps of up to 1e-8
-# (zoh from t ~ 0.06 s, rk4 in the transient's chatter from t ~ 0.3 s; README.md).
-# The replay compares the law along the whole 20 s zoh trajectory.
+# The ARM examples run the zoh loop over the whole 20 s (ARM_STEPS; smooth with the
+# sampled-data boundary layer, kappa_ts = 2) and the rk4 loop for ARM_CT_STEPS only:
+# the transient's chattering robust term turns last-bit differences between newlib's
+# and glibc's libm into jumps (from t ~ 0.3 s; README.md). The replay compares the
+# law along the whole 20 s zoh trajectory.
 STEPS ?= 20000
 EVERY ?= 1
 DT    ?= 1e-3
 CT_DT    ?= 2e-5
 CT_STEPS ?= 100000
 CT_EVERY ?= 50
-ARM_STEPS ?= 50
-ARM_EVERY ?= 1
+ARM_STEPS ?= 20000
+ARM_EVERY ?= 10
 ARM_CT_STEPS ?= 12000
 ARM_CT_EVERY ?= 50
 
@@ -149,7 +149,7 @@ $(B)/$(1)/main.o: main.c $(HDRS) | $(B)/$(1)
 $(B)/$(1)/main_ct.o: main.c $(HDRS) | $(B)/$(1)
 	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_EXAMPLE_MODE="rk4"' -DNHTRACK_EXAMPLE_STEPS=$(ARM_CT_STEPS) -DNHTRACK_EXAMPLE_EVERY=$(ARM_CT_EVERY) -DNHTRACK_EXAMPLE_DT=$(CT_DT) -c $$< -o $$@
 $(B)/$(1)/main_replay.o: main.c $(HDRS) $(B)/replay_table.h | $(B)/$(1)
-	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_EXAMPLE_MODE="replay"' '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_EXAMPLE_MODE="replay-zoh"' -DNHTRACK_EXAMPLE_DT=$(DT) '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
 $(B)/$(1)/startup.o: arm/startup.c | $(B)/$(1)
 	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) -$(3) $(ARM_SECT) -c $$< -o $$@
 $(B)/$(1)/probe.o: arm/probe.c $(HDRS) | $(B)/$(1)
@@ -227,7 +227,7 @@ $(B)/host/%-arm-ct.txt: $(B)/host/%/example
 	$< $(ARM_CT_STEPS) $(ARM_CT_EVERY) rk4 $(CT_DT) > $@ || [ $$? -eq 3 ]
 # The law along the double trajectories, on the host and (zoh, from the table) on ARM.
 $(B)/host/replay-%.txt: $(B)/host/%/example $(B)/host/f64.txt
-	$< 0 1 replay < $(B)/host/f64.txt > $@
+	$< 0 1 replay-zoh $(DT) < $(B)/host/f64.txt > $@
 $(B)/host/replay-ct-%.txt: $(B)/host/%/example $(B)/host/f64-ct.txt
 	$< 0 1 replay < $(B)/host/f64-ct.txt > $@
 $(B)/replay_table.h: $(B)/host/f64.txt
@@ -376,7 +376,7 @@ sanitize-fuzz-$(1)-$(2): $(B)/san/$(1)/$(2)/fuzz_standalone
 sanitize-example-$(1)-$(2): $(B)/san/$(1)/$(2)/example
 	@$$< $(STEPS) 1 zoh $(DT) > $(B)/san/$(1)/$(2)/zoh.txt || [ $$$$? -eq 3 ]
 	@$$< $(SAN_CT_STEPS) 50 rk4 $(CT_DT) > $(B)/san/$(1)/$(2)/rk4.txt || [ $$$$? -eq 3 ]
-	@$$< 0 1 replay < $(B)/san/$(1)/$(2)/zoh.txt > $(B)/san/$(1)/$(2)/replay.txt
+	@$$< 0 1 replay-zoh $(DT) < $(B)/san/$(1)/$(2)/zoh.txt > $(B)/san/$(1)/$(2)/replay.txt
 	@echo "sanitize $(1) $(2): example clean (zoh $(STEPS) steps, rk4 $(SAN_CT_STEPS) steps, replay)"
 endef
 $(foreach c,$(SAN_CCS),$(eval $(call GEN_OBJECTS,$(B)/san/$(c),$(c),$(SAN_FLAGS))) \

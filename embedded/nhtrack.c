@@ -79,7 +79,9 @@ NHTRACK_STATIC_ASSERT((0 NHTRACK_PARAM_LIST(NHTRACK_COUNT_FIELD)) == NHTRACK_SIZ
 NHTRACK_STATIC_ASSERT(sizeof(nhtrack_params) == NHTRACK_SIZE_P * sizeof(nhtrack_real),
                       params_struct_complete);
 /* The hand-written diagnostics struct names every generated entry exactly once. */
-NHTRACK_STATIC_ASSERT(NHTRACK_SIZE_DIAG == 19, diagnostics_struct_complete);
+NHTRACK_STATIC_ASSERT(NHTRACK_SIZE_DIAG == 27, diagnostics_struct_complete);
+NHTRACK_STATIC_ASSERT(sizeof(nhtrack_diagnostics) == NHTRACK_SIZE_DIAG * sizeof(nhtrack_real),
+                      diagnostics_struct_size);
 NHTRACK_STATIC_ASSERT(NHTRACK_N_MARGINS == 9, one_status_per_margin);
 /* Status codes of the domain conditions follow the generated margin order. */
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_D_WITHIN_R == 1 + NHTRACK_MARGIN_D_WITHIN_R, st0);
@@ -144,23 +146,38 @@ static void unpack_diag(const nhtrack_real g[NHTRACK_SIZE_DIAG], nhtrack_diagnos
     d->psi_dot_bound = g[NHTRACK_DIAG_PSI_DOT_BOUND];
     d->bhat_cut = g[NHTRACK_DIAG_BHAT_CUT];
     d->chat_cut = g[NHTRACK_DIAG_CHAT_CUT];
+    d->tau_raw1 = g[NHTRACK_DIAG_TAU_RAW1];
+    d->tau_raw2 = g[NHTRACK_DIAG_TAU_RAW2];
+    d->limited1 = g[NHTRACK_DIAG_LIMITED1];
+    d->limited2 = g[NHTRACK_DIAG_LIMITED2];
+    d->implausible = g[NHTRACK_DIAG_IMPLAUSIBLE];
+    d->delta2_eff1 = g[NHTRACK_DIAG_DELTA2_EFF1];
+    d->delta2_eff2 = g[NHTRACK_DIAG_DELTA2_EFF2];
+    d->damping_b = g[NHTRACK_DIAG_DAMPING_B];
 }
 
-/* Safe output: zero torques and rates, estimates held, diagnostics zero. */
+/* The limit and plausibility flags of the generated law as NHTRACK_FLAG_* bits: the
+ * limits themselves and the held update laws are the generated law's (one definition,
+ * shared with the Python runtime). */
+static unsigned law_flags(const nhtrack_real g[NHTRACK_SIZE_DIAG])
+{
+    return (g[NHTRACK_DIAG_LIMITED1] != 0 ? NHTRACK_FLAG_TAU1_LIMITED : 0u)
+         | (g[NHTRACK_DIAG_LIMITED2] != 0 ? NHTRACK_FLAG_TAU2_LIMITED : 0u)
+         | (g[NHTRACK_DIAG_IMPLAUSIBLE] != 0 ? NHTRACK_FLAG_IMPLAUSIBLE : 0u);
+}
+
+/* Safe output: zero torques and rates, estimates held, diagnostics zero, no flags. */
 static void safe_output(nhtrack_output *out, const nhtrack_state *state, int keep_margins)
 {
+    static const nhtrack_diagnostics d0; /* every field +0 */
     const nhtrack_real zero = NHTRACK_R(0.0);
-    nhtrack_diagnostics d0;
     int i;
-    d0.z2 = d0.z3 = d0.z4 = d0.alpha5 = d0.u1 = d0.u_tilde1 = d0.u_tilde2 = zero;
-    d0.chi = d0.V_known = d0.Pi = d0.zeta2 = d0.Lambda1 = d0.Lambda2 = zero;
-    d0.Delta1 = d0.Delta2 = d0.eta_dot_bound = d0.psi_dot_bound = zero;
-    d0.bhat_cut = d0.chat_cut = zero;
     out->tau1 = out->tau2 = zero;
     out->bhat_dot = out->chat_dot = zero;
     out->bhat_next = state != NULL ? state->bhat : zero;
     out->chat_next = state != NULL ? state->chat : zero;
     out->diag = d0;
+    out->flags = 0u;
     if (!keep_margins) {
         for (i = 0; i < NHTRACK_N_MARGINS; ++i) {
             out->margin[i] = zero;
@@ -220,6 +237,12 @@ static const char *violated_rule(const nhtrack_params *prm)
     }
     if (!(prm->c0 >= one / prm->r_max && prm->c0 <= one / prm->r_min)) {
         return TEXT("c0 must lie in [1/r_max, 1/r_min]");
+    }
+    if (!(prm->m_min <= prm->m_max)) {
+        return TEXT("mass bounds must satisfy m_min <= m_max");
+    }
+    if (prm->Is_max > 0 && !(prm->Is_min <= prm->Is_max)) {
+        return TEXT("steering inertia bounds must satisfy Is_min <= Is_max (when Is_max > 0)");
     }
     return NULL;
 }
@@ -433,6 +456,7 @@ static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_config *cf
     out->bhat_next = est_next[NHTRACK_EST_NEXT_BHAT_NEXT];
     out->chat_next = est_next[NHTRACK_EST_NEXT_CHAT_NEXT];
     unpack_diag(diag, &out->diag);
+    out->flags = law_flags(diag);
     return NHTRACK_OK;
 }
 

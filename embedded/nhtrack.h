@@ -126,7 +126,17 @@ typedef struct nhtrack_diagnostics {
     nhtrack_real eta_dot_bound;      /**< bound of |d eta / dt| over b in [b_l, b_u] */
     nhtrack_real psi_dot_bound;      /**< bound of |d Psi11 / dt| over b in [b_l, b_u] */
     nhtrack_real bhat_cut, chat_cut; /**< 1 when the projection switched the drive off */
+    nhtrack_real tau_raw1, tau_raw2; /**< torques (13) demanded before the limits [N m] */
+    nhtrack_real limited1, limited2; /**< 1 when |tau_raw_i| > tau_max_i (tau_i = +-tau_max_i) */
+    nhtrack_real implausible;        /**< 1 when a |tau_raw_i| > tau_plausible */
+    nhtrack_real delta2_eff1, delta2_eff2; /**< robust-term widths per channel (kappa_ts) */
+    nhtrack_real damping_b;          /**< the k_b damping term of the drive channel */
 } nhtrack_diagnostics;
+
+/* Bits of nhtrack_output.flags (NHTRACK_OK only; 0 on any error). */
+#define NHTRACK_FLAG_TAU1_LIMITED 1u  /**< tau1 was limited to +-tau_max1 */
+#define NHTRACK_FLAG_TAU2_LIMITED 2u  /**< tau2 was limited to +-tau_max2 */
+#define NHTRACK_FLAG_IMPLAUSIBLE 4u   /**< the law demanded |tau_i| > tau_plausible */
 
 /** Result of nhtrack_step() / nhtrack_evaluate(). */
 typedef struct nhtrack_output {
@@ -137,6 +147,10 @@ typedef struct nhtrack_output {
     /** Domain margins, indexed by NHTRACK_MARGIN_*: the condition holds when the
      *  margin is > 0 (strict conditions) or >= 0 (see nhtrack_margin_is_strict). */
     nhtrack_real margin[NHTRACK_N_MARGINS];
+    /** NHTRACK_FLAG_* bits: a torque was limited (while one is, the update laws are
+     *  held: bhat_dot = chat_dot = 0, the estimates stay), or the demanded torque was
+     *  beyond tau_plausible. The status stays NHTRACK_OK: the torques are valid. */
+    unsigned flags;
 } nhtrack_output;
 
 /** Status of every call. Domain codes are 1 + the NHTRACK_MARGIN_* index. */

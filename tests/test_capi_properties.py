@@ -100,7 +100,8 @@ class CApi:
                                           struct("Path", PATH))
         self.Params, self.State, self.Diag = (struct("Params", PARAMS), struct("State", STATE),
                                               struct("Diag", DIAG))
-        self.Out = struct("Out", OUT, [("diag", self.Diag), ("margin", real * len(MARGINS))])
+        self.Out = struct("Out", OUT, [("diag", self.Diag), ("margin", real * len(MARGINS)),
+                                       ("flags", ctypes.c_uint)])
         self.Config = type("Config", (ctypes.Structure,), {"_fields_": [
             ("p", real * len(PARAMS)), ("b_l", real), ("b_u", real), ("c_l", real),
             ("c_u", real), ("valid", ctypes.c_ulong)]})
@@ -162,7 +163,7 @@ def _layout_source() -> str:
     src = [LAYOUT_C]
     for cname, fields in (("measurement", MEAS), ("reference", REF), ("path_sample", PATH),
                           ("params", PARAMS), ("state", STATE), ("diagnostics", DIAG),
-                          ("output", (*OUT, "diag", "margin")),
+                          ("output", (*OUT, "diag", "margin", "flags")),
                           ("config", ("p", "b_l", "b_u", "c_l", "c_u", "valid"))):
         src.append(f"T({cname}, " + ", ".join(f"offsetof(nhtrack_{cname}, {f})"
                                                for f in fields) + ")")
@@ -279,7 +280,14 @@ def call(api: CApi, kind: str, prm, meas, ref, path, state, Ts: float = 0.0):
             assert (st_in.bhat, st_in.chat) == (out.bhat_next, out.chat_next)
         else:
             assert bytes(st_in) == before
+        d = out.diag
+        assert out.flags == (1 * (d.limited1 != 0) | 2 * (d.limited2 != 0)
+                             | 4 * (d.implausible != 0))
+        assert abs(out.tau1) <= prm.tau_max1 and abs(out.tau2) <= prm.tau_max2
+        if out.flags & 3:  # a limited channel holds the update laws
+            assert (out.bhat_dot, out.chat_dot) == (0, 0)
     else:
+        assert out.flags == 0
         assert bytes(st_in) == before, "state changed by a failed call"
         assert [getattr(out, f) for f in OUT[:4]] == [0, 0, 0, 0]
         assert all(x == 0 for x in _reals(out.diag))
@@ -438,7 +446,8 @@ RULE_BREAKERS = {
     "r_min": [0.0, 0.7, 5e-324], "r_max": [0.1, 0.0],
     "R": [0.0, -5.0], "eps_v": [0.0, -0.1],
     "lambda_paper": [-0.1, 1.5, -1e-30], "m_max": [-1.0], "I_max": [-1e-30],
-    "Is_max": [-0.1], "g_slope_max": [-9.81],
+    "Is_max": [-0.1, 0.01], "g_slope_max": [-9.81],
+    "m_min": [2.5], "Is_min": [0.2],  # > m_max, > Is_max
 }
 _NONFINITE = {f: [math.nan, -math.inf] + ([] if SPEC[f]["rule"] == ">0|inf" else [math.inf])
               for f in PARAMS}
@@ -488,7 +497,11 @@ EDGES = {
     "c0=1/r_min": lambda r: dict(c0=float(r(1.0) / r(0.2))),
     "lambda_paper=1": lambda r: dict(lambda_paper=1.0),
     "lambda_paper=0.5": lambda r: dict(lambda_paper=0.5),
-    "bounds=0": lambda r: dict(m_max=0.0, I_max=0.0, Is_max=0.0, g_slope_max=0.0),
+    "bounds=0": lambda r: dict(m_max=0.5, I_max=0.0, Is_max=0.0, g_slope_max=0.0),
+    "no limits": lambda r: dict(tau_max1=math.inf, tau_max2=math.inf, tau_plausible=math.inf),
+    "tight limits": lambda r: dict(tau_max1=1e-3, tau_max2=1e-3, tau_plausible=1e-3),
+    "paper's law": lambda r: dict(kappa_ts=0.0, k_b=0.0),
+    "corrected law": lambda r: dict(kappa_ts=2.0, k_b=1.0),
     "kp12 near singular": lambda r: dict(kp12=0.999),
     "tiny gain": lambda r: dict(k2=1e-30, gamma1=1e-30, delta2=1e-30),
     "wide bounds": lambda r: dict(l_min=1e-30, l_max=1e30, b0=1.0, r_min=1e-30, r_max=1e30,
@@ -526,7 +539,8 @@ def _valid_in_python(api: CApi, prm) -> bool:
             and 0 < p["l_min"] <= p["l_max"] and np.isfinite(one / p["l_min"])
             and 0 < p["r_min"] <= p["r_max"] and np.isfinite(one / p["r_min"])
             and one / p["l_max"] <= p["b0"] <= one / p["l_min"]
-            and one / p["r_max"] <= p["c0"] <= one / p["r_min"])
+            and one / p["r_max"] <= p["c0"] <= one / p["r_min"]
+            and p["m_min"] <= p["m_max"] and (not p["Is_max"] > 0 or p["Is_min"] <= p["Is_max"]))
 
 
 @settings(max_examples=300, deadline=None)
@@ -687,3 +701,70 @@ def test_unconfigured_handle_is_rejected(api):
                                           1e-3, out) == INVALID_PARAMS
     assert (out.tau1, out.tau2) == (0, 0)
     assert api.lib.nhtrack_reset(state, cfg) == INVALID_PARAMS
+
+
+# ------------------------------------------------------------------ torque limits, C and Python
+
+
+def _python_params(prm_fields: dict):
+    """runtime ControllerParams with the C parameter set's values."""
+    import dataclasses
+
+    from runtime.control import ControllerParams
+
+    f = dict(prm_fields)
+    kp = ((f.pop("kp11"), f.pop("kp12")), (None, f.pop("kp22")))
+    kp = ((kp[0][0], kp[0][1]), (kp[0][1], kp[1][1]))
+    f.pop("lambda_paper")
+    tau_max = (f.pop("tau_max1"), f.pop("tau_max2"))
+    base = ControllerParams.paper()
+    return dataclasses.replace(base, Kp=kp, tau_max=tau_max, **f)
+
+
+@settings(max_examples=150, deadline=None)
+@given(base=inside(), limits=st.tuples(st.floats(0.1, 50), st.floats(0.1, 50)),
+       plausible=st.floats(0.5, 100), Ts=st.sampled_from([0.0, 1e-3, 1e-2]))
+def test_torque_limit_same_semantics_in_c_and_python(api, base, limits, plausible, Ts):
+    """One generated law: the C API and the Python runtime limit, flag and hold alike.
+
+    The Python runtime compiles the same generated C; in double precision the two
+    agree bit for bit (torques, update-law rates, next estimates, the flags)."""
+    if api.prec != "f64":
+        return
+    fields = {**PAPER, "tau_max1": limits[0], "tau_max2": limits[1], "tau_plausible": plausible}
+    prm = api.params(**fields)
+    assert api.validate(prm)[0] == OK
+    ctrl = _controller_for(tuple(sorted(fields.items())))
+    meas, ref, path, est = base["meas"], base["ref"], base["path"], base["state"]
+    state, out = api.State(*est), api.Out()
+    status = api.lib.nhtrack_step(state, prm, api.Meas(*meas), api.Ref(*ref), api.Path(*path),
+                                  Ts, out)
+    try:
+        py = ctrl.step(q=meas[:4], v=meas[4:], est=est, ref=ref, path=path, Ts=Ts)
+    except Exception:  # noqa: BLE001 - any controller error: the C call failed too
+        event("controller error")
+        assert status != OK
+        return
+    assert status == OK
+    event(f"flags {out.flags}")
+    assert (out.tau1, out.tau2) == tuple(py.tau)
+    assert (out.bhat_dot, out.chat_dot) == tuple(py.est_dot)
+    assert (out.bhat_next, out.chat_next) == tuple(py.est_next)
+    d = py.diag
+    assert out.flags == (1 * (d["limited1"] != 0) | 2 * (d["limited2"] != 0)
+                         | 4 * (d["implausible"] != 0))
+    assert abs(out.tau1) <= limits[0] and abs(out.tau2) <= limits[1]
+    if out.flags & 3:
+        assert tuple(py.est_dot) == (0.0, 0.0)
+
+
+_CONTROLLERS: dict = {}
+
+
+def _controller_for(key: tuple):
+    from runtime import Controller
+
+    if key not in _CONTROLLERS:
+        _CONTROLLERS.clear()
+        _CONTROLLERS[key] = Controller(_python_params(dict(key)))
+    return _CONTROLLERS[key]

@@ -2,7 +2,7 @@
 
 The bundle is exported once per session (without the ARM figures) and built with
 its own Makefile. The closed loops of its example are compared with the Python
-simulation itself, ``runtime.simulate(Scenario.paper(frame=PATH, ...))``, whose
+simulation itself, ``runtime.sim.loop.simulate(Scenario.paper(frame=PATH, ...))``, whose
 path-frame schemes the example follows operation for operation: the sampled-data
 loop at Ts = dt = 1 ms over the paper's 20 s (every step), and the continuous-time
 loop at dt = 20 us over 2 s (every 1 ms). Both sides run the same generated C with
@@ -26,8 +26,8 @@ import numpy as np
 import pytest
 
 from runtime.export import c_ident, export
-from runtime.scenario import Frame, Mode, Scenario
-from runtime.simulate import simulate
+from runtime.sim.loop import simulate
+from runtime.sim.scenario import Frame, Mode, Scenario
 
 REPO = Path(__file__).resolve().parents[1]
 GENERATED = REPO / "generated"
@@ -93,7 +93,7 @@ def group_errors(ref: np.ndarray, test: np.ndarray) -> dict[str, float]:
 
 
 def simulated(mode: Mode, dt: float, t_final: float):
-    """runtime.simulate on the paper's scenario in the path frame (Ts = dt if sampled)."""
+    """runtime.sim.loop on the paper's scenario in the path frame (Ts = dt if sampled)."""
     integ = dict(mode=mode, Ts=dt if mode is Mode.SAMPLED else None)
     sc = Scenario.paper(frame=Frame.PATH, dt=dt, t_final=t_final).replace(integration=integ)
     res = simulate(sc)
@@ -152,7 +152,7 @@ def test_layout_header_follows_manifest(bundle):
 def test_params_header_follows_manifest_and_spec(bundle):
     """nhtrack_params.h: every p entry a field, in order; the paper preset is Python's."""
     from runtime.export import PARAMS_SPEC, read_params_spec
-    from runtime.params import ControllerParams
+    from runtime.control import ControllerParams
 
     text = (bundle / "nhtrack_params.h").read_text()
     struct = re.search(r"typedef struct nhtrack_params \{(.*?)\} nhtrack_params;", text, re.S)
@@ -228,7 +228,7 @@ def _compare_with_simulate(c_text: str, py_rows: np.ndarray, label: str) -> dict
     assert c_stop is None, f"the C example stopped at step {c_stop}"
     errs = group_errors(py_rows, c_rows)
     identical = int(np.all(c_rows == py_rows, axis=1).sum())
-    print(f"\n{label}: host double vs runtime.simulate over {len(c_rows)} rows: "
+    print(f"\n{label}: host double vs runtime.sim.loop over {len(c_rows)} rows: "
           f"max rel error {max(errs.values()):.3g} {errs}; {identical} rows bit-identical")
     assert max(errs.values()) <= TOL, errs
     return errs
@@ -261,8 +261,10 @@ def test_float_law_close_to_double_law(host_build):
     """The float law along the double zoh trajectory (open loop): README's float figure."""
     traj = run_example(host_build, "f64", str(ZOH_STEPS), "1", "zoh", repr(ZOH_DT))
     t64, _ = parse_output(traj)
-    r64, _ = parse_output(run_example(host_build, "f64", "0", "1", "replay", stdin=traj))
-    r32, _ = parse_output(run_example(host_build, "f32", "0", "1", "replay", stdin=traj))
+    r64, _ = parse_output(run_example(host_build, "f64", "0", "1", "replay-zoh", repr(ZOH_DT),
+                                      stdin=traj))
+    r32, _ = parse_output(run_example(host_build, "f32", "0", "1", "replay-zoh", repr(ZOH_DT),
+                                      stdin=traj))
     # The replay evaluates the law where the loop did: the same torques, bit for bit.
     assert np.array_equal(r64[:, :3], t64[:, :3])
     errs = group_errors(r64, r32)
@@ -430,6 +432,50 @@ int main(void) {
     CHECK(nhtrack_version() == NHTRACK_VERSION);
     CHECK(strstr(nhtrack_build_config(), sizeof(nhtrack_real) == 4 ? "real=float" : "real=double")
           != NULL);
+
+    /* Torque limits and plausibility (the generated law's; nhtrack.c maps the flags).
+     * At the paper's initial state and Ts = 1 ms the law demands tau1 ~ 2.2 N m,
+     * tau2 ~ 5.3 N m. */
+    {
+        nhtrack_params lim = p;
+        nhtrack_state s1, s0;
+        nhtrack_output o0, o1;
+        CHECK(nhtrack_init(&s0, &p) == NHTRACK_OK);
+        CHECK(nhtrack_step(&s0, &p, &m0, &r0, &c0, Ts, &o0) == NHTRACK_OK && o0.flags == 0);
+        CHECK(o0.tau1 == o0.diag.tau_raw1 && o0.tau2 == o0.diag.tau_raw2);
+        CHECK(o0.tau1 > 1 && o0.tau2 > 3 && (o0.bhat_dot != 0 || o0.chat_dot != 0));
+        lim.tau_max1 = 1; /* channel 1 limited, channel 2 free */
+        CHECK(nhtrack_validate(&lim, NULL) == NHTRACK_OK);
+        CHECK(nhtrack_init(&s1, &lim) == NHTRACK_OK);
+        CHECK(nhtrack_step(&s1, &lim, &m0, &r0, &c0, Ts, &o1) == NHTRACK_OK);
+        CHECK(o1.flags == NHTRACK_FLAG_TAU1_LIMITED);
+        CHECK(o1.tau1 == 1 && o1.diag.tau_raw1 == o0.tau1 && o1.diag.limited1 == 1);
+        CHECK(o1.tau2 == o0.tau2);
+        /* While limited the update laws are held: the estimates stay. */
+        CHECK(o1.bhat_dot == 0 && o1.chat_dot == 0 && s1.bhat == lim.b0 && s1.chat == lim.c0);
+        lim.tau_max2 = 3;
+        CHECK(nhtrack_step(&s1, &lim, &m0, &r0, &c0, Ts, &o1) == NHTRACK_OK);
+        CHECK(o1.flags == (NHTRACK_FLAG_TAU1_LIMITED | NHTRACK_FLAG_TAU2_LIMITED));
+        CHECK(o1.tau2 == 3);
+        /* Plausibility: a demand beyond tau_plausible is flagged, not an error. */
+        lim = p; lim.tau_plausible = 4; /* tau2 ~ 5.3 is beyond it, tau1 is not */
+        CHECK(nhtrack_step(&s1, &lim, &m0, &r0, &c0, Ts, &o1) == NHTRACK_OK);
+        CHECK(o1.flags == NHTRACK_FLAG_IMPLAUSIBLE && o1.tau1 == o0.tau1);
+        /* Invalid limits. */
+        lim = p; lim.tau_max1 = 0;
+        CHECK(nhtrack_validate(&lim, &why) == NHTRACK_ERR_INVALID_PARAMS && strstr(why, "tau_max1"));
+        lim = p; lim.tau_max2 = (nhtrack_real)NAN;
+        CHECK(nhtrack_validate(&lim, &why) == NHTRACK_ERR_INVALID_PARAMS && strstr(why, "tau_max2"));
+        lim = p; lim.tau_plausible = -(nhtrack_real)INFINITY;
+        CHECK(nhtrack_validate(&lim, NULL) == NHTRACK_ERR_INVALID_PARAMS);
+        lim = p; lim.m_min = 3; /* > m_max */
+        CHECK(nhtrack_validate(&lim, &why) == NHTRACK_ERR_INVALID_PARAMS && strstr(why, "m_min"));
+        /* A domain error clears the flags with the rest of the output. */
+        lim = p; lim.tau_max1 = 1;
+        m = m0; m.beta = -2;
+        CHECK(nhtrack_step(&s1, &lim, &m, &r0, &c0, Ts, &o1) == NHTRACK_ERR_BETA_WITHIN_HALF_PI);
+        CHECK(o1.flags == 0 && o1.tau1 == 0);
+    }
 
     /* Validated handle: the same outputs as the checked call, bit for bit. */
     {

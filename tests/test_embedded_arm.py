@@ -2,17 +2,16 @@
 
 Cross-compiles for Cortex-M7 (double FPU, QEMU mps2-an500) and Cortex-M4F (single
 FPU, mps2-an386) at -O2 and -Os, runs the examples under QEMU with semihosting and
-compares with the host builds (which test_embedded.py holds to runtime.simulate):
+compares with the host builds (which test_embedded.py holds to runtime.sim.loop):
 the double build to 1e-9, the float build to the deviation of the host float build
 from the host double build (the law), or 4 times it (closed loops: two float libms
-differ in the last bit too). Three runs per build: the sampled-data loop for 50
-periods of 1 ms (ARM_STEPS), the continuous-time loop for 0.24 s at 20 us
-(ARM_CT_STEPS), and the replay of the law at every state of the host's 20 s
-sampled-data trajectory. The closed loops are short because the law's switching
-events (projection cut, chattering robust term) turn last-bit differences between
-newlib's and glibc's libm into jumps of up to 1e-8: at 1 ms from t ~ 0.06 s, at
-20 us in the transient's chatter from t ~ 0.3 s (see the bundle README); the
-replay, which does not amplify, covers the whole run.
+differ in the last bit too). Three runs per build: the sampled-data loop over the
+paper's 20 s at 1 ms (ARM_STEPS, every 10th period printed; smooth with the
+sampled-data boundary layer kappa_ts = 2), the continuous-time loop for 0.24 s at
+20 us (ARM_CT_STEPS: short because the transient's chattering robust term turns
+last-bit differences between newlib's and glibc's libm into jumps from t ~ 0.3 s,
+see the bundle README), and the replay of the law at every state of the host's 20 s
+sampled-data trajectory. Then `make bench`: instructions per step.
 """
 
 from __future__ import annotations

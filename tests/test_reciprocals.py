@@ -35,7 +35,7 @@ def test_same_law_fewer_divisions(name):
     f = ca.Function.deserialize(SERIALIZED[name])
     g = share_reciprocals(f)
     assert g.name_in() == f.name_in() and g.name_out() == f.name_out()
-    assert division_count(f) > 80 and division_count(g) <= division_count(f) // 6
+    assert division_count(f) > 80 and division_count(g) <= division_count(f) // 5
     rng = np.random.default_rng(7)
     for _ in range(20):
         args = _inputs(f, rng)

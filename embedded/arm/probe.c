@@ -31,6 +31,7 @@ int main(void)
     p.kp12 = p.lambda_paper = p.g_slope_max = 0;
     p.delta1 = p.delta2 = p.eps_v = p.Is_max = x / 10;
     p.R = p.m_max = p.I_max = 2 * x;
+    p.Is_min = x / 20;
     m.s = m.d = m.theta = m.beta = m.v1 = m.v2 = x / 10;
     r.v1 = x;
     r.v1_dot = 0;

@@ -427,7 +427,8 @@ static int params_valid(const nhtrack_params *p)
         && p->l_min > 0 && p->l_min <= p->l_max && p->r_min > 0 && p->r_min <= p->r_max
         && isfinite(R_(1.0) / p->l_min) && isfinite(R_(1.0) / p->r_min)
         && p->b0 >= R_(1.0) / p->l_max && p->b0 <= R_(1.0) / p->l_min
-        && p->c0 >= R_(1.0) / p->r_max && p->c0 <= R_(1.0) / p->r_min;
+        && p->c0 >= R_(1.0) / p->r_max && p->c0 <= R_(1.0) / p->r_min
+        && p->m_min <= p->m_max && (!(p->Is_max > 0) || p->Is_min <= p->Is_max);
 }
 
 static int is_estimate_margin(int i)
@@ -522,6 +523,11 @@ static void diag_array(const nhtrack_diagnostics *d, nhtrack_real g[NHTRACK_SIZE
     g[NHTRACK_DIAG_ETA_DOT_BOUND] = d->eta_dot_bound;
     g[NHTRACK_DIAG_PSI_DOT_BOUND] = d->psi_dot_bound;
     g[NHTRACK_DIAG_BHAT_CUT] = d->bhat_cut; g[NHTRACK_DIAG_CHAT_CUT] = d->chat_cut;
+    g[NHTRACK_DIAG_TAU_RAW1] = d->tau_raw1; g[NHTRACK_DIAG_TAU_RAW2] = d->tau_raw2;
+    g[NHTRACK_DIAG_LIMITED1] = d->limited1; g[NHTRACK_DIAG_LIMITED2] = d->limited2;
+    g[NHTRACK_DIAG_IMPLAUSIBLE] = d->implausible;
+    g[NHTRACK_DIAG_DELTA2_EFF1] = d->delta2_eff1; g[NHTRACK_DIAG_DELTA2_EFF2] = d->delta2_eff2;
+    g[NHTRACK_DIAG_DAMPING_B] = d->damping_b;
 }
 
 #define SAME(a, b) (memcmp(&(a), &(b), sizeof(a)) == 0)
@@ -554,8 +560,25 @@ static void check_output(const char *call, nhtrack_status st, const expected *e,
                           && SAME(out->chat_next, e->est_next[NHTRACK_EST_NEXT_CHAT_NEXT]), st);
         REQUIRE(call, memcmp(g, e->diag, sizeof g) == 0, st);
         REQUIRE(call, memcmp(out->margin, e->margin, sizeof e->margin) == 0, st);
+        /* The flags are the generated law's limit and plausibility outputs; a limited
+         * channel is at its limit, and while one is the update laws are held. */
+        REQUIRE(call, ((out->flags & NHTRACK_FLAG_TAU1_LIMITED) != 0) == (e->diag[NHTRACK_DIAG_LIMITED1] != 0)
+                          && ((out->flags & NHTRACK_FLAG_TAU2_LIMITED) != 0) == (e->diag[NHTRACK_DIAG_LIMITED2] != 0)
+                          && ((out->flags & NHTRACK_FLAG_IMPLAUSIBLE) != 0) == (e->diag[NHTRACK_DIAG_IMPLAUSIBLE] != 0)
+                          && (out->flags & ~7u) == 0, st);
+        REQUIRE(call, r_fabs(out->tau1) <= prm->tau_max1 && r_fabs(out->tau2) <= prm->tau_max2, st);
+        if (out->flags & NHTRACK_FLAG_TAU1_LIMITED) {
+            REQUIRE(call, r_fabs(out->tau1) == prm->tau_max1, st);
+        }
+        if (out->flags & NHTRACK_FLAG_TAU2_LIMITED) {
+            REQUIRE(call, r_fabs(out->tau2) == prm->tau_max2, st);
+        }
+        if (out->flags & (NHTRACK_FLAG_TAU1_LIMITED | NHTRACK_FLAG_TAU2_LIMITED)) {
+            REQUIRE(call, out->bhat_dot == 0 && out->chat_dot == 0, st);
+        }
         return;
     }
+    REQUIRE(call, out->flags == 0u, st);
     REQUIRE(call, out->tau1 == 0 && out->tau2 == 0, st);
     REQUIRE(call, out->bhat_dot == 0 && out->chat_dot == 0, st);
     REQUIRE(call, all_zero(g, NHTRACK_SIZE_DIAG), st);
