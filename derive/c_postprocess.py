@@ -46,7 +46,8 @@ _DEF = re.compile(r"^(?P<head>[A-Za-z_][\w \*]*?[ \*])(?P<name>[A-Za-z_]\w*)"
                   r"\((?P<params>[^()]*)\)\s*\{(?P<rest>.*)$")
 _IDENT = re.compile(r"[A-Za-z_]\w*")
 # A declaration at the top of a body: "  casadi_real a0, *w1=w+3;" (no call, no brace).
-_DECL = re.compile(r"^\s+(?:const\s+)?(?:casadi_real|casadi_int|casadi_real_f32|int)\b[^(){}]*;\s*$")
+_DECL = re.compile(
+    r"^\s+(?:const\s+)?(?:casadi_real|casadi_int|casadi_real_f32|int)\b[^(){}]*;\s*$")
 _INSERT_INCLUDE_BEFORE = "/* Add prefix to internal symbols */\n"
 
 

@@ -151,8 +151,8 @@ def test_layout_header_follows_manifest(bundle):
 
 def test_params_header_follows_manifest_and_spec(bundle):
     """nhtrack_params.h: every p entry a field, in order; the paper preset is Python's."""
-    from runtime.export import PARAMS_SPEC, read_params_spec
     from runtime.control import ControllerParams
+    from runtime.export import PARAMS_SPEC, read_params_spec
 
     text = (bundle / "nhtrack_params.h").read_text()
     struct = re.search(r"typedef struct nhtrack_params \{(.*?)\} nhtrack_params;", text, re.S)
@@ -463,9 +463,11 @@ int main(void) {
         CHECK(o1.flags == NHTRACK_FLAG_IMPLAUSIBLE && o1.tau1 == o0.tau1);
         /* Invalid limits. */
         lim = p; lim.tau_max1 = 0;
-        CHECK(nhtrack_validate(&lim, &why) == NHTRACK_ERR_INVALID_PARAMS && strstr(why, "tau_max1"));
+        CHECK(nhtrack_validate(&lim, &why) == NHTRACK_ERR_INVALID_PARAMS
+              && strstr(why, "tau_max1"));
         lim = p; lim.tau_max2 = (nhtrack_real)NAN;
-        CHECK(nhtrack_validate(&lim, &why) == NHTRACK_ERR_INVALID_PARAMS && strstr(why, "tau_max2"));
+        CHECK(nhtrack_validate(&lim, &why) == NHTRACK_ERR_INVALID_PARAMS
+              && strstr(why, "tau_max2"));
         lim = p; lim.tau_plausible = -(nhtrack_real)INFINITY;
         CHECK(nhtrack_validate(&lim, NULL) == NHTRACK_ERR_INVALID_PARAMS);
         lim = p; lim.m_min = 3; /* > m_max */
@@ -504,7 +506,8 @@ int main(void) {
               == NHTRACK_ERR_INVALID_PARAMS);
         CHECK(o2.tau1 == 0 && memcmp(&s1, &s2, sizeof s1) == 0);
         CHECK(nhtrack_reset(&s2, &zero_cfg) == NHTRACK_ERR_INVALID_PARAMS);
-        CHECK(nhtrack_step_validated(&s2, NULL, &m0, &r0, &c0, Ts, &o2) == NHTRACK_ERR_NULL_POINTER);
+        CHECK(nhtrack_step_validated(&s2, NULL, &m0, &r0, &c0, Ts, &o2)
+              == NHTRACK_ERR_NULL_POINTER);
         /* Invalid parameters leave a configured handle as it was. */
         cfg0 = cfg;
         bad = p; bad.gamma1 = 0;
@@ -530,7 +533,8 @@ int main(void) {
         }
         /* Back to the old bounds: the estimate is inside them, nothing moves. */
         s2 = s1;
-        CHECK(nhtrack_retune(&cfg, &s1, &p, NULL) == NHTRACK_OK && memcmp(&s1, &s2, sizeof s1) == 0);
+        CHECK(nhtrack_retune(&cfg, &s1, &p, NULL) == NHTRACK_OK
+              && memcmp(&s1, &s2, sizeof s1) == 0);
         /* All or nothing: invalid parameters or a NaN estimate change neither. */
         cfg0 = cfg; s2 = s1;
         bad = p; bad.l_min = 2; /* > l_max */
