@@ -7,6 +7,10 @@
 #                  deviation on the host; writes build/figures.md into README.md
 #   make check     warnings (gcc, clang), figures, QEMU runs vs host; fails on a
 #                  tolerance violation; writes build/check.md into README.md
+#   make bench     instructions per nhtrack_step on both targets under QEMU -icount
+#                  (min/mean/max, paper trajectory and random in-domain states), the
+#                  traced instruction mix and a cycle estimate; writes build/bench.md
+#                  into README.md (also run by make check)
 #   make run-m7 / run-m4f   run one ARM example under QEMU
 #   make fuzz      libFuzzer + ASan + UBSan on the API (fuzz/fuzz_nhtrack.c): the
 #                  double, float and h = identity builds, FUZZ_SECONDS each (-j3 runs
@@ -31,15 +35,16 @@ B        := build
 STD      := -std=c99 -pedantic -Wall -Wextra -Werror -ffp-contract=off -I.
 # Extra warnings on the hand-written API and example.
 API_WARN := -Wconversion -Wshadow -Wstrict-prototypes -Wmissing-prototypes
-# CasADi's standard signature passes iw, w and mem, unused by these functions.
-GEN_WARN := -Wno-unused-parameter
+# The generated files take the strict flags too (derive/c_postprocess.py marks
+# CasADi's unused parameters, makes its helpers static and includes each header).
+GEN_WARN := -Wmissing-prototypes -Wstrict-prototypes
 # The float build must not contain double arithmetic (the API code also gets
 # -Wconversion, which includes -Wfloat-conversion; on the generated code clang would
 # flag CasADi's float-valued logic `a||b` under it, so only -Wdouble-promotion there).
 F32_WARN := -Wdouble-promotion
 HOST_OPT ?= -O2
 
-HDRS := nhtrack.h nhtrack_layout.h nhtrack_controller.h nhtrack_controller_f32.h nhtrack_plant.h
+HDRS := nhtrack.h nhtrack_layout.h nhtrack_params.h nhtrack_controller.h nhtrack_controller_f32.h nhtrack_plant.h
 
 # Tolerance of `make check` for the double build on target (relative to the largest
 # magnitude of each column group; see README.md). The float build on target is held
@@ -55,28 +60,28 @@ F32_LOOP_FACTOR := 4
 #   periods Ts = DT (the paper's 20 s at 1 kHz), every EVERY-th printed;
 # - rk4, the continuous-time loop: CT_STEPS RK4 steps of CT_DT (the robust term is
 #   stiff: RK4 needs dt < ~48 us here; 20 us as in Scenario.paper()), for 2 s.
-# The ARM examples run the closed loops for ARM_STEPS (zoh) and ARM_CT_STEPS (rk4)
-# only: switching events of the law (projection cut, chattering robust term) turn
-# last-bit differences between newlib's and glibc's libm into jumps of up to 1e-8
-# (zoh from t ~ 0.06 s, rk4 in the transient's chatter from t ~ 0.3 s; README.md).
-# The replay compares the law along the whole 20 s zoh trajectory.
+# The ARM examples run the zoh loop over the whole 20 s (ARM_STEPS; smooth with the
+# sampled-data boundary layer, kappa_ts = 2) and the rk4 loop for ARM_CT_STEPS only:
+# the transient's chattering robust term turns last-bit differences between newlib's
+# and glibc's libm into jumps (from t ~ 0.3 s; README.md). The replay compares the
+# law along the whole 20 s zoh trajectory.
 STEPS ?= 20000
 EVERY ?= 1
 DT    ?= 1e-3
 CT_DT    ?= 2e-5
 CT_STEPS ?= 100000
 CT_EVERY ?= 50
-ARM_STEPS ?= 50
-ARM_EVERY ?= 1
+ARM_STEPS ?= 20000
+ARM_EVERY ?= 10
 ARM_CT_STEPS ?= 12000
 ARM_CT_EVERY ?= 50
 
-.PHONY: all host arm arm-replay figures check warnings run-m7 run-m4f clean \
+.PHONY: all host arm arm-replay figures bench check warnings run-m7 run-m4f clean \
         fuzz sanitize fuzz-coverage $(foreach b,f64 f32 lin,fuzz-$(b))
 all: host
 
 # ---------------------------------------------------------------- host
-$(B)/host/f64 $(B)/host/f32 $(B)/warn $(B)/qemu:
+$(B)/host/f64 $(B)/host/f32 $(B)/warn $(B)/qemu $(B)/bench:
 	mkdir -p $@
 
 # Generated files (nhtrack_*.c) get GEN_WARN, hand-written ones API_WARN; the float
@@ -114,13 +119,19 @@ m7_CPU   := -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard
 m7_DEFS  :=
 m7_CTRL  := nhtrack_controller
 m7_BOARD := mps2-an500
+m7_SUF   := _f64
 m4f_CPU  := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 m4f_DEFS := -DNHTRACK_SINGLE_PRECISION
 m4f_CTRL := nhtrack_controller_f32
 m4f_BOARD := mps2-an386
+m4f_SUF  := _f32
 ARM_CONFIGS := m7-O2 m7-Os m4f-O2 m4f-Os
 ARM_SECT := -ffunction-sections -fdata-sections -fstack-usage
 
+comma := ,
+# -icount shift=7: the virtual clock advances 2^7 ns per executed instruction, so
+# SysTick counts instructions (arm/bench.c calibrates the ratio).
+QEMU_ICOUNT = timeout 600 $(QEMU) -M $(1) -icount shift=7 -nographic -monitor none -serial none -semihosting-config enable=on,target=native $(2) -kernel $(3)
 QEMU_RUN = timeout 600 $(QEMU) -M $(1) -nographic -monitor none -serial none -semihosting-config enable=on,target=native -kernel $(2)
 
 # $(1) = config (m7-O2), $(2) = target (m7), $(3) = optimisation (O2)
@@ -138,7 +149,7 @@ $(B)/$(1)/main.o: main.c $(HDRS) | $(B)/$(1)
 $(B)/$(1)/main_ct.o: main.c $(HDRS) | $(B)/$(1)
 	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_EXAMPLE_MODE="rk4"' -DNHTRACK_EXAMPLE_STEPS=$(ARM_CT_STEPS) -DNHTRACK_EXAMPLE_EVERY=$(ARM_CT_EVERY) -DNHTRACK_EXAMPLE_DT=$(CT_DT) -c $$< -o $$@
 $(B)/$(1)/main_replay.o: main.c $(HDRS) $(B)/replay_table.h | $(B)/$(1)
-	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_EXAMPLE_MODE="replay"' '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_EXAMPLE_MODE="replay-zoh"' -DNHTRACK_EXAMPLE_DT=$(DT) '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
 $(B)/$(1)/startup.o: arm/startup.c | $(B)/$(1)
 	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) -$(3) $(ARM_SECT) -c $$< -o $$@
 $(B)/$(1)/probe.o: arm/probe.c $(HDRS) | $(B)/$(1)
@@ -153,16 +164,36 @@ $(B)/$(1)/replay.elf: $(addprefix $(B)/$(1)/,startup.o main_replay.o nhtrack.o $
 	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
 $(B)/$(1)/probe.elf: $(addprefix $(B)/$(1)/,startup.o probe.o nhtrack.o $($(2)_CTRL).o) arm/mps2.ld
 	$(ARM_CC) $($(2)_CPU) --specs=nosys.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+$(B)/$(1)/probe_nogc.elf: $(addprefix $(B)/$(1)/,startup.o probe.o nhtrack.o $($(2)_CTRL).o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=nosys.specs -T arm/mps2.ld $$(filter %.o,$$^) -lm -o $$@
 $(B)/$(1)/probe_empty.elf: $(addprefix $(B)/$(1)/,startup.o probe_empty.o) arm/mps2.ld
 	$(ARM_CC) $($(2)_CPU) --specs=nosys.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
 # One row of the figures table: flash, RAM, static stack, heap.
-$(B)/$(1)/figures.txt: $(B)/$(1)/probe.elf $(B)/$(1)/probe_empty.elf $(B)/$(1)/example.elf tools/sizes.awk tools/stack.awk
+$(B)/$(1)/figures.txt: $(B)/$(1)/probe.elf $(B)/$(1)/probe_empty.elf $(B)/$(1)/probe_nogc.elf $(B)/$(1)/example.elf tools/sizes.awk tools/stack.awk
 	{ $(ARM_SIZE) -A $(B)/$(1)/probe.elf | $(AWK) -v tag=with -f tools/sizes.awk; \
+	  $(ARM_SIZE) -A $(B)/$(1)/probe_nogc.elf | $(AWK) -v tag=nogc -f tools/sizes.awk; \
 	  $(ARM_SIZE) -A $(B)/$(1)/probe_empty.elf | $(AWK) -v tag=without -f tools/sizes.awk; \
 	  $(ARM_SIZE) -A $(B)/$(1)/nhtrack.o $(B)/$(1)/$($(2)_CTRL).o | $(AWK) -v tag=objects -f tools/sizes.awk; \
 	  $(ARM_NM) $(B)/$(1)/probe.elf | $(AWK) '$$$$NF ~ /^(_?malloc|free|calloc|realloc|_malloc_r|_free_r|_sbrk|_sbrk_r)$$$$/ { n++ } END { print "heap_symbols", n + 0 }'; \
-	  $(ARM_OBJDUMP) -d $(B)/$(1)/probe.elf | $(AWK) -v root=nhtrack_step -f tools/stack.awk $(B)/$(1)/nhtrack.su $(B)/$(1)/$($(2)_CTRL).su -; \
+	  $(ARM_OBJDUMP) -d $(B)/$(1)/probe.elf | $(AWK) -v root=nhtrack_step$($(2)_SUF) -f tools/stack.awk $(B)/$(1)/nhtrack.su $(B)/$(1)/$($(2)_CTRL).su -; \
+	  $(ARM_OBJDUMP) -d $(B)/$(1)/probe.elf | $(AWK) -v root=nhtrack_step_validated$($(2)_SUF) -v tag=stack_validated -f tools/stack.awk $(B)/$(1)/nhtrack.su $(B)/$(1)/$($(2)_CTRL).su -; \
 	} > $$@
+$(B)/$(1)/bench.o: arm/bench.c $(HDRS) $(B)/replay_table.h | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
+$(B)/$(1)/trace.o: arm/bench.c $(HDRS) $(B)/replay_table.h | $(B)/$(1)
+	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) -DNHTRACK_BENCH_TRACE=1 '-DNHTRACK_REPLAY_TABLE="$(B)/replay_table.h"' -c $$< -o $$@
+$(B)/$(1)/bench.elf: $(addprefix $(B)/$(1)/,startup.o bench.o nhtrack.o $($(2)_CTRL).o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+$(B)/$(1)/trace.elf: $(addprefix $(B)/$(1)/,startup.o trace.o nhtrack.o $($(2)_CTRL).o) arm/mps2.ld
+	$(ARM_CC) $($(2)_CPU) --specs=rdimon.specs -T arm/mps2.ld -Wl,--gc-sections $$(filter %.o,$$^) -lm -o $$@
+$(B)/bench/$(1).txt: $(B)/$(1)/bench.elf | $(B)/bench
+	$(call QEMU_ICOUNT,$($(2)_BOARD),,$$<) > $$@
+$(B)/bench/$(1)-mix.txt: $(B)/$(1)/trace.elf tools/trace_mix.awk | $(B)/bench
+	$(call QEMU_ICOUNT,$($(2)_BOARD),-singlestep -d exec$$(comma)nochain -D $(B)/bench/$(1)-trace.log,$$<) > /dev/null
+	{ $(ARM_NM) $(B)/$(1)/nhtrack.o | $(AWK) '$$$$2 ~ /^[Tt]$$$$/ { print "api", $$$$3 }'; \
+	  $(ARM_NM) $(B)/$(1)/$($(2)_CTRL).o | $(AWK) '$$$$2 ~ /^[Tt]$$$$/ { print "law", $$$$3 }'; } > $(B)/bench/$(1)-groups.txt
+	$(ARM_OBJDUMP) -d $(B)/$(1)/trace.elf > $(B)/bench/$(1)-disasm.txt
+	$(AWK) -v cfg=$(1) -v mark=nhtrack_bench_mark -f tools/trace_mix.awk $(B)/bench/$(1)-groups.txt $(B)/bench/$(1)-disasm.txt $(B)/bench/$(1)-trace.log > $$@
 $(B)/qemu/$(1).txt: $(B)/$(1)/example.elf | $(B)/qemu
 	$(call QEMU_RUN,$($(2)_BOARD),$$<) > $$@ || [ $$$$? -eq 3 ]
 $(B)/qemu/$(1)-ct.txt: $(B)/$(1)/example-ct.elf | $(B)/qemu
@@ -196,7 +227,7 @@ $(B)/host/%-arm-ct.txt: $(B)/host/%/example
 	$< $(ARM_CT_STEPS) $(ARM_CT_EVERY) rk4 $(CT_DT) > $@ || [ $$? -eq 3 ]
 # The law along the double trajectories, on the host and (zoh, from the table) on ARM.
 $(B)/host/replay-%.txt: $(B)/host/%/example $(B)/host/f64.txt
-	$< 0 1 replay < $(B)/host/f64.txt > $@
+	$< 0 1 replay-zoh $(DT) < $(B)/host/f64.txt > $@
 $(B)/host/replay-ct-%.txt: $(B)/host/%/example $(B)/host/f64-ct.txt
 	$< 0 1 replay < $(B)/host/f64-ct.txt > $@
 $(B)/replay_table.h: $(B)/host/f64.txt
@@ -208,14 +239,15 @@ $(B)/replay_table.h: $(B)/host/f64.txt
 FIG_ROWS := $(if $(HAVE_ARM),$(foreach c,$(ARM_CONFIGS),$(B)/$(c)/figures.txt))
 
 $(B)/figures.md: $(addprefix $(B)/host/,f64.txt f32.txt replay-f64.txt replay-f32.txt f64-ct.txt f32-ct.txt replay-ct-f64.txt replay-ct-f32.txt) $(FIG_ROWS) tools/compare.awk tools/figure_row.awk
-	{ echo "| target | build | opt | flash (text+rodata) | RAM (data+bss) | stack, worst case | heap |"; \
-	  echo "|---|---|---|---|---|---|---|"; \
+	{ echo "| target | build | opt | flash (text+rodata) | RAM (data+bss) | stack, worst case: nhtrack_step_validated | nhtrack_step | heap |"; \
+	  echo "|---|---|---|---|---|---|---|---|"; \
 	  if [ -n "$(HAVE_ARM)" ]; then for c in $(ARM_CONFIGS); do \
 	    $(AWK) -v cfg=$$c -f tools/figure_row.awk $(B)/$$c/figures.txt; \
-	  done; else echo "| ($(ARM_CC) not found: no ARM rows) | | | | | | |"; fi; \
+	  done; else echo "| ($(ARM_CC) not found: no ARM rows) | | | | | | | |"; fi; \
 	  echo; \
 	  if [ -n "$(HAVE_ARM)" ]; then for c in $(ARM_CONFIGS); do \
-	    printf -- "- stack chain %s: " $$c; grep '^chain' $(B)/$$c/figures.txt | cut -d' ' -f2-; done; echo; fi; \
+	    printf -- "- stack chain %s: " $$c; grep '^chain ' $(B)/$$c/figures.txt | cut -d' ' -f2-; done; echo; \
+	    for c in $(ARM_CONFIGS); do $(AWK) -v cfg=$$c '$$1 == "with" { w = $$2 } $$1 == "nogc" { n = $$2 } END { printf "- without --gc-sections, %s: %d B more flash (the h = d variant, CasADi'"'"'s metadata functions)\n", cfg, n - w }' $(B)/$$c/figures.txt; done; echo; fi; \
 	  echo "Float build vs double build (host), as errors relative to each group's scale:"; \
 	  echo; \
 	  $(AWK) -v label="law along the double zoh trajectory, Ts = $(DT) s, $(STEPS) periods (replay: tau; bhat_dot, chat_dot; state)" -f tools/compare.awk $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt; \
@@ -227,6 +259,22 @@ $(B)/figures.md: $(addprefix $(B)/host/,f64.txt f32.txt replay-f64.txt replay-f3
 figures: $(B)/figures.md
 	@cat $<
 	@$(AWK) -v tag=figures -v file=$< -f tools/fill_readme.awk README.md > README.md.tmp && mv README.md.tmp README.md
+
+# ---------------------------------------------------------------- bench
+# Instructions per nhtrack_step on the emulated targets (arm/bench.c under QEMU
+# -icount; min/mean/max over the paper trajectory and random in-domain states), one
+# step traced instruction by instruction for the mix and the cycle estimate
+# (tools/trace_mix.awk); writes build/bench.md into README.md.
+BENCH_OUT := $(foreach c,$(ARM_CONFIGS),$(B)/bench/$(c).txt $(B)/bench/$(c)-mix.txt)
+$(B)/bench.md: $(BENCH_OUT) tools/bench_table.awk
+	$(AWK) -f tools/bench_table.awk $(BENCH_OUT) > $@
+
+bench:
+	@test -n "$(HAVE_ARM)" || { echo "bench: $(ARM_CC) not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)"; exit 1; }
+	@test -n "$(HAVE_QEMU)" || { echo "bench: $(QEMU) not found (apt-get install qemu-system-arm)"; exit 1; }
+	@$(MAKE) --no-print-directory $(B)/bench.md
+	@cat $(B)/bench.md
+	@$(AWK) -v tag=bench -v file=$(B)/bench.md -f tools/fill_readme.awk README.md > README.md.tmp && mv README.md.tmp README.md
 
 # ---------------------------------------------------------------- check
 QEMU_OUT := $(foreach c,$(ARM_CONFIGS),$(B)/qemu/$(c).txt $(B)/qemu/$(c)-ct.txt $(B)/qemu/$(c)-replay.txt)
@@ -248,6 +296,8 @@ check: warnings figures $(addprefix $(B)/host/,f64-arm.txt f32-arm.txt f64-arm-c
 	} > $(B)/check.md
 	@cat $(B)/check.md
 	@$(AWK) -v tag=check -v file=$(B)/check.md -f tools/fill_readme.awk README.md > README.md.tmp && mv README.md.tmp README.md
+	@echo
+	@$(MAKE) --no-print-directory bench
 	@! grep -q FAIL $(B)/check.md
 
 # ---------------------------------------------------------------- fuzz, sanitizers
@@ -326,7 +376,7 @@ sanitize-fuzz-$(1)-$(2): $(B)/san/$(1)/$(2)/fuzz_standalone
 sanitize-example-$(1)-$(2): $(B)/san/$(1)/$(2)/example
 	@$$< $(STEPS) 1 zoh $(DT) > $(B)/san/$(1)/$(2)/zoh.txt || [ $$$$? -eq 3 ]
 	@$$< $(SAN_CT_STEPS) 50 rk4 $(CT_DT) > $(B)/san/$(1)/$(2)/rk4.txt || [ $$$$? -eq 3 ]
-	@$$< 0 1 replay < $(B)/san/$(1)/$(2)/zoh.txt > $(B)/san/$(1)/$(2)/replay.txt
+	@$$< 0 1 replay-zoh $(DT) < $(B)/san/$(1)/$(2)/zoh.txt > $(B)/san/$(1)/$(2)/replay.txt
 	@echo "sanitize $(1) $(2): example clean (zoh $(STEPS) steps, rk4 $(SAN_CT_STEPS) steps, replay)"
 endef
 $(foreach c,$(SAN_CCS),$(eval $(call GEN_OBJECTS,$(B)/san/$(c),$(c),$(SAN_FLAGS))) \
