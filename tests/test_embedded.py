@@ -94,7 +94,7 @@ def group_errors(ref: np.ndarray, test: np.ndarray) -> dict[str, float]:
 
 def simulated(mode: Mode, dt: float, t_final: float):
     """runtime.sim.loop on the paper's scenario in the path frame (Ts = dt if sampled)."""
-    integ = dict(mode=mode, Ts=dt if mode is Mode.SAMPLED else None)
+    integ = dict(mode=mode, Ts=dt if mode is Mode.SAMPLED else None, solver="rk4")
     sc = Scenario.paper(frame=Frame.PATH, dt=dt, t_final=t_final).replace(integration=integ)
     res = simulate(sc)
     assert res.ok, res.reason

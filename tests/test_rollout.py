@@ -132,7 +132,7 @@ def test_simulate_path_frame_matches(runner):
                                       (Mode.CONTINUOUS, Scheme.CONTINUOUS, 1e-4, 0.2)):
         sc = Scenario.paper(t_final=t_final, dt=dt, frame=Frame.PATH)
         sc = sc.replace(integration=dict(mode=mode, Ts=dt if mode is Mode.SAMPLED else None,
-                                         record_interval=dt))
+                                         record_interval=dt, solver="rk4"))
         sim = simulate.simulate(sc)
         assert sim.ok, sim.reason
         res = runner.run(RolloutCase.from_scenario(sc))

@@ -20,8 +20,8 @@ PAPER_FILES = ["fig2_d.png", "fig3_theta.png", "fig4_beta.png", "fig4b_v1_error.
 
 
 def test_paper_writes_figures_summary_and_animation(tmp_path, capsys):
-    # 0.3 s at 0.1 ms: a smoke test of the outputs, not of convergence.
-    code = sim.main(["paper", "--out", str(tmp_path), "--t-final", "0.3", "--dt", "1e-4",
+    # 0.3 s on the reference integrator: a smoke test of the outputs, not of convergence.
+    code = sim.main(["paper", "--out", str(tmp_path), "--t-final", "0.3",
                      "--no-progress", "--animate", "--csv"])
     assert code == 0
     for name in [*PAPER_FILES, "torques.png", "summary.json", "result.npz", "result.csv",
@@ -34,7 +34,10 @@ def test_paper_writes_figures_summary_and_animation(tmp_path, capsys):
     with Image.open(tmp_path / "animation.gif") as im:
         assert getattr(im, "n_frames", 1) > 2
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["t_final"] == pytest.approx(0.3) and s["dt"] == 1e-4 and s["steps"] == 3000
+    assert s["t_final"] == pytest.approx(0.3) and s["dt"] is None and s["steps"] > 0
+    integ = s["integrator"]
+    assert integ["name"] == "cvodes" and integ["rtol"] == 1e-10 and integ["atol"] == 1e-12
+    assert integ["steps"] == s["steps"] and integ["rhs_evaluations"] >= integ["steps"]
     assert set(s["final"]) == {"d", "theta", "beta", "v1_error"}
     assert {"min", "max"} <= set(s["bhat"]) and {"min", "max"} <= set(s["chat"])
     assert len(s["tau_max_abs"]) == 2 and s["wall_time_total_s"] > 0
@@ -63,13 +66,15 @@ def test_stopped_run_exits_1_and_still_writes(tmp_path, capsys):
                      "--dt", "1e-4", "--no-progress"])
     assert code == 1
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
-    assert s["status"] == "domain_error" and "Error" in s["reason"]
+    # Far from the path (chi ~ 1e6 within 30 ms) CVODES gives up with a Newton failure
+    # and says so; fixed-step RK4 at 0.1 ms "leaves the domain" by a diverged step.
+    assert s["status"] == "solver_failure" and "CV_" in s["reason"]
     assert "stopped early" in capsys.readouterr().err
 
 
 def test_coarse_step_warns(tmp_path, capsys):
     assert sim.main(["paper", "--out", str(tmp_path), "--t-final", "3", "--dt", "1e-3",
-                     "--no-progress"]) == 0
+                     "--solver", "rk4", "--no-progress"]) == 0
     assert "does not resolve the robust term's boundary layer" in capsys.readouterr().err
 
 

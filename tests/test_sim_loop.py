@@ -1,4 +1,4 @@
-"""The closed loop's mechanics: stopping at the domain boundary, sampled-data mode,
+"""The fixed-step RK4 loop's mechanics: stopping at the domain boundary, sampled-data mode,
 non-parametric uncertainty, time-varying speed, prebuilt objects."""
 
 from __future__ import annotations
@@ -23,10 +23,16 @@ from runtime.sim.scenario import (
 )
 
 
+def _rk4_paper(*, frame: Frame = Frame.WORLD, **kw) -> Scenario:
+    """The paper's scenario in the fixed-step RK4 loop (the loop this module tests; the
+    reference integrator has its own tests in test_engine.py)."""
+    return Scenario.paper(frame=frame, **kw).replace(integration=dict(solver="rk4"))
+
+
 def weak_gains_heading_out(frame: Frame) -> Scenario:
     """Gains 100x weaker than the paper's, starting 3 m outside the circle at 3 m/s:
     the robot cannot turn in time and leaves the controller's domain."""
-    sc = Scenario.paper(t_final=3.0, dt=1e-4, frame=frame)
+    sc = _rk4_paper(t_final=3.0, dt=1e-4, frame=frame)
     return sc.replace(controller=dict(k2=0.01, k3=0.01, k4=0.01),
                       initial=InitialState(q=(0.0, -3.0, -0.5, 0.0), v=(3.0, 0.0)))
 
@@ -51,7 +57,7 @@ def test_sampled_data_holds_torques_and_converges_to_continuous():
     """ZOH of the torques over Ts, estimates advanced by est_next: first order in Ts.
     With Ts = dt the sampled loop approaches the continuous one as Ts halves
     (0.2 s horizon, before the chatter window of t ~ 0.3-0.45 s)."""
-    base = Scenario.paper(t_final=0.2, dt=1e-5).replace(integration=dict(record_interval=4e-4))
+    base = _rk4_paper(t_final=0.2, dt=1e-5).replace(integration=dict(record_interval=4e-4))
     cont = simulate(base)
     errs = []
     for Ts in (4e-5, 2e-5):
@@ -67,7 +73,7 @@ def test_sampled_data_at_1khz_stays_in_a_ball():
     """A 1 kHz digital controller (plant at 0.1 ms): the steering torque chatters
     (Ts is far above the boundary layer's limit, flagged by the stiffness estimate)
     but the tracking errors still settle within a few mm."""
-    sc = Scenario.paper(t_final=3.0, dt=1e-4).replace(
+    sc = _rk4_paper(t_final=3.0, dt=1e-4).replace(
         integration=dict(mode=Mode.SAMPLED, Ts=1e-3, record_interval=None))
     res = simulate(sc)
     assert res.status is RunStatus.COMPLETED, res.reason
@@ -87,7 +93,7 @@ def test_uncertainty_enters_the_plant_and_is_rejected():
     robust term still keeps d within 2 cm after the transient."""
     fr = Friction(coulomb=(0.2, 0.05), viscous=(0.1, 0.02), limit=(2.0, 1.0))
     dist = TorqueDisturbance(amplitude=(0.3, 0.05), frequency=(0.5, 2.0))
-    sc = Scenario.paper(t_final=4.0, dt=4e-5).replace(friction=fr, disturbance=dist)
+    sc = _rk4_paper(t_final=4.0, dt=4e-5).replace(friction=fr, disturbance=dist)
     res = simulate(sc)
     assert res.status is RunStatus.COMPLETED, res.reason
     expect = np.array([np.add(dist(t), fr(v1, v2)) for t, v1, v2 in
@@ -101,7 +107,7 @@ def test_user_disturbance_and_frames_agree_with_it():
     def bias(t, beta, v1, v2):
         return 0.5, -0.1
 
-    sc = Scenario.paper(t_final=0.2, dt=2e-5)
+    sc = _rk4_paper(t_final=0.2, dt=2e-5)
     w = simulate(sc, disturbance=bias)
     p = simulate(sc.replace(integration=dict(frame=Frame.PATH)), disturbance=bias)
     np.testing.assert_array_equal(w["tau_dist1"], 0.5)
@@ -110,7 +116,7 @@ def test_user_disturbance_and_frames_agree_with_it():
 
 
 def test_time_varying_speed_reference_is_fed():
-    sc = Scenario.paper(t_final=0.5, dt=1e-4).replace(
+    sc = _rk4_paper(t_final=0.5, dt=1e-4).replace(
         speed=SpeedProfile(kind="sinusoid", v=3.0, amplitude=0.5, period=0.4))
     res = simulate(sc)
     assert res.status is RunStatus.COMPLETED, res.reason
@@ -120,7 +126,7 @@ def test_time_varying_speed_reference_is_fed():
 
 
 def test_prebuilt_objects_must_match_the_scenario():
-    sc = Scenario.paper(t_final=0.01, dt=1e-3)
+    sc = _rk4_paper(t_final=0.01, dt=1e-3)
     ctrl, plant = Controller(sc.controller), Plant(sc.robot)
     assert simulate(sc, controller=ctrl, plant=plant).ok
     with pytest.raises(ValueError, match="robot"):
@@ -131,7 +137,7 @@ def test_prebuilt_objects_must_match_the_scenario():
 
 def test_initial_pose_in_the_world_frame():
     """pose = (x, y, psi) with beta: the same start as the paper's q(0)."""
-    sc = Scenario.paper(t_final=0.05, dt=1e-4)
+    sc = _rk4_paper(t_final=0.05, dt=1e-4)
     by_pose = sc.replace(initial=InitialState(pose=(4.0, 0.0, math.pi / 2 - 0.7328),
                                               beta=-0.041, bhat=0.91, chat=2.0))
     a, b = simulate(sc), simulate(by_pose)

@@ -15,8 +15,9 @@ from runtime.sim.scenario import Scenario
 
 @pytest.fixture(scope="module")
 def short_run() -> SimResult:
-    # 0.2 s of the paper scenario: enough samples for the I/O checks.
-    return simulate(Scenario.paper(t_final=0.2, dt=1e-4))
+    # 0.2 s of the paper scenario in the RK4 loop: enough samples for the I/O checks.
+    return simulate(Scenario.paper(t_final=0.2, dt=1e-4).replace(
+        integration=dict(solver="rk4")))
 
 
 def test_every_channel_is_recorded(short_run):

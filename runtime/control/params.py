@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import sys
 from collections.abc import Sequence
 
 import numpy as np
@@ -264,6 +265,12 @@ class ControllerParams:
         values.update(kp11=self.Kp[0][0], kp12=self.Kp[0][1], kp22=self.Kp[1][1],
                       lambda_paper=float(self.lambda_form.value),
                       tau_max1=self.tau_max[0], tau_max2=self.tau_max[1])
+        # "No limit" (+inf) goes to the generated functions as the largest double: the
+        # guard refuses every non-finite input, and min/max/compare against DBL_MAX
+        # give the same results as against +inf for every finite torque.
+        for name in ("tau_max1", "tau_max2", "tau_plausible"):
+            if values[name] == math.inf:
+                values[name] = sys.float_info.max
         order: Sequence[str] = artifacts.layout().params
         missing = [n for n in order if n not in values]
         unused = [n for n in values if n not in order]

@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from runtime.sim.scenario import Frame, Scenario, load_scenario
+from runtime.sim.scenario import Frame, Scenario, Solver, load_scenario
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -31,6 +31,10 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--t-final", type=float, help="override integration.t_final [s]")
     common.add_argument("--frame", choices=[f.value for f in Frame],
                         help="override integration.frame")
+    common.add_argument("--solver", choices=[s.value for s in Solver],
+                        help="override integration.solver (cvodes: the reference)")
+    common.add_argument("--rtol", type=float, help="override integration.rtol (cvodes/idas)")
+    common.add_argument("--atol", type=float, help="override integration.atol (cvodes/idas)")
     sub.add_parser("paper", parents=[common], help="Section V of the paper")
     run = sub.add_parser("run", parents=[common], help="a scenario TOML file")
     run.add_argument("scenario", type=Path, help="scenario file (see scenarios/*.toml)")
@@ -45,8 +49,9 @@ def _scenario(args) -> Scenario:
         changes["record_interval"] = None  # re-derived from the new step
     if args.t_final is not None:
         changes["t_final"] = args.t_final
-    if args.frame is not None:
-        changes["frame"] = args.frame
+    for key in ("frame", "solver", "rtol", "atol"):
+        if getattr(args, key) is not None:
+            changes[key] = getattr(args, key)
     return sc.replace(integration=changes) if changes else sc
 
 
@@ -79,9 +84,16 @@ def run(args) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
 
     fin = summary["final"]
-    print(f"{sc.name}: {result.status.value} at t = {summary['t_final']:.6g} s, "
-          f"{summary['steps']} RK4 steps of {sc.integration.dt:g} s "
-          f"({summary['steps_per_s']:.3g} steps/s)")
+    integ = summary["integrator"]
+    if integ.get("name") == Solver.RK4.value:
+        how = f"{summary['steps']} RK4 steps of {sc.integration.dt:g} s"
+        if integ.get("why"):
+            how += f" (not cvodes: {integ['why']})"
+    else:
+        how = (f"{integ['name']} rtol {integ['rtol']:g} atol {integ['atol']:g}, "
+               f"{integ['steps']} steps, {integ['rhs_evaluations']} RHS evaluations")
+    print(f"{sc.name}: {result.status.value} at t = {summary['t_final']:.6g} s, {how} "
+          f"(simulation {sim_wall:.3g} s)")
     print(f"  final d = {fin['d']:.3e} m, theta = {fin['theta']:.3e} rad, "
           f"beta = {fin['beta']:.4g} rad, v1 - v1* = {fin['v1_error']:.3e} m/s")
     print(f"  bhat in [{summary['bhat']['min']:.4g}, {summary['bhat']['max']:.4g}], "

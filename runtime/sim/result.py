@@ -47,6 +47,9 @@ class RunStatus(enum.Enum):
     DOMAIN_ERROR = "domain_error"  #: the controller refused the state (DomainError)
     PROJECTION_ERROR = "projection_error"  #: the pose has no path coordinates
     NONFINITE = "nonfinite"  #: the law overflowed (NonFiniteOutputError)
+    #: the variable-step solver could not continue (step-size collapse, repeated Newton
+    #: or error-test failures): no result beyond the last accepted sample
+    SOLVER_FAILURE = "solver_failure"
     INTERRUPTED = "interrupted"  #: KeyboardInterrupt
 
     @property
@@ -172,7 +175,10 @@ class SimResult:
                                 for n in ("tau1_avg", "tau2_avg")],
             "wall_time_s": meta.get("wall_time_s"),
             "steps_per_s": meta.get("steps_per_s"),
+            "integrator": meta.get("integrator", {}),
         }
+        if meta.get("peaks"):
+            out["tau_peaks"] = meta["peaks"]
         bounds = meta.get("estimate_bounds")
         if bounds:
             out["bhat"]["interval"], out["chat"]["interval"] = bounds

@@ -34,6 +34,11 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
         # The held torque does not feed back within a sample: only Ts matters.
         out.update(zoh_Ts_limit=2.0 / rate, Ts_times_rate=integ.Ts * rate,
                    resolved=bool(integ.Ts * rate < 2.0))
+    elif result.metadata.get("integrator", {}).get("name") in ("cvodes", "idas"):
+        # A variable-step implicit solver is not step-limited by the stiff term; the
+        # limit is what the RK4 cross-check would need.
+        out.update(rk4_dt_limit=RK4_STABILITY / rate, resolved=True,
+                   note="variable-step BDF (error-controlled): no step limit")
     else:
         out.update(rk4_dt_limit=RK4_STABILITY / rate, dt_times_rate=integ.dt * rate,
                    resolved=bool(integ.dt * rate < RK4_STABILITY))

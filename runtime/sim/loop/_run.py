@@ -24,7 +24,7 @@ from runtime.sim.loop._diagnostics import stiffness
 from runtime.sim.loop._sampled import _Sampled
 from runtime.sim.plant import Plant
 from runtime.sim.result import RunStatus, SimResult
-from runtime.sim.scenario import Frame, Mode, Scenario
+from runtime.sim.scenario import Frame, Mode, Scenario, Solver
 
 
 def simulate(scenario: Scenario, *, progress: bool = False, disturbance: Disturbance | None = None,
@@ -55,20 +55,70 @@ def simulate(scenario: Scenario, *, progress: bool = False, disturbance: Disturb
     SimResult
         Never raises for a state that leaves the domain: the run stops and
         ``result.status`` / ``result.reason`` say why.
+
+    Notes
+    -----
+    ``integration.solver`` picks the integrator: ``cvodes`` (the default for a
+    continuous-time scenario whose closed loop :mod:`runtime.sim.engine` has in
+    closed form) and ``idas`` run in :func:`runtime.sim.engine.run`; ``rk4`` (the
+    default in sampled mode, and where the engine does not apply: its reason is
+    in ``metadata["integrator"]["why"]``) is the fixed-step loop of this module.
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario={scenario!r}: must be a Scenario")
+    solver, why = choose_solver(scenario, disturbance, controller)
+    if controller is not None and (controller.params != scenario.controller
+                                   or controller.h != scenario.h):
+        raise ValueError("controller: its params/h differ from the scenario's")
+    if plant is not None and plant.robot != scenario.robot:
+        raise ValueError("plant: its robot differs from the scenario's")
+    if solver is not Solver.RK4:
+        from runtime.sim import engine
+
+        if controller is None:
+            controller = Controller(scenario.controller, scenario.h, backend=backend,
+                                    cache_dir=cache_dir)
+        return engine.run(scenario, controller=controller, solver=solver)
     if controller is None:
         controller = Controller(scenario.controller, scenario.h, backend=backend,
                                 cache_dir=cache_dir)
-    elif controller.params != scenario.controller or controller.h != scenario.h:
-        raise ValueError("controller: its params/h differ from the scenario's")
     if plant is None:
         plant = Plant(scenario.robot, backend=backend, cache_dir=cache_dir)
-    elif plant.robot != scenario.robot:
-        raise ValueError("plant: its robot differs from the scenario's")
     loop = _Loop(scenario, controller, plant, uncertainty(scenario, disturbance))
-    return loop.run(progress)
+    result = loop.run(progress)
+    integ = scenario.integration
+    result.metadata["integrator"] = {"name": Solver.RK4.value, "dt": integ.dt,
+                                     "steps": result.metadata["steps"],
+                                     "rhs_evaluations": 4 * result.metadata["steps"]}
+    if why:
+        result.metadata["integrator"]["why"] = why
+    return result
+
+
+def choose_solver(scenario: Scenario, disturbance: Disturbance | None = None,
+                  controller: Controller | None = None) -> tuple[Solver, str]:
+    """The integrator of a run and, when ``rk4`` replaces the default, why.
+
+    ``integration.solver`` when given (``cvodes``/``idas`` on a closed loop the
+    engine cannot form raise ``ValueError`` with the reason); else ``rk4`` in
+    sampled mode and ``cvodes`` in continuous mode where the engine applies.
+    """
+    from runtime.sim.engine import unsupported
+
+    integ = scenario.integration
+    if integ.mode is Mode.SAMPLED:
+        return Solver.RK4, ""
+    why = unsupported(scenario)
+    if why is None and disturbance is not None:
+        why = "a Python disturbance callable has no CasADi form"
+    if why is None and controller is not None and type(controller) is not Controller:
+        why = (f"a {type(controller).__name__} (noise, saturation) acts on the law in the "
+               "Python loop")
+    if integ.solver is None:
+        return (Solver.RK4, why) if why else (Solver.CVODES, "")
+    if integ.solver is not Solver.RK4 and why:
+        raise ValueError(f"integration.solver = {integ.solver.value!r}: {why}; use 'rk4'")
+    return integ.solver, ""
 
 
 class _Loop(_Continuous, _Sampled):

@@ -26,6 +26,7 @@ from runtime.sim.scenario._sections import (
     InitialState,
     Integration,
     Mode,
+    Solver,
     SpeedKind,
     SpeedProfile,
     TorqueDisturbance,
@@ -33,5 +34,5 @@ from runtime.sim.scenario._sections import (
 from runtime.sim.scenario._toml import LARGE_R, load_scenario, scenario_from_dict
 
 __all__ = ["LARGE_R", "Frame", "Friction", "InitialState", "Integration", "Mode", "PathKind",
-           "PathSpec", "Scenario", "SpeedKind", "SpeedProfile", "TorqueDisturbance",
+           "PathSpec", "Scenario", "Solver", "SpeedKind", "SpeedProfile", "TorqueDisturbance",
            "load_scenario", "scenario_from_dict"]

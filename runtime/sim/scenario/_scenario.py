@@ -75,13 +75,17 @@ class Scenario:
 
     @classmethod
     def paper(cls, *, t_final: float = 20.0, dt: float = 2e-5,
-              frame: Frame = Frame.WORLD) -> Scenario:
+              frame: Frame = Frame.PATH) -> Scenario:
         """Section V: circle R = 5 m, v1* = 3 m/s, q(0) = [0, 1, -0.7328, -0.041], 20 s.
 
-        ``dt = 20 us``, not 1 ms: the robust term's boundary layer
+        Integrated by CVODES (the default ``integration.solver``) in the path frame,
+        the reference: ``d`` is a state there, while in the world frame it is the
+        difference of two O(R) positions and costs the tolerance times R
+        (``docs/simulation.md``, "World frame").  ``dt = 20 us`` is the step of the
+        RK4 cross-check (``solver = 'rk4'``): the robust term's boundary layer
         ``|u_tilde| < delta2 / chi`` is stiff (rate ~ chi^2 / (delta2 I_s), with
         chi ~ 17 after the transient) and RK4 needs ``dt < ~50 us`` to resolve it;
-        at 1 ms the steering torque limit-cycles (``docs/simulation.md``).
+        at 1 ms the steering torque limit-cycles.
         """
         return cls(
             name="paper",

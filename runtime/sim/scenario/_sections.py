@@ -166,39 +166,72 @@ class Mode(enum.Enum):
 class Frame(enum.Enum):
     """Coordinates of the integrated robot model."""
 
-    #: World frame (x, y, psi, beta, v1, v2); (s, d, theta) measured by projection.
+    #: World frame (x, y, psi, beta, v1, v2); (s, d, theta) measured by projection
+    #: (the cross-check; the only frame for a slope).
     WORLD = "world"
-    #: Path frame, model (1): (s, d, theta, beta, v1, v2) directly (cross-check).
+    #: Path frame, model (1): (s, d, theta, beta, v1, v2) directly (the reference:
+    #: d is a state, not a difference of two positions; docs/simulation.md).
     PATH = "path"
+
+
+class Solver(enum.Enum):
+    """How a run is integrated (``integration.solver``)."""
+
+    #: The reference: CVODES (SUNDIALS BDF, variable step and order) through CasADi,
+    #: Jacobian by automatic differentiation, error control by ``rtol``/``atol``
+    #: (``runtime.sim.engine``).  Continuous mode only.
+    CVODES = "cvodes"
+    #: SUNDIALS' IDAS on the same right-hand side: the reference's cross-check.
+    IDAS = "idas"
+    #: Fixed-step classical RK4 at ``dt`` in the Python loop (``runtime.sim.loop``);
+    #: the only choice in sampled mode (the plant between samples).
+    RK4 = "rk4"
+
+
+#: Default tolerances of the variable-step solvers: a decade tighter than where every
+#: reported figure of Section V stops moving (docs/simulation.md, "Tolerances").
+DEFAULT_RTOL, DEFAULT_ATOL = 1e-10, 1e-12
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Integration:
-    """Fixed-step RK4 settings.
+    """How a run is integrated and sampled.
 
     Parameters
     ----------
     t_final : float
         Horizon [s], > 0.
     dt : float
-        RK4 step [s] (default 1 ms), in (0, 0.1].  In sampled mode the plant's step.
+        RK4 step [s] (default 1 ms), in (0, 0.1].  In sampled mode the plant's step;
+        with ``solver = cvodes/idas`` only the base of ``record_interval``.
     mode : Mode
         ``continuous`` (default) or ``sampled``.
     Ts : float, optional
         Controller period [s] of the sampled mode, a multiple of ``dt``.
     frame : Frame
-        ``world`` (default; the reference) or ``path`` (model (1), cross-check).
+        ``path`` (default; model (1), the reference) or ``world`` (the pose projected
+        on the path: the cross-check, and the only frame on a slope).
     record_interval : float, optional
         Spacing of the recorded samples [s], a multiple of ``dt`` (of ``Ts`` in
         sampled mode); default the multiple of ``dt`` (``Ts``) nearest to 1 ms.
+        With ``cvodes``/``idas`` the output grid of the solver's dense output.
+    solver : Solver, optional
+        ``cvodes``, ``idas`` or ``rk4``; default (None): ``cvodes`` in continuous mode
+        where ``runtime.sim.engine`` has the scenario's closed loop in closed form
+        (else ``rk4``, and the result says why), ``rk4`` in sampled mode.
+    rtol, atol : float
+        Relative and absolute tolerances of ``cvodes``/``idas`` (default 1e-10, 1e-12).
     """
 
     t_final: float
     dt: float = 1e-3
     mode: Mode = Mode.CONTINUOUS
     Ts: float | None = None
-    frame: Frame = Frame.WORLD
+    frame: Frame = Frame.PATH
     record_interval: float | None = None
+    solver: Solver | None = None
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t_final", _real("integration.t_final", self.t_final, lo=0,
@@ -225,6 +258,17 @@ class Integration:
         if self.t_final < self.dt:
             raise ValueError(f"integration.t_final = {self.t_final!r}: must be >= "
                              f"integration.dt = {self.dt!r}")
+        if self.solver is not None:
+            object.__setattr__(self, "solver", _choice("integration.solver", self.solver,
+                                                       Solver))
+            if self.mode is Mode.SAMPLED and self.solver is not Solver.RK4:
+                raise ValueError(f"integration.solver = {self.solver.value!r}: sampled mode "
+                                 "steps the plant between samples with RK4 at dt; use 'rk4' "
+                                 "or leave it out")
+        object.__setattr__(self, "rtol", _real("integration.rtol", self.rtol, lo=0, hi=1e-2,
+                                               lo_open=True))
+        object.__setattr__(self, "atol", _real("integration.atol", self.atol, lo=0, hi=1.0,
+                                               lo_open=True))
 
     @property
     def steps(self) -> int:
@@ -243,9 +287,12 @@ class Integration:
 
     def to_dict(self) -> dict[str, Any]:
         out = {"t_final": self.t_final, "dt": self.dt, "mode": self.mode.value,
-               "frame": self.frame.value, "record_interval": self.record_interval}
+               "frame": self.frame.value, "record_interval": self.record_interval,
+               "rtol": self.rtol, "atol": self.atol}
         if self.Ts is not None:
             out["Ts"] = self.Ts
+        if self.solver is not None:
+            out["solver"] = self.solver.value
         return out
 
 

@@ -1,0 +1,41 @@
+"""The reference integrator of continuous-time runs: CVODES (and IDAS) on the closed loop.
+
+The controller, the plant and the scenario's path, speed and forces are composed
+into one CasADi SX right-hand side from the generated functions
+(:mod:`._model`); CasADi's ``integrator(..., 'cvodes', ...)`` integrates it with
+variable step and order (BDF), the Jacobian by automatic differentiation, and
+error control by ``integration.rtol`` / ``integration.atol`` (:mod:`._solver`).
+The update laws' projection is the sliding (Filippov) form emitted by
+``derive/step4.py``, so the right-hand side does not switch on a bound, which is
+what makes the stiff robust term cheap for an implicit solver (20 s of Section V
+in ~3000 steps).  :func:`run` samples the solution on the scenario's output grid
+(``record_interval``), evaluates the guarded law there, detects domain exits (by
+margin name) and solver failures (by SUNDIALS flag) and refines the torque
+extrema below the grid (:mod:`._peaks`).
+
+``runtime.sim.loop.simulate`` calls :func:`run` for continuous-time scenarios
+(``integration.solver`` = ``cvodes`` by default, ``idas``); the fixed-step RK4
+of the Python loop and the compiled rollout stay as cross-checks and for
+sampled data.  :func:`unsupported` says why a scenario is not covered (the
+waypoint path, a world-frame sinusoidal path, a Python disturbance callable).
+
+Private modules: ``_model`` (the closed loop in CasADi), ``_solver`` (the
+integrators, failures), ``_peaks`` (torque extrema), ``_run`` (:func:`run`).
+:mod:`.convergence` is the tolerance study (``python -m runtime.sim.engine.convergence``).
+May import ``runtime.control`` and the rest of ``runtime.sim`` except ``loop``'s
+entry point (``loop`` imports this package lazily).
+"""
+
+from runtime.sim.engine._model import (
+    PATH_STATE,
+    WORLD_STATE,
+    ClosedLoop,
+    Unsupported,
+    closed_loop,
+    unsupported,
+)
+from runtime.sim.engine._run import run
+from runtime.sim.engine._solver import Integrators, SolverFailure, Tolerances
+
+__all__ = ["PATH_STATE", "WORLD_STATE", "ClosedLoop", "Integrators", "SolverFailure",
+           "Tolerances", "Unsupported", "closed_loop", "run", "unsupported"]

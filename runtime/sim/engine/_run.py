@@ -1,0 +1,280 @@
+"""One continuous-time run on the reference integrator, as a :class:`SimResult`.
+
+1. The closed loop (:func:`~runtime.sim.engine._model.closed_loop`) is integrated
+   over the output grid ``t_k = k * record_interval`` (plus ``t_final`` if it is
+   not on the grid) by one solver call.
+2. At every sample the guarded law (the compiled ``Controller.batch``) gives the
+   torques, ``est_dot``, the diagnostics and the domain status.  The first sample
+   outside the domain brackets the exit: the interval before it is re-integrated
+   on finer grids (32 outputs per level, down to ~1e-9 s) and the run ends at the
+   last state inside, with the failing margin's name in the reason.
+3. A solver failure is localised the same way (the output range bisected, then
+   the failing interval refined) and ends the run with ``solver_failure`` and
+   SUNDIALS' flag and message: never a result past it.
+4. Torque extrema are refined below the grid (:mod:`._peaks`); ``tau_avg`` is the
+   mean torque over each output interval (a quadrature of the solver).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from runtime.control import artifacts
+from runtime.control.controller import Controller
+from runtime.sim.engine._model import closed_loop
+from runtime.sim.engine._peaks import refine_extrema
+from runtime.sim.engine._solver import Integrators, SolverFailure, Tolerances, call_buffered
+from runtime.sim.loop._common import CHANNELS, world_pose
+from runtime.sim.result import BASE_CHANNELS, RunStatus, SimResult
+from runtime.sim.scenario import Frame, Scenario, Solver
+
+_SUB = 32  #: outputs per level when a domain exit or a failure is localised
+_LOCATE_WIDTH = 1e-9  #: [s] stop localising below this interval
+
+
+class _Guard:
+    """The guarded law at sampled states: (t, X) -> Controller.batch output and inputs."""
+
+    def __init__(self, loop, controller: Controller):
+        self.loop, self.controller = loop, controller
+        self._maps: dict[int, object] = {}
+
+    def __call__(self, t: np.ndarray, X: np.ndarray):
+        n = len(t)
+        f = self._maps.get(n)
+        if f is None:
+            f = self._maps[n] = self.loop.measure.map(n) if n > 1 else self.loop.measure
+        q, v, est, ref, path, forces = (a.reshape(n, -1) for a in
+                                        call_buffered(f, np.asarray(t, float), X.T))
+        batch = self.controller.batch(q, v, est, ref, path, 0.0, threads=1)
+        return batch, (q, v, est, ref, path, forces)
+
+
+def _initial_state(sc: Scenario) -> np.ndarray:
+    path, init = sc.path.path, sc.initial
+    if init.q is not None:
+        s, d, th, beta = init.q
+        x, y, psi = (float(a) for a in world_pose(path, s, d, th))
+    else:
+        x, y, psi = init.pose
+        beta = init.beta
+        s, d, th = path.project(x, y, psi, None)
+    v1, v2 = init.v
+    if sc.integration.frame is Frame.WORLD:
+        return np.array([x, y, psi, beta, v1, v2, sc.bhat0, sc.chat0], dtype=float)
+    return np.array([s, d, th, beta, v1, v2, sc.bhat0, sc.chat0], dtype=float)
+
+
+def _locate(ints: Integrators, guard: _Guard, x0: np.ndarray, t0: float, width: float,
+            failure: SolverFailure | None):
+    """Refine the interval ``(t0, t0 + width]`` that holds a domain exit or a failure.
+
+    Returns the last state inside the domain that the solver reached (its time,
+    state and ``int tau dt`` from ``t0``), and the event: ``("domain", message)``
+    or ``("solver", SolverFailure)``.
+    """
+    event = ("solver", failure) if failure is not None else None
+    x, t, q_acc = x0, t0, np.zeros(2)
+    while width / _SUB >= _LOCATE_WIDTH:
+        H = width / _SUB
+        X, Q, fail = ints.advance(x, t, H, _SUB)
+        k = X.shape[1]
+        times = t + H * np.arange(1, k + 1)
+        bad = None
+        if k:
+            batch, _ = guard(times, X)
+            failed = np.flatnonzero(~batch.ok)
+            if failed.size:
+                bad = int(failed[0])
+                event = ("domain", batch.message(bad))
+        if bad is None and fail is None:
+            break  # nothing happens at this resolution: keep the coarser bracket
+        if bad is None:
+            event, bad = ("solver", fail), k
+        if bad > 0:
+            x, t = X[:, bad - 1], float(times[bad - 1])
+            q_acc = q_acc + Q[:, :bad].sum(axis=1)
+        width = H
+    return t, x, q_acc, event
+
+
+def run(sc: Scenario, *, controller: Controller | None = None,
+        solver: Solver = Solver.CVODES) -> SimResult:
+    """Integrate a continuous-time scenario with ``cvodes`` or ``idas``.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Continuous mode; a closed loop :func:`~runtime.sim.engine.unsupported` accepts.
+    controller : Controller, optional
+        The guarded law used on the output grid (default: built from the scenario).
+    solver : Solver
+        ``CVODES`` (the reference) or ``IDAS`` (its cross-check).
+
+    Returns
+    -------
+    SimResult
+        ``status`` ``completed``, ``domain_error`` / ``nonfinite`` (the state left
+        the domain: the reason names the margin and brackets the time) or
+        ``solver_failure`` (the reason gives SUNDIALS' flag and message).
+    """
+    wall0 = time.perf_counter()
+    integ = sc.integration
+    if controller is None:
+        controller = Controller(sc.controller, sc.h)
+    loop = closed_loop(sc)
+    tol = Tolerances(integ.rtol, integ.atol)
+    ints = Integrators(loop, solver, tol)
+    guard = _Guard(loop, controller)
+    h = integ.record_interval
+    n_grid = max(0, math.floor(integ.t_final / h + 1e-9))
+    tail = integ.t_final - n_grid * h
+    x0 = _initial_state(sc)
+    status, reason = RunStatus.COMPLETED, ""
+    t = np.zeros(1)
+    X = x0[:, None]
+    Qs = np.zeros((2, 1))
+    event = None
+    batch0, _ = guard(t, X)
+    if not batch0.ok[0]:
+        t, X, Qs = t[:0], X[:, :0], Qs[:, :0]
+        event = ("domain", batch0.message(0))
+    try:
+        if event is None:
+            parts = [(h, n_grid)] if n_grid else []
+            if tail > 1e-9 * h:
+                parts.append((tail, 1))
+            for H, m in parts:
+                Xn, Qn, fail = ints.advance(X[:, -1], float(t[-1]), H, m)
+                k = Xn.shape[1]
+                t = np.r_[t, t[-1] + H * np.arange(1, k + 1)]
+                X, Qs = np.hstack([X, Xn]), np.hstack([Qs, Qn])
+                if fail is not None:
+                    event = ("solver", fail, H)
+                    break
+    except KeyboardInterrupt:
+        status, reason = RunStatus.INTERRUPTED, "KeyboardInterrupt"
+    batch, inputs = guard(t, X) if len(t) else (None, None)
+    n_checked = len(t)
+    if batch is not None:
+        failed = np.flatnonzero(~batch.ok)
+        if failed.size:  # the first sample outside the domain
+            k = int(failed[0])
+            event = ("domain", batch.message(k), float(t[k] - t[k - 1]))
+            t, X, Qs = t[:k], X[:, :k], Qs[:, :k]
+    if event is not None and len(t):
+        kind = event[0]
+        width = event[2] if len(event) > 2 else 0.0
+        fail = event[1] if kind == "solver" else None
+        t_last, x_last, q_acc, located = _locate(ints, guard, X[:, -1], float(t[-1]), width,
+                                                 fail)
+        if located is not None:
+            kind = located[0]
+            event = (kind, located[1])
+        if t_last > t[-1]:
+            t, X = np.r_[t, t_last], np.hstack([X, x_last[:, None]])
+            Qs = np.hstack([Qs, q_acc[:, None]])
+    if event is not None:
+        kind, what = event[0], event[1]
+        t_end = float(t[-1]) if len(t) else 0.0
+        if kind == "domain":
+            status = (RunStatus.NONFINITE if what.startswith("NonFiniteOutputError")
+                      else RunStatus.DOMAIN_ERROR)
+            reason = (f"{what} (left the domain within {_LOCATE_WIDTH:g} s after "
+                      f"t = {t_end:.9g} s, the last state inside)" if len(t) else what)
+        else:
+            status = RunStatus.SOLVER_FAILURE
+            reason = (f"{solver.value} failed after t = {t_end:.9g} s (the last accepted "
+                      f"state, inside the domain): {what}; no result beyond it")
+    if len(t) and len(t) != n_checked:
+        batch, inputs = guard(t, X)
+    if status is RunStatus.SOLVER_FAILURE and len(t):
+        chi = batch.column("chi")[-1]
+        reason += (f" (there chi = {chi:.3g}: the robust gain chi^2/delta2 ~ "
+                   f"{chi * chi / sc.controller.delta2:.2g} outruns the solver; see "
+                   "docs/simulation.md, 'Where the reference is not reliable')")
+    sim_wall = time.perf_counter() - wall0
+    peaks = refine_extrema(ints, t, X, batch.tau) if len(t) else {}
+    channels = _channels(sc, loop, t, X, Qs, batch, inputs)
+    wall = time.perf_counter() - wall0
+    meta = _metadata(sc, solver, tol, ints, h, t, wall, sim_wall, peaks, controller, channels,
+                     loop.controller)
+    result = SimResult(t, channels, status, reason, meta)
+    from runtime.sim.loop._diagnostics import stiffness
+
+    meta["stiffness"] = stiffness(result, sc)
+    return result
+
+
+def _channels(sc, loop, t, X, Qs, batch, inputs) -> dict[str, np.ndarray]:
+    n = len(t)
+    ch = {name: np.full(n, np.nan) for name in CHANNELS}
+    if not n:
+        return ch
+    q, v, est, ref, path, forces = inputs
+    if loop.frame is Frame.WORLD:
+        ch["x"], ch["y"], ch["psi"] = X[0], X[1], X[2]
+        s = q[:, 0]
+        L = sc.path.path.length
+        if sc.path.path.closed and math.isfinite(L):
+            s = np.unwrap(s, period=L)
+            s0 = _initial_s(sc)
+            s = s + L * round((s0 - s[0]) / L)
+        ch["s"] = s
+    else:
+        ch["s"] = q[:, 0]
+        ch["x"], ch["y"], ch["psi"] = world_pose(sc.path.path, q[:, 0], q[:, 1], q[:, 2])
+    ch["d"], ch["theta"], ch["beta"] = q[:, 1], q[:, 2], q[:, 3]
+    ch["v1"], ch["v2"] = v[:, 0], v[:, 1]
+    ch["bhat"], ch["chat"] = est[:, 0], est[:, 1]
+    ch["tau1"], ch["tau2"] = batch.tau[:, 0], batch.tau[:, 1]
+    dt = np.diff(t, prepend=np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        avg = Qs / dt
+    avg[:, 0] = batch.tau[0]
+    ch["tau1_avg"], ch["tau2_avg"] = avg[0], avg[1]
+    ch["bhat_dot"], ch["chat_dot"] = batch.est_dot[:, 0], batch.est_dot[:, 1]
+    ch["v1_ref"], ch["v1_ref_dot"] = ref[:, 0], ref[:, 1]
+    ch["curv"] = path[:, 0]
+    ch["tau_dist1"], ch["tau_dist2"] = forces[:, 0], forces[:, 1]
+    for j, name in enumerate(CHANNELS[len(BASE_CHANNELS):]):
+        ch[name] = batch.diag[:, j]
+    return ch
+
+
+def _initial_s(sc: Scenario) -> float:
+    if sc.initial.q is not None:
+        return sc.initial.q[0]
+    x, y, psi = sc.initial.pose
+    return sc.path.path.project(x, y, psi, None)[0]
+
+
+def _metadata(sc, solver, tol, ints, h, t, wall, sim_wall, peaks, controller, ch, law):
+    integ = sc.integration
+    stats = dict(ints.stats)
+    integrator = {"name": solver.value, "rtol": tol.rtol, "atol": tol.atol,
+                  "max_steps_per_interval": tol.max_steps, "output_interval": h,
+                  "jacobian": "CasADi AD of the composed SX right-hand side",
+                  "projection": "sliding (Filippov) form, est_dot of the generated law",
+                  "law": law, **stats}
+    ext = {}
+    for name in ("tau1", "tau2"):
+        if name in peaks:
+            ext[name] = [peaks[name]["min"], peaks[name]["max"]]
+    for name in ("bhat", "chat"):
+        if len(t):
+            ext[name] = [float(np.min(ch[name])), float(np.max(ch[name]))]
+    return {
+        "scenario": sc.to_dict(), "dt": None, "Ts": integ.Ts, "mode": integ.mode.value,
+        "frame": integ.frame.value, "steps": stats["steps"],
+        "t_end": float(t[-1]) if len(t) else 0.0,
+        "wall_time_s": wall, "simulation_wall_time_s": sim_wall,
+        "steps_per_s": stats["steps"] / sim_wall if sim_wall > 0 else math.nan,
+        "integrator": integrator, "peaks": peaks,
+        "controller_backend": controller.backend.value, "plant_backend": "casadi_sx",
+        "estimate_bounds": [list(b) for b in sc.controller.estimate_bounds],
+        "extrema": ext, "generated": artifacts.layout().stamp,
+    }
