@@ -157,7 +157,10 @@ def test_exit_mid_run_by_margin_name(runner, scheme, dt):
     """Weak gains, heading out of the tube: the run stops at the first state outside
     the domain, names the failed margin and returns no NaN; the Python loop over
     the serialized step stops at the same state for the same reason."""
-    ctrl = dataclasses.replace(ControllerParams.paper(), k2=0.01, k3=0.01, k4=0.01)
+    # The paper's law (kappa_ts = 0): with the default sampled-data boundary layer the
+    # 1 ms ZOH loop stays inside the domain.
+    ctrl = dataclasses.replace(ControllerParams.paper(), k2=0.01, k3=0.01, k4=0.01,
+                               kappa_ts=0.0)
     case = dataclasses.replace(RolloutCase.paper(t_final=2.0, scheme=scheme, dt=dt),
                                controller=ctrl, q0=(0.0, -3.0, -0.5, 0.0), v0=(3.0, 0.0))
     res = runner.run(case)

@@ -57,7 +57,10 @@ def test_sampled_data_holds_torques_and_converges_to_continuous():
     """ZOH of the torques over Ts, estimates advanced by est_next: first order in Ts.
     With Ts = dt the sampled loop approaches the continuous one as Ts halves
     (0.2 s horizon, before the chatter window of t ~ 0.3-0.45 s)."""
-    base = _rk4_paper(t_final=0.2, dt=1e-5).replace(integration=dict(record_interval=4e-4))
+    # The paper's law at every period (kappa_ts = 0): the default sampled-data boundary
+    # layer (kappa_ts = 2) widens with Ts and is a different law from the continuous one.
+    base = _rk4_paper(t_final=0.2, dt=1e-5).replace(integration=dict(record_interval=4e-4),
+                                                     controller=dict(kappa_ts=0.0))
     cont = simulate(base)
     errs = []
     for Ts in (4e-5, 2e-5):

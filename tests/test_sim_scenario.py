@@ -80,7 +80,8 @@ def test_examples_cover_the_path_kinds_and_h():
 def test_defaults_and_round_trip():
     sc = scenario_from_dict(BASE)
     assert sc.bhat0 == 0.91 and sc.chat0 == 2.0  # b0, c0
-    assert sc.integration.frame is Frame.WORLD and sc.integration.mode is Mode.CONTINUOUS
+    assert sc.integration.frame is Frame.PATH and sc.integration.mode is Mode.CONTINUOUS
+    assert sc.integration.solver is None  # cvodes where the engine applies, else rk4
     assert sc.integration.record_interval == pytest.approx(1e-3)
     d = sc.to_dict()
     again = scenario_from_dict({k: v for k, v in d.items()})
