@@ -196,6 +196,39 @@ def bench_python_loop(repeat: int) -> dict:
     return res
 
 
+def bench_sim(repeat: int) -> dict:
+    """Section V (20 s, no figures) on the reference integrator and on the compiled RK4
+    at 20 us (the old reference), and the 1 km lap (333 s simulated)."""
+    from runtime import Controller
+    from runtime.sim.loop import simulate
+    from runtime.sim.rollout import CompiledRollout, RolloutCase, Scheme
+    from runtime.sim.scenario import Scenario, load_scenario
+
+    sc = Scenario.paper()
+    ctrl = Controller(sc.controller)
+    ref = simulate(sc, controller=ctrl)  # warm up
+    if not ref.ok:
+        raise RuntimeError(f"Section V on the reference failed: {ref.reason}")
+    res = {"sim_section_v_s": _median_time(lambda: simulate(sc, controller=ctrl), repeat)}
+    integ = ref.metadata["integrator"]
+    res["sim_section_v_integrator"] = {k: integ[k] for k in (
+        "name", "rtol", "atol", "steps", "rhs_evaluations", "jacobian_evaluations")}
+    runner = CompiledRollout()
+    case = RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=2e-5)
+    runner.run(case)
+    res["sim_rk4_20us_s"] = _median_time(lambda: runner.run(case), max(1, repeat // 3))
+    res["sim_rk4_over_reference"] = res["sim_rk4_20us_s"] / res["sim_section_v_s"]
+    lap = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "lap_1km.toml")
+    lap_ctrl = Controller(lap.controller)
+    out = simulate(lap, controller=lap_ctrl)
+    if not out.ok:
+        raise RuntimeError(f"the 1 km lap failed: {out.reason}")
+    res["sim_lap_1km_s"] = _median_time(lambda: simulate(lap, controller=lap_ctrl),
+                                        max(1, repeat // 3))
+    res["sim_lap_1km_steps"] = out.metadata["integrator"]["steps"]
+    return res
+
+
 def bench_monte_carlo(repeat: int) -> dict:
     from runtime.studies.montecarlo import run_batch, sample_cases
 
@@ -226,6 +259,8 @@ TARGETS = (
     ("loop_python_steps_per_s >= 1e5", lambda r: r["loop_python_steps_per_s"], ">=", 1e5),
     ("monte_carlo_1000_s <= 10", lambda r: r["monte_carlo_1000_s"], "<=", 10.0),
     ("derive_s <= 15", lambda r: r["derive_s"], "<=", 15.0),
+    ("sim_section_v_s <= 0.5", lambda r: r["sim_section_v_s"], "<=", 0.5),
+    ("sim_lap_1km_s <= 2", lambda r: r["sim_lap_1km_s"], "<=", 2.0),
 )
 
 
@@ -263,6 +298,10 @@ def table(r: dict) -> str:
         ("rollout_continuous_1e-4_steps_per_s", "1/s", "compiled rollout, continuous 0.1 ms"),
         ("rollout_continuous_1ms_steps_per_s", "1/s", "compiled rollout, continuous 1 ms"),
         ("monte_carlo_1000_s", "s", "1000 runs x 20 s ZOH 1 ms, sampled robots"),
+        ("sim_section_v_s", "s", "Section V 20 s, reference (CVODES), no figures"),
+        ("sim_rk4_20us_s", "s", "  the same, compiled RK4 at 20 us"),
+        ("sim_rk4_over_reference", "x", "  ratio RK4 / reference"),
+        ("sim_lap_1km_s", "s", "1 km lap at 3 m/s (333 s simulated), reference"),
     ]
     prof = r.get("rollout_profile", {})
     lines = [f"{'key':<38} {'value':>12}  what", "-" * 90]
@@ -315,6 +354,7 @@ def main(argv=None) -> int:
     r.update(stage("sympy baselines", lambda: bench_sympy(args.repeat)))
     r.update(stage("python loop", lambda: bench_python_loop(args.slow_repeat)))
     r.update(stage("compiled rollout", lambda: bench_rollout(args.repeat)))
+    r.update(stage("simulation engine", lambda: bench_sim(args.slow_repeat)))
     r["rollout_profile"] = stage("rollout profile", lambda: rollout_profile.measure(
         repeat=args.repeat))
     r.update(stage("monte carlo", lambda: bench_monte_carlo(args.slow_repeat)))

@@ -135,6 +135,12 @@ def torque_plot(result: SimResult, file: Path) -> Path:
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(t, result["tau1"], lw=1.0, label="tau1 (wheel) [N m]")
     ax.plot(t, result["tau2"], lw=1.0, label="tau2 (steering) [N m]")
+    peaks = result.metadata.get("peaks", {})
+    for i, name in enumerate(("tau1", "tau2")):
+        pk = peaks.get(name)
+        if pk:  # the extrema of the reference integrator, located below the grid
+            ax.plot([pk["t_max"], pk["t_min"]], [pk["max"], pk["min"]], "v", ms=5,
+                    color=f"C{i}", label=f"{name} extrema {pk['min']:.4g} / {pk['max']:.4g}")
     ax.set_yscale("symlog", linthresh=1e-2)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("torque [N m] (symlog)")

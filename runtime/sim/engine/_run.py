@@ -17,7 +17,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+import threading
 import time
 
 import numpy as np
@@ -28,7 +30,7 @@ from runtime.sim.engine._model import closed_loop
 from runtime.sim.engine._peaks import refine_extrema
 from runtime.sim.engine._solver import Integrators, SolverFailure, Tolerances, call_buffered
 from runtime.sim.loop._common import CHANNELS, world_pose
-from runtime.sim.result import BASE_CHANNELS, RunStatus, SimResult
+from runtime.sim.result import BASE_CHANNELS, RunStatus, SimResult, _jsonable
 from runtime.sim.scenario import Frame, Scenario, Solver
 
 _SUB = 32  #: outputs per level when a domain exit or a failure is localised
@@ -51,6 +53,41 @@ class _Guard:
                                         call_buffered(f, np.asarray(t, float), X.T))
         batch = self.controller.batch(q, v, est, ref, path, 0.0, threads=1)
         return batch, (q, v, est, ref, path, forces)
+
+
+_LOCAL = threading.local()
+_CACHE_SIZE = 8
+
+
+def _prepared(sc: Scenario, solver: Solver, tol: Tolerances, controller: Controller):
+    """The closed loop, its integrators and the guard, built once per model and thread.
+
+    The model is everything of the scenario but the horizon, the output grid and the
+    initial state; building it (the SX graph, CasADi's integrator and its Jacobian,
+    the mapped output functions) costs ~50 ms, a repeated run only the integration.
+    """
+    cache = getattr(_LOCAL, "cache", None)
+    if cache is None:
+        cache = _LOCAL.cache = {}
+    d = sc.to_dict()
+    for key in ("name", "description", "initial"):
+        d.pop(key, None)
+    d["integration"] = {"frame": sc.integration.frame.value}
+    key = (json.dumps(_jsonable(d), sort_keys=True), solver.value, tol)
+    entry = cache.get(key)
+    if entry is None:
+        if len(cache) >= _CACHE_SIZE:
+            cache.clear()
+        loop = closed_loop(sc)
+        entry = cache[key] = (loop, Integrators(loop, solver, tol), {})
+    loop, ints, guards = entry
+    ints.reset()
+    guard = guards.get(id(controller))
+    if guard is None or guard.controller is not controller:
+        if len(guards) >= _CACHE_SIZE:
+            guards.clear()
+        guard = guards[id(controller)] = _Guard(loop, controller)
+    return loop, ints, guard
 
 
 def _initial_state(sc: Scenario) -> np.ndarray:
@@ -125,10 +162,8 @@ def run(sc: Scenario, *, controller: Controller | None = None,
     integ = sc.integration
     if controller is None:
         controller = Controller(sc.controller, sc.h)
-    loop = closed_loop(sc)
     tol = Tolerances(integ.rtol, integ.atol)
-    ints = Integrators(loop, solver, tol)
-    guard = _Guard(loop, controller)
+    loop, ints, guard = _prepared(sc, solver, tol, controller)
     h = integ.record_interval
     n_grid = max(0, math.floor(integ.t_final / h + 1e-9))
     tail = integ.t_final - n_grid * h

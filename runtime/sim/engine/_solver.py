@@ -145,6 +145,10 @@ class Integrators:
         xdot, tau = loop.rhs(p[0] + p[1] * sigma, x)
         self._dae = {"t": sigma, "x": x, "p": p, "ode": p[1] * xdot, "quad": p[1] * tau}
         self._cache: dict[int, ca.Function] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero the statistics and warnings (a new run on the same integrators)."""
         self.stats = dict.fromkeys(STATS.values(), 0)
         self.stats["calls"] = 0
         self.stats["failed_calls"] = 0
