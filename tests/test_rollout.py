@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from runtime import Backend, Controller, ControllerParams
+from runtime import Backend, Controller, ControllerParams, LawVariant
 from runtime.control import artifacts
 from runtime.sim.plant import Plant, RobotParams
 from runtime.sim.rollout import (
@@ -156,8 +156,10 @@ def test_paper_zoh_one_khz_runs_20s(runner):
 def test_exit_mid_run_by_margin_name(runner, scheme, dt):
     """Weak gains, heading out of the tube: the run stops at the first state outside
     the domain, names the failed margin and returns no NaN; the Python loop over
-    the serialized step stops at the same state for the same reason."""
-    ctrl = dataclasses.replace(ControllerParams.paper(), k2=0.01, k3=0.01, k4=0.01)
+    the serialized step stops at the same state for the same reason.  (The paper's
+    law: the sampled variant keeps this start inside the domain at 1 kHz.)"""
+    ctrl = dataclasses.replace(ControllerParams.paper(), k2=0.01, k3=0.01,
+                               k4=0.01).with_variant(LawVariant.PAPER)
     case = dataclasses.replace(RolloutCase.paper(t_final=2.0, scheme=scheme, dt=dt),
                                controller=ctrl, q0=(0.0, -3.0, -0.5, 0.0), v0=(3.0, 0.0))
     res = runner.run(case)

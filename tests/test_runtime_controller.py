@@ -20,6 +20,7 @@ from runtime import (
     DomainError,
     HFunction,
     LambdaForm,
+    LawVariant,
     NonFiniteInputError,
     NonFiniteOutputError,
     SamplePeriodError,
@@ -118,15 +119,23 @@ def test_evaluate_matches_kernel_and_names_fields(ctrl):
     assert out == k.output()
 
 
-def test_step_advances_estimates_with_projection(ctrl):
+def test_step_advances_estimates_with_projection(ctrl, cache):
     (b_l, b_u), (c_l, c_u) = PAPER.estimate_bounds
+    paper_law = Controller(PAPER.with_variant(LawVariant.PAPER), backend=Backend.COMPILED,
+                           cache_dir=cache)
     cont = ctrl.evaluate(**POINT)
     np.testing.assert_array_equal(cont.est_next, POINT["est"])  # Ts = 0: unchanged
+    np.testing.assert_array_equal(paper_law.evaluate(**POINT).tau, cont.tau)
     for Ts in (1e-3, 0.1, 10.0, 1e6):
-        out = ctrl.step(**POINT, Ts=Ts)
-        expected = np.clip(np.array(POINT["est"]) + Ts * out.est_dot, [b_l, c_l], [b_u, c_u])
-        np.testing.assert_allclose(out.est_next, expected, rtol=1e-15)
-        np.testing.assert_array_equal(out.tau, cont.tau)
+        for c in (ctrl, paper_law):
+            out = c.step(**POINT, Ts=Ts)
+            expected = np.clip(np.array(POINT["est"]) + Ts * out.est_dot, [b_l, c_l],
+                               [b_u, c_u])
+            np.testing.assert_allclose(out.est_next, expected, rtol=1e-15)
+        # The paper's law ignores Ts; the default (sampled) widens its boundary layer.
+        np.testing.assert_array_equal(paper_law.step(**POINT, Ts=Ts).tau, cont.tau)
+        sampled = ctrl.step(**POINT, Ts=Ts)
+        assert min(sampled.delta2_eff1, sampled.delta2_eff2) >= PAPER.delta2
 
 
 def test_lambda_form_and_h_change_the_law(cache):

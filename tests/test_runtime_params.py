@@ -41,6 +41,17 @@ BAD_VALUES = [
     ("Kp", ((1.0, math.nan), (math.nan, 1.0)), r"^Kp=.*: entries must be finite$"),
     ("Kp", "diag", r"^Kp='diag': must be a 2x2 matrix"),
     ("lambda_form", "paper", r"^lambda_form='paper': must be one of"),
+    # The Step 4 extensions (derive/step4.py).
+    ("kappa_ts", -1.0, r"^kappa_ts=-1.0: must be >= 0$"),
+    ("k_b", -0.1, r"^k_b=-0.1: must be >= 0$"),
+    ("m_min", 0.0, r"^m_min=0.0: must be > 0$"),
+    ("m_min", 3.0, r"^m_min=3.0: must be <= m_max=2.0$"),
+    ("Is_min", -1.0, r"^Is_min=-1.0: must be > 0$"),
+    ("Is_min", 0.2, r"^Is_min=0.2: must be <= Is_max=0.1$"),
+    ("tau_max", (100.0, 0.0), r"^tau_max=\(100.0, 0.0\): must be two limits"),
+    ("tau_max", (math.nan, 1.0), r"^tau_max\[0\]=nan: must be finite or \+inf$"),
+    ("tau_max", 5.0, r"^tau_max=5.0: must be two limits"),
+    ("tau_plausible", -math.inf, r"^tau_plausible=-inf: must be finite or \+inf$"),
 ]
 
 
@@ -58,8 +69,10 @@ def test_every_field_has_a_bad_value_case():
 def test_required_fields_have_no_default():
     defaults = {f.name for f in dataclasses.fields(ControllerParams)
                 if f.default is not dataclasses.MISSING}
-    # The paper is silent on the Lambda variant and on the bound parameters only.
-    assert defaults == {"lambda_form", *artifacts.layout().bound_param_defaults}
+    # The paper is silent on the Lambda variant and on the bound parameters; the
+    # Step 4 extensions beyond the paper default to the sampled-data variant.
+    assert defaults == {"lambda_form", *artifacts.layout().bound_param_defaults, "kappa_ts",
+                        "m_min", "Is_min", "k_b", "tau_max", "tau_plausible"}
 
 
 def test_paper_preset_is_section_v():

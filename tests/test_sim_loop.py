@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from runtime import Controller
+from runtime import Controller, ControllerParams, LawVariant
 from runtime.sim.loop import frame_agreement, simulate
 from runtime.sim.plant import Plant, RobotParams
 from runtime.sim.result import RunStatus
@@ -50,8 +50,11 @@ def test_leaving_the_domain_stops_the_run(frame):
 def test_sampled_data_holds_torques_and_converges_to_continuous():
     """ZOH of the torques over Ts, estimates advanced by est_next: first order in Ts.
     With Ts = dt the sampled loop approaches the continuous one as Ts halves
-    (0.2 s horizon, before the chatter window of t ~ 0.3-0.45 s)."""
-    base = Scenario.paper(t_final=0.2, dt=1e-5).replace(integration=dict(record_interval=4e-4))
+    (0.2 s horizon, before the chatter window of t ~ 0.3-0.45 s).  The paper's law:
+    the sampled variant's boundary layer depends on Ts itself (tests/test_sampled.py)."""
+    base = Scenario.paper(t_final=0.2, dt=1e-5).replace(
+        integration=dict(record_interval=4e-4),
+        controller=ControllerParams.paper().with_variant(LawVariant.PAPER))
     cont = simulate(base)
     errs = []
     for Ts in (4e-5, 2e-5):

@@ -9,7 +9,7 @@ import pytest
 
 from runtime.control import artifacts
 from runtime.sim.loop import CHANNELS, simulate
-from runtime.sim.result import BASE_CHANNELS, RunStatus, SimResult
+from runtime.sim.result import BASE_CHANNELS, RunStatus, SimResult, _jsonable
 from runtime.sim.scenario import Scenario
 
 
@@ -53,7 +53,8 @@ def test_save_load_round_trip(short_run, tmp_path, suffix):
     np.testing.assert_array_equal(back.t, short_run.t)  # repr() in CSV is exact
     for name in short_run.channels:
         np.testing.assert_array_equal(back[name], short_run[name])
-    assert back.metadata["scenario"] == json.loads(json.dumps(short_run.metadata["scenario"]))
+    # Non-finite numbers (tau_max = inf: no limit) are written as strings.
+    assert back.metadata["scenario"] == _jsonable(short_run.metadata["scenario"])
     assert back.summary()["final"] == short_run.summary()["final"]
 
 

@@ -9,7 +9,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from runtime.control import artifacts, errors
-from runtime.control._layout import _CALL_INPUTS, _LAYOUT, _N_MARGIN, _TS
+from runtime.control._layout import _CALL_INPUTS, _INF_OK, _LAYOUT, _N_MARGIN, _TS
 from runtime.control.params import HFunction
 
 
@@ -113,8 +113,9 @@ def _batch_casadi(h: HFunction, arrays: dict[str, np.ndarray], n: int) -> BatchO
             for g in _LAYOUT.inputs}
     status = np.zeros(n, dtype=np.int32)
     finite = np.ones(n, dtype=bool)
-    for a in full.values():
-        finite &= np.isfinite(a).all(axis=1)
+    for g in _LAYOUT.inputs:
+        a, ok = full[g.name], _INF_OK[g.slice]
+        finite &= (np.isfinite(a) | (ok & (a == np.inf))).all(axis=1)
     status[~finite] = errors.Status.NONFINITE_INPUT
     with np.errstate(invalid="ignore"):
         status[(status == 0) & ~(full["Ts"][:, 0] >= 0)] = errors.Status.NEGATIVE_TS

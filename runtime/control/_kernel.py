@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 
 from runtime.control import errors
-from runtime.control._layout import _LAYOUT, _N_MARGIN, _N_OUT, _TS
+from runtime.control._layout import _INF_OK, _LAYOUT, _N_MARGIN, _N_OUT, _TS
 
 
 class Backend(enum.Enum):
@@ -170,7 +170,8 @@ class _CasadiKernel(Kernel):
 
     def _guarded(self) -> None:
         out, status = self._out, errors.Status.OK
-        if not np.isfinite(self._in).all():
+        x = self._in
+        if not (np.isfinite(x) | (_INF_OK & (x == np.inf))).all():
             status = errors.Status.NONFINITE_INPUT
         elif not self._in[_TS.offset] >= 0:
             status = errors.Status.NEGATIVE_TS

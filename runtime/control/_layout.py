@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import struct
 
+import numpy as np
+
 from runtime.control import artifacts
 
 _LAYOUT = artifacts.layout()
@@ -22,4 +24,6 @@ _CALL_SIZES = tuple(g.size for g in _CALL_INPUTS)
 _PACK_CALL = struct.Struct(f"={_N_CALL}d")
 _PACK_TS = struct.Struct("=d")
 _TS_BYTE_OFFSET = 8 * _TS.offset
+#: Input entries that may be +inf (the limit parameters), as a mask of the input array.
+_INF_OK = np.array(_LAYOUT.inf_ok)
 _UNPACK_OUT = struct.Struct(f"={_N_OUT + _N_MARGIN + 1}d")

@@ -24,6 +24,9 @@ FUNCTIONS = "functions.casadi.json"
 # must provide them (checked by :func:`layout`); everything else it says is read.
 CONTROLLER_INPUTS = ("q", "v", "est", "ref", "path", "p", "Ts")
 CONTROLLER_OUTPUTS = ("tau", "est_dot", "est_next", "diag")
+#: Parameters that may be +inf ("no limit"): the law handles them (min/max and
+#: comparisons only), so the guard accepts +inf there and only there.
+PARAMS_MAY_BE_INF = ("tau_max1", "tau_max2", "tau_plausible")
 
 
 class ManifestError(RuntimeError):
@@ -101,6 +104,13 @@ class Layout:
     @property
     def output_entries(self) -> tuple[str, ...]:
         return tuple(e for g in self.outputs for e in g.entries)
+
+    @property
+    def inf_ok(self) -> tuple[bool, ...]:
+        """Per input entry (all groups concatenated): may it be +inf (see
+        :data:`PARAMS_MAY_BE_INF`)?  Every other entry must be finite."""
+        return tuple(g.name == "p" and self.params[i] in PARAMS_MAY_BE_INF
+                     for g in self.inputs for i in range(g.size))
 
     @property
     def domain_arg_map(self) -> tuple[int, ...]:

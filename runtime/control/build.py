@@ -142,6 +142,8 @@ def layout_header(lay: artifacts.Layout, generated_headers: list[str]) -> str:
         f"#define NHT_N_MARGIN {len(lay.margins)}",
         f"#define NHT_TS_INPUT {names.index('Ts')}",
         f"#define NHT_IN_SIZES {arr(g.size for g in lay.inputs)}",
+        f"#define NHT_N_IN_TOTAL {lay.n_in}",
+        f"#define NHT_IN_INF_OK {arr(lay.inf_ok)}",
         f"#define NHT_OUT_SIZES {arr(g.size for g in lay.outputs)}",
         f"#define NHT_DOM_ARG_MAP {arr(lay.domain_arg_map)}",
         f"#define NHT_MARGIN_STRICT {arr(m.strict for m in lay.margins)}",

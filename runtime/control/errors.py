@@ -167,8 +167,10 @@ def error_for_status(status: int, inputs: Mapping[str, Sequence[float]],
     if status == Status.OK:
         return None
     if status == Status.NONFINITE_INPUT:
+        inf_ok = lay.inf_ok
         bad = [(g.name, g.entries[i] if g.entries else str(i), float(x))
-               for g in lay.inputs for i, x in enumerate(inputs[g.name]) if not math.isfinite(x)]
+               for g in lay.inputs for i, x in enumerate(inputs[g.name])
+               if not math.isfinite(x) and not (inf_ok[g.offset + i] and x == math.inf)]
         if not bad:
             return NonFiniteInputError("non-finite input reported, none found (inputs changed "
                                        "after the call?)")

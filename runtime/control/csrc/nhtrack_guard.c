@@ -11,7 +11,8 @@
  * nht_batch_<h>: the same guard for n points, rows of C-contiguous arrays,
  *   split over nthreads POSIX threads; called once through ctypes.
  *
- * The guard, in order: every input finite, Ts >= 0, every domain margin holds,
+ * The guard, in order: every input finite (a limit parameter may also be +inf,
+ * NHT_IN_INF_OK), Ts >= 0, every domain margin holds,
  * then the law, then every output finite.  Until the law runs, outputs are
  * NaN; the status says why.  The generated functions use no static state
  * (SZ_W and SZ_IW are per-call stack arrays here), so threads need no locks.
@@ -26,6 +27,7 @@ typedef int (*nht_fn)(const casadi_real** arg, casadi_real** res, casadi_int* iw
                       casadi_real* w, int mem);
 
 static const int in_size[NHT_N_IN] = NHT_IN_SIZES;
+static const int in_inf_ok[NHT_N_IN_TOTAL] = NHT_IN_INF_OK;
 static const int out_size[NHT_N_OUT] = NHT_OUT_SIZES;
 static const int dom_arg[NHT_N_DOM_IN] = NHT_DOM_ARG_MAP;
 static const int margin_strict[NHT_N_MARGIN] = NHT_MARGIN_STRICT;
@@ -35,6 +37,14 @@ static int all_finite(const casadi_real* x, int n) {
   int i;
   for (i = 0; i < n; ++i)
     if (!isfinite(x[i])) return 0;
+  return 1;
+}
+
+/* Finite, or +inf where the layout allows it (a torque limit set to "none"). */
+static int all_valid(const casadi_real* x, int n, const int* inf_ok) {
+  int i;
+  for (i = 0; i < n; ++i)
+    if (!isfinite(x[i]) && !(inf_ok[i] && x[i] == INFINITY)) return 0;
   return 1;
 }
 
@@ -49,10 +59,10 @@ static int guarded(nht_fn ctrl, const casadi_real** arg, casadi_real** res) {
   casadi_real* r[NHT_SZ_RES];
   casadi_int iw[NHT_SZ_IW];
   casadi_real w[NHT_SZ_W];
-  int i, status = NHT_STATUS_OK;
+  int i, off = 0, status = NHT_STATUS_OK;
 
-  for (i = 0; i < NHT_N_IN; ++i)
-    if (!all_finite(arg[i], in_size[i])) {
+  for (i = 0; i < NHT_N_IN; off += in_size[i], ++i)
+    if (!all_valid(arg[i], in_size[i], in_inf_ok + off)) {
       status = NHT_STATUS_NONFINITE_INPUT;
       break;
     }

@@ -109,6 +109,7 @@ class Scenario:
         c = self.controller
         ctrl = {f.name: getattr(c, f.name) for f in dataclasses.fields(c)}
         ctrl["Kp"] = [list(row) for row in c.Kp]
+        ctrl["tau_max"] = list(c.tau_max)
         ctrl["lambda_form"] = c.lambda_form.name.lower()
         ctrl["h"] = self.h.value
         out = {"name": self.name, "description": self.description,

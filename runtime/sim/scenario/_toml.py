@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from pathlib import Path as FilePath
 from typing import Any
 
-from runtime.control.params import ControllerParams, HFunction, LambdaForm
+from runtime.control.params import ControllerParams, HFunction, LambdaForm, LawVariant
 from runtime.sim.plant import RobotParams
 from runtime.sim.scenario._path import _PATH_KEYS, PathKind, PathSpec
 from runtime.sim.scenario._scenario import Scenario
@@ -32,7 +32,7 @@ _TOP = ("name", "description", "path", "speed", "initial", "robot", "controller"
 _REQUIRED_TOP = ("path", "speed", "initial", "integration")
 _ROBOT_KEYS = ("preset", "m", "I", "l", "r", "I_s", "slope")
 _CTRL_FIELDS = tuple(f.name for f in dataclasses.fields(ControllerParams))
-_CTRL_KEYS = ("preset", "h", *_CTRL_FIELDS)
+_CTRL_KEYS = ("preset", "h", "variant", *_CTRL_FIELDS)
 _INTEGRATION_KEYS = tuple(f.name for f in dataclasses.fields(Integration))
 _SPEED_KEYS = ("profile", "v", "v_end", "t_start", "duration", "amplitude", "period")
 _INITIAL_KEYS = tuple(f.name for f in dataclasses.fields(InitialState))
@@ -78,11 +78,22 @@ def _robot(t: dict[str, Any]) -> RobotParams:
 def _controller(t: dict[str, Any], path: PathSpec) -> tuple[ControllerParams, HFunction]:
     preset = t.pop("preset", None)
     h = _choice("controller.h", t.pop("h", "tan"), HFunction)
+    if "variant" in t:
+        # The variant's kappa_ts and k_b; a key given beside it takes precedence.
+        variant = _choice("controller.variant", t.pop("variant"), LawVariant)
+        t = {**variant.fields, **t}
     if "lambda_form" in t:
         t["lambda_form"] = _choice("controller.lambda_form", t["lambda_form"], LambdaForm)
+    if "tau_max" in t:
+        v = t["tau_max"]
+        if (not isinstance(v, (list, tuple)) or len(v) != 2
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v)):
+            raise ValueError(f"controller.tau_max = {v!r}: must be 2 real numbers "
+                             "[drive, steering] (each > 0; inf: no limit)")
+        t["tau_max"] = tuple(v)
     for k, v in t.items():
-        if k not in ("Kp", "lambda_form") and (isinstance(v, bool)
-                                               or not isinstance(v, (int, float))):
+        if k not in ("Kp", "lambda_form", "tau_max") and (isinstance(v, bool)
+                                                          or not isinstance(v, (int, float))):
             raise ValueError(f"controller.{k} = {v!r}: must be a real number")
     if preset is not None and preset != "paper":
         raise ValueError(f"controller.preset = {preset!r}: must be 'paper'")
