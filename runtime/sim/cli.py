@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from runtime.control.params import LawVariant
 from runtime.sim.scenario import Frame, Scenario, load_scenario
 
 
@@ -31,6 +32,8 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--t-final", type=float, help="override integration.t_final [s]")
     common.add_argument("--frame", choices=[f.value for f in Frame],
                         help="override integration.frame")
+    common.add_argument("--variant", choices=[v.value for v in LawVariant],
+                        help="override the Step 4 law variant (controller.variant)")
     sub.add_parser("paper", parents=[common], help="Section V of the paper")
     run = sub.add_parser("run", parents=[common], help="a scenario TOML file")
     run.add_argument("scenario", type=Path, help="scenario file (see scenarios/*.toml)")
@@ -47,6 +50,8 @@ def _scenario(args) -> Scenario:
         changes["t_final"] = args.t_final
     if args.frame is not None:
         changes["frame"] = args.frame
+    if args.variant is not None:
+        sc = sc.replace(controller=sc.controller.with_variant(args.variant))
     return sc.replace(integration=changes) if changes else sc
 
 

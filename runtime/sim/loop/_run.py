@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
 import tqdm
 
 from runtime.control import artifacts, errors
@@ -80,8 +81,12 @@ class _Loop(_Continuous, _Sampled):
         self.path = sc.path.path
         self.kernel = controller.kernel()
         world = sc.integration.frame is Frame.WORLD
+        # With a computation delay the plant reads the torque the loop releases
+        # (runtime.sim.loop._sampled), otherwise straight from the controller.
+        self.tau_applied = (np.zeros(2) if sc.integration.delay_samples
+                            else self.kernel.tau)
         self.pk = plant.kernel("plant_world" if world else "plant_path",
-                               bind={"tau": self.kernel.tau})
+                               bind={"tau": self.tau_applied})
         (self.bl, self.bu), (self.cl, self.cu) = sc.controller.estimate_bounds
         self.geometry = fast_geometry(self.path)
         self.project = self.geometry.project
@@ -149,7 +154,8 @@ class _Loop(_Continuous, _Sampled):
             channels["x"], channels["y"], channels["psi"] = x, y, psi
         meta = {
             "scenario": sc.to_dict(),
-            "dt": integ.dt, "Ts": integ.Ts, "mode": integ.mode.value,
+            "dt": integ.dt, "Ts": integ.Ts, "delay_samples": integ.delay_samples,
+            "mode": integ.mode.value,
             "frame": integ.frame.value, "steps": done, "t_end": done * integ.dt,
             "wall_time_s": wall, "steps_per_s": done / wall if wall > 0 else math.nan,
             "controller_backend": self.controller.backend.value,

@@ -1,7 +1,16 @@
-"""The sampled-data loop: the controller every Ts (ZOH), the plant in finer RK4 steps."""
+"""The sampled-data loop: the controller every Ts (ZOH), the plant in finer RK4 steps.
+
+With ``integration.delay_samples = n`` the torque computed from the state at t_k
+is applied over [t_{k+n}, t_{k+n+1}] (a computation that takes up to n periods;
+zero torque until the first one arrives); the estimates still advance by the
+controller's ``est_next`` at every sample.  The recorded ``tau1``, ``tau2`` are
+the applied torques; the diagnostics ``tau_raw1``, ``tau_raw2`` are the demand just
+computed (before the torque limits).
+"""
 
 from __future__ import annotations
 
+import collections
 import math
 
 from runtime.sim.loop._common import _Recorder, _Stop
@@ -25,6 +34,9 @@ class _Sampled:
                                 memoryview(k.est_next), k.diag)
         k.Ts[0] = Ts
         ctrl = k.__call__
+        delay = integ.delay_samples
+        applied = memoryview(self.tau_applied)
+        pending = collections.deque([(0.0, 0.0)] * delay)
         pk = self.pk
         prun = pk.run
         dm = memoryview(pk["tau_dist"])
@@ -86,8 +98,11 @@ class _Sampled:
             rm[0], rm[1] = speed(t)
             if ctrl():
                 raise error()
+            if delay:
+                pending.append((taum[0], taum[1]))
+                applied[0], applied[1] = pending.popleft()
             s_guess = s
-            for name, value in (("tau1", taum[0]), ("tau2", taum[1]), ("bhat", bh),
+            for name, value in (("tau1", applied[0]), ("tau2", applied[1]), ("bhat", bh),
                                 ("chat", ch)):
                 e = ext[name]
                 e[0], e[1] = min(e[0], value), max(e[1], value)
@@ -95,8 +110,9 @@ class _Sampled:
                 if gen is not None:
                     dm[0], dm[1] = gen(t, x3, x4, x5)
                 pose = (x0, x1, x2) if world else (math.nan,) * 3
-                rec.add(t, (*pose, x3, x4, x5, s, d, th, bh, ch, taum[0], taum[1], taum[0],
-                            taum[1], edm[0], edm[1], rm[0], rm[1], pm[0], dm[0], dm[1]), diag)
+                rec.add(t, (*pose, x3, x4, x5, s, d, th, bh, ch, applied[0], applied[1],
+                            applied[0], applied[1], edm[0], edm[1], rm[0], rm[1], pm[0], dm[0],
+                            dm[1]), diag)
                 bar.update(j * sub - bar.n)
                 yield j * sub
             if j == n_samples:

@@ -191,6 +191,10 @@ class Integration:
     record_interval : float, optional
         Spacing of the recorded samples [s], a multiple of ``dt`` (of ``Ts`` in
         sampled mode); default the multiple of ``dt`` (``Ts``) nearest to 1 ms.
+    delay_samples : int
+        Computation delay of the sampled mode in samples, >= 0 (default 0): the
+        torque computed from the state at t_k is applied over
+        [t_{k+n}, t_{k+n+1}] (zero torque before the first one arrives).
     """
 
     t_final: float
@@ -199,6 +203,7 @@ class Integration:
     Ts: float | None = None
     frame: Frame = Frame.WORLD
     record_interval: float | None = None
+    delay_samples: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t_final", _real("integration.t_final", self.t_final, lo=0,
@@ -215,6 +220,11 @@ class Integration:
             _steps("integration.Ts", self.Ts, self.dt)
         elif self.Ts is not None:
             raise ValueError("integration.Ts: only used with mode = 'sampled'")
+        n = self.delay_samples
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise ValueError(f"integration.delay_samples = {n!r}: must be an integer >= 0")
+        if n and self.mode is not Mode.SAMPLED:
+            raise ValueError("integration.delay_samples: only used with mode = 'sampled'")
         base = self.Ts if self.mode is Mode.SAMPLED else self.dt
         if self.record_interval is None:
             object.__setattr__(self, "record_interval", base * max(1, round(1e-3 / base)))
@@ -246,6 +256,8 @@ class Integration:
                "frame": self.frame.value, "record_interval": self.record_interval}
         if self.Ts is not None:
             out["Ts"] = self.Ts
+        if self.delay_samples:
+            out["delay_samples"] = self.delay_samples
         return out
 
 
