@@ -163,15 +163,29 @@ def update_law_bhat(bs: Backstepping) -> tuple[sp.Expr, sp.Expr]:
     return projection_update(bhat, bs.zeta2, 1, delta1, b0, b_l, b_u)
 
 
-def inertia_lower_bounds(Psi11: sp.Expr) -> sp.Matrix:
-    """Lower bounds of the diagonal of M1 = Psi' M Psi, per channel.
+def inertia_lower_bounds(Psi11: sp.Expr, chat: sp.Expr) -> sp.Matrix:
+    """Lower bounds of each channel's inertia as the sampled robust term sees it.
 
-    M1_11 = Psi11^2 M_11 with M_11 = m + (I + I_s) tan^2(beta)/l^2 >= m >= m_min;
-    M1_22 = M_22 = I_s >= Is_min (the car of docs/plant.md; for another plant
-    these are the known lower bounds of M's diagonal, as (2) already assumes M
-    bounded and positive definite).
+    What limits one sample of channel i is its effective inertia divided by the
+    unknown part of its input gain.  Effective inertia: u~_dot = M1^-1 (...), so
+    channel i responds to its own force through (M1^-1)_ii = 1/J_i with J_i the
+    Schur complement of M1 = Psi' M Psi (the inertia with the other channel free).
+    For the car of docs/plant.md (M11 = m + (I + I_s) t^2/l^2, M12 = I_s t/l,
+    M22 = I_s, t = tan(beta)):
+
+        J_1 = Psi11^2 (m + I t^2/l^2) >= Psi11^2 m_min,
+        J_2 = I_s (m + I t^2/l^2) / (m + (I + I_s) t^2/l^2) >= I_s I / (I + I_s),
+
+    so Is_min must bound I_s I/(I + I_s) (0.91 I_s for I >= 0.5, I_s = 0.05; the
+    default 0.025 does).  Input gain: (13) inverts B1_hat, so channel 1 receives
+    (c/chat) times the force the law asks for, c = 1/r unknown in [c_l, c_u]
+    (channel 2's gain is 1, known).  The bound of channel 1 is therefore
+    J_1 chat / c >= Psi11^2 m_min chat / c_u: without the factor chat/c_u
+    (up to 1/3 for r in [0.2, 0.6]) a small wheel with a light body overshoots
+    every sample and, with a one-sample computation delay, limit-cycles
+    (docs/sampled-data.md).
     """
-    return sp.Matrix([Psi11**2 * m_min, Is_min])
+    return sp.Matrix([Psi11**2 * m_min * chat / c_u, Is_min])
 
 
 def robust_term(chi: sp.Expr, u_tilde: sp.Matrix, J_lo: sp.Matrix
@@ -254,7 +268,7 @@ def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
     eta_norm = sp.sqrt(v1r**2 + bs.alpha5**2)
     chi = (bounds.f_M * Psi_norm**2 * eta_dot_bound + bounds.f_G * Psi_norm
            + (bounds.f_C + bounds.f_M * psi_dot_bound) * Psi_norm**2 * eta_norm)
-    J_lo = inertia_lower_bounds(Psi11)
+    J_lo = inertia_lower_bounds(Psi11, chat)
     Delta, delta2_eff = robust_term(chi, u_tilde, J_lo)
     damping_b = damping_R_b(Lg3V4, u_tilde[0])
     Kp = sp.Matrix([[kp11, kp12], [kp12, kp22]])
