@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check bench robustness fuzz clean
+.PHONY: all derive test lint sim c-export c-check bench robustness sampled sampled-campaign fuzz clean
 
 all: test
 
@@ -41,6 +41,14 @@ bench: $(STAMP)
 
 robustness: $(STAMP)
 	$(PY) -m runtime.studies.robustness --out out/robustness
+
+# The paper's law and the sampled variant side by side (docs/sampled-data.md).
+sampled: $(STAMP)
+	$(PY) -m runtime.studies.sampled table --out out/sampled
+
+# Parts of the robustness campaign re-run with the sampled variant (docs/robustness.md).
+sampled-campaign: $(STAMP)
+	$(PY) -m runtime.studies.sampled campaign --out out/sampled
 
 # The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each
