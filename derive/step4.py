@@ -193,14 +193,27 @@ def robust_term(chi: sp.Expr, u_tilde: sp.Matrix, J_lo: sp.Matrix
     """Robust term Delta of (13), with a sampled-data boundary layer per channel.
 
     Delta_i = -chi^2 u~_i / (chi ||u~|| + delta2_eff,i) with
-    delta2_eff,i = max(delta2, kappa_ts chi^2 Ts / J_lo,i). Its gain on u~_i is at
-    most chi^2/delta2_eff,i <= J_lo,i / (kappa_ts Ts): one sample period of the
-    channel's error dynamics J u~_dot = -gain u~ then contracts by a factor
-    1 - Ts gain/J in [1 - 1/kappa_ts, 1] for every J >= J_lo,i, so a
-    zero-order-hold loop cannot overshoot (kappa_ts = 2: at most half the error
-    per sample). Since u~' Delta <= -chi^2 ||u~||^2 / (chi ||u~|| + max_i delta2_eff,i),
-    u~' (Delta - w) <= max_i delta2_eff,i for ||w|| <= chi: the budget delta2 of
-    (15) becomes max_i delta2_eff,i, and the ultimate bound grows with Ts.
+    delta2_eff,i = max(delta2, kappa_ts chi^2 Ts / J_lo,i).
+
+    Per sample: inside its layer Delta is a gain g_i = chi^2 / (chi ||u~|| + delta2_eff,i)
+    <= J_lo,i / (kappa_ts Ts) on u~_i.  By (12) a torque held over Ts moves u~ by
+    -Ts M1^-1 D G u~ (D = B1 B1_hat^-1 = diag(c/chat, 1), G = diag(g_i), the slow terms
+    frozen), so channel i contracts by 1 - Ts D_ii g_i / J_i with J_i = 1/(M1^-1)_ii;
+    with J_lo,i <= J_i / D_ii (``inertia_lower_bounds``) that factor is in
+    [1 - 1/kappa_ts, 1]: a zero-order-hold loop cannot overshoot (kappa_ts = 2: at
+    most half the error per sample).  Coupled, the eigenvalues of Ts M1^-1 D G are
+    real, positive and at most its trace, <= 2/kappa_ts = 1.  With a one-sample
+    computation delay the channel obeys u~_{k+1} = u~_k - a u~_{k-1}, stable for
+    a < 1 (|z| = sqrt(a) <= 0.71 at a <= 1/2).  The Kp term adds kp_ii to g_i:
+    it needs kp_ii <= (1 - 1/kappa_ts) J_lo,i / Ts on its own (kp22 = 1 holds to
+    Ts = 12.5 ms with Is_min = 0.025).
+
+    What it does to (15): u~' Delta <= -chi^2 ||u~||^2 / (chi ||u~|| + dbar) with
+    dbar = max_i delta2_eff,i, so u~' (Delta - w) <= dbar for ||w|| <= chi: the
+    budget delta2 of (15) becomes dbar, mu2 of (16) gains dbar - delta2 <=
+    kappa_ts chi^2 Ts / min_i J_lo,i, and the ultimate bound mu2 / mu1 grows
+    linearly with Ts (docs/sampled-data.md).  Ts = 0 or kappa_ts = 0 give
+    max(delta2, 0) = delta2 exactly: the paper's Delta.
     """
     ut_norm = sp.sqrt(u_tilde[0] ** 2 + u_tilde[1] ** 2)
     widths = sp.Matrix([sp.Max(delta2, kappa_ts * chi**2 * Ts / J_lo[i], evaluate=False)

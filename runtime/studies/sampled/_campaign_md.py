@@ -12,8 +12,8 @@ def _span(lo_hi) -> str:
     return "-" if lo is None else f"{lo:.3g}-{hi:.3g}"
 
 
-def _size(x) -> str:
-    return f"{x * 1e3:g} ms" if isinstance(x, float) and x < 1 and x > 0 else f"{x:g}"
+def _size(x, effect: str) -> str:
+    return f"{x * 1e3:g} ms" if effect == "sampling" else f"{x:g}"
 
 
 def sweep_tables(rep: dict) -> str:
@@ -25,7 +25,7 @@ def sweep_tables(rep: dict) -> str:
         for lab, sw in sorted(laws.items()):
             lo = sw["lost"]
             lines.append(f"| {lab} | " + " | ".join(
-                "-" if lo[k] is None else _size(lo[k])
+                "-" if lo[k] is None else _size(lo[k], eff)
                 for k in ("last_size_in_ball", "first_size_out_of_ball",
                           "first_size_leaving_domain")) + " |")
         lines += ["", "| size | law | status | late max\\|d\\| [m] | late max\\|u1 - v1*\\| "
@@ -35,7 +35,7 @@ def sweep_tables(rep: dict) -> str:
         for size, lab, p in sorted(rows, key=lambda r: (r[0], r[1])):
             tau = p["late_peak_abs_tau"]
             status = "ok" if p["stays_in_domain"] else f"{p['status']} at {_g(p['t_end'])} s"
-            lines.append(f"| {_size(size)} | {lab} | {status}"
+            lines.append(f"| {_size(size, eff)} | {lab} | {status}"
                          f" | {_g(p['late_max_abs_d'])} | {_g(p['late_max_abs_u1_error'])} | "
                          f"{_g(tau[0])}, {_g(tau[1])} | {_g(p['peak_abs_tau'][1])} |")
         lines.append("")

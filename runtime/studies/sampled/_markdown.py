@@ -107,6 +107,16 @@ def targets_text(tg: dict) -> str:
     return "\n".join(lines)
 
 
+def limits_table(lim: list[dict] | None) -> str:
+    if not lim:
+        return "(not run)"
+    lines = ["| case | Ts | delay " + _HEAD, "|---|---|---" + "|---" * 6 + "|"]
+    for r in lim:
+        lines.append(f"| {r['case']} | {r['Ts'] * 1e3:g} ms | {r['delay_samples']} | "
+                     + " | ".join(_row_cells(r)) + " |")
+    return "\n".join(lines)
+
+
 def markdown(rep: dict) -> str:
     s = rep["settings"]
     parts = [
@@ -133,6 +143,10 @@ def markdown(rep: dict) -> str:
         "## Convergence in the plant substep",
         "",
         convergence_text(rep["convergence"]),
+        "",
+        "## Limits: the sampled variant with one assumption broken",
+        "",
+        limits_table(rep.get("limits")),
         "",
         "## Every run",
         "",

@@ -23,6 +23,7 @@ import tqdm
 from runtime.control.params import LawVariant
 from runtime.sim.plant import RobotParams
 from runtime.sim.scenario import Scenario
+from runtime.studies.sampled._limits import limit_task, limit_tasks
 from runtime.studies.sampled._run import SUBSTEP, T_LATE, run_metrics, scenario, substeps
 
 VARIANTS = (LawVariant.PAPER, LawVariant.SAMPLED)
@@ -83,21 +84,31 @@ def run_task(task: Task, t_final: float) -> dict:
     return row
 
 
-def run_all(todo: list[Task], t_final: float, jobs: int, desc: str) -> list[dict]:
-    """Rows in task order, over ``jobs`` processes (1: in this process)."""
+def pool_map(fn, args: list[tuple], jobs: int, desc: str, cost=None) -> list:
+    """``[fn(*a) for a in args]`` over ``jobs`` spawned processes (1: in this process),
+    the costliest first (``cost(a)``, larger first) for a balanced pool."""
     if jobs <= 1:
-        return [run_task(t, t_final) for t in tqdm.tqdm(todo, desc=desc, leave=False)]
+        return [fn(*a) for a in tqdm.tqdm(args, desc=desc, leave=False)]
     ctx = multiprocessing.get_context("spawn")
-    # Longest first (the sampled variant completes; the paper's law mostly stops early).
-    order = sorted(range(len(todo)), key=lambda i: (todo[i].variant is LawVariant.PAPER,
-                                                    -substeps(todo[i].Ts, todo[i].substep)))
-    out: list[dict | None] = [None] * len(todo)
+    order = sorted(range(len(args)), key=lambda i: -cost(args[i])) if cost else range(len(args))
+    out: list = [None] * len(args)
     with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
-        futs = {pool.submit(run_task, todo[i], t_final): i for i in order}
+        futs = {pool.submit(fn, *args[i]): i for i in order}
         for f in tqdm.tqdm(concurrent.futures.as_completed(futs), total=len(futs),
                            desc=desc, leave=False):
             out[futs[f]] = f.result()
-    return out  # type: ignore[return-value]
+    return out
+
+
+def _cost(args: tuple) -> float:
+    # The sampled variant completes; the paper's law mostly stops early.
+    task = args[0]
+    return (task.variant is not LawVariant.PAPER) * 1e6 + substeps(task.Ts, task.substep)
+
+
+def run_all(todo: list[Task], t_final: float, jobs: int, desc: str) -> list[dict]:
+    """Rows in task order, over ``jobs`` processes (1: in this process)."""
+    return pool_map(run_task, [(t, t_final) for t in todo], jobs, desc, _cost)
 
 
 _METRICS = ("d_max_late", "theta_max_late", "tau2_tv_late", "t_ball")
@@ -149,8 +160,8 @@ def targets(rows: list[dict]) -> dict:
     checks = []
     for r in sel:
         ok = {"completed": r["completed"],
-              "d_max_late": r["completed"] and r["d_max_late"] <= TARGETS["d_max_late"],
-              "tau2_tv_late": r["completed"] and r["tau2_tv_late"] <= TARGETS["tau2_tv_late"],
+              **{k: r[k] is not None and r[k] <= TARGETS[k]
+                 for k in ("d_max_late", "tau2_tv_late")},
               "peak_tau2": r["peak_tau"][1] is not None
               and r["peak_tau"][1] <= TARGETS["peak_tau2"]}
         checks.append({"Ts": r["Ts"], "delay_samples": r["delay_samples"], **ok,
@@ -164,14 +175,16 @@ def build(t_final: float = 20.0, *, corners: bool = True, jobs: int = 2,
     t0 = time.perf_counter()
     todo = tasks(corners, periods)
     rows = run_all(todo, t_final, jobs, "sampled table")
-    conv = None
+    conv = lim = None
     if check:
         halved = run_all(_check_tasks(todo), t_final, jobs, "substep/2 check")
         conv = convergence(rows, halved)
+        lim = pool_map(limit_task, [(*a, t_final) for a in limit_tasks()], jobs, "limits",
+                       lambda a: 1 / a[1])
     return {"settings": {"t_final": t_final, "t_late": T_LATE, "substep": SUBSTEP,
                          "periods": list(periods), "delays": list(DELAYS),
                          "variants": [v.value for v in VARIANTS], "corners": corners,
                          "frame": "world", "jobs": jobs,
                          "controller": "ControllerParams.paper().with_variant(variant)"},
-            "rows": rows, "convergence": conv, "targets": targets(rows),
+            "rows": rows, "convergence": conv, "targets": targets(rows), "limits": lim,
             "wall_s": time.perf_counter() - t0}
