@@ -66,16 +66,19 @@ def test_sampled_data_holds_torques_and_converges_to_continuous():
     assert errs[1] < 0.7 * errs[0] and errs[1] < 1e-4
 
 
-def test_sampled_data_at_1khz_stays_in_a_ball():
-    """A 1 kHz digital controller (plant at 0.1 ms): the steering torque chatters
-    (Ts is far above the boundary layer's limit, flagged by the stiffness estimate)
-    but the tracking errors still settle within a few mm."""
+@pytest.mark.parametrize("variant", [LawVariant.PAPER, LawVariant.SAMPLED])
+def test_sampled_data_at_1khz_stays_in_a_ball(variant):
+    """A 1 kHz digital controller (plant at 0.1 ms): with the paper's law the steering
+    torque chatters (Ts is far above the boundary layer's limit, flagged by the
+    stiffness estimate); the sampled variant's layer is resolved.  Either way the
+    tracking errors settle within a few mm."""
     sc = Scenario.paper(t_final=3.0, dt=1e-4).replace(
-        integration=dict(mode=Mode.SAMPLED, Ts=1e-3, record_interval=None))
+        integration=dict(mode=Mode.SAMPLED, Ts=1e-3, record_interval=None),
+        controller=ControllerParams.paper().with_variant(variant))
     res = simulate(sc)
     assert res.status is RunStatus.COMPLETED, res.reason
     assert np.allclose(np.diff(res.t), 1e-3)
-    assert not res.metadata["stiffness"]["resolved"]
+    assert res.metadata["stiffness"]["resolved"] is (variant is LawVariant.SAMPLED)
     late = res.t >= 2.0
     assert np.max(np.abs(res["d"][late])) < 0.01 and np.max(np.abs(res.v1_error[late])) < 0.02
     (b_l, b_u), (c_l, c_u) = res.metadata["estimate_bounds"]

@@ -19,7 +19,9 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
     chi^2 / delta2) / I_s``.  RK4 needs ``lambda dt < 2.785``, a zero-order hold
     ``lambda Ts < 2``; beyond, the torques chatter (a numerical or sampling
     limit cycle, not the continuous closed loop).  Evaluated over the second half
-    of the run, after the transient.
+    of the run, after the transient, with the width the law used (the sampled
+    variant's ``delta2_eff2`` keeps ``lambda Ts`` below ``I_s / (kappa_ts Is_min)``
+    plus the Kp share, docs/sampled-data.md).
     """
     t = result.t
     if len(t) < 2 or "chi" not in result.channels:
@@ -27,7 +29,10 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
     late = t >= t[0] + (t[-1] - t[0]) / 2
     chi = float(np.nanmax(result["chi"][late]))
     c = sc.controller
-    rate = (c.Kp[1][1] + chi**2 / c.delta2) / sc.robot.I_s
+    # The width the law used: delta2, or the sampled variant's delta2_eff (>= delta2).
+    width = result["delta2_eff2"][late] if "delta2_eff2" in result.channels else c.delta2
+    gain = float(np.nanmax(result["chi"][late] ** 2 / width))
+    rate = (c.Kp[1][1] + gain) / sc.robot.I_s
     integ = sc.integration
     out = {"chi_max_late": chi, "rate_estimate": rate}
     if integ.mode is Mode.SAMPLED:
