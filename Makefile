@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune fuzz clean
+.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign fuzz clean
 
 all: test
 
@@ -64,6 +64,13 @@ compare: $(STAMP)
 # Re-run the peers' one tuning procedure (out/compare/tuning.json).
 compare-tune: $(STAMP)
 	$(PY) -m runtime.studies.compare.tuning --out out/compare
+# The paper's law and the sampled variant side by side (docs/sampled-data.md).
+sampled: $(STAMP)
+	$(PY) -m runtime.studies.sampled table --out out/sampled
+
+# Parts of the robustness campaign re-run with the sampled variant (docs/robustness.md).
+sampled-campaign: $(STAMP)
+	$(PY) -m runtime.studies.sampled campaign --out out/sampled
 
 # The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each

@@ -25,7 +25,7 @@ BAD_VALUES = [
     ("Is_min", 0.2, r"^Is_min=0.2: must be <= Is_max=0.1$"),
     ("tau_max", (0.0, None),
      r"^tau_max\[0\]=0.0: must be None \(no limit\) or in \(0, 1e\+30\] N m$"),
-    ("tau_max", (None, math.inf), r"^tau_max\[1\]=inf: must be finite$"),
+    ("tau_max", (None, -math.inf), r"^tau_max\[1\]=-inf: must be finite$"),
     ("tau_max", (None, 2e30), r"^tau_max\[1\]=2e\+30: must be None"),
     ("tau_max", 100.0, r"^tau_max=100.0: must be two limits \(tau1, tau2\) in N m"),
     ("tau_max", (1.0, 2.0, 3.0), r"^tau_max=\(1.0, 2.0, 3.0\): must be two limits"),
@@ -52,6 +52,16 @@ BAD_VALUES = [
     ("Kp", ((1.0, math.nan), (math.nan, 1.0)), r"^Kp=.*: entries must be finite$"),
     ("Kp", "diag", r"^Kp='diag': must be a 2x2 matrix"),
     ("lambda_form", "paper", r"^lambda_form='paper': must be one of"),
+    # The Step 4 extensions (derive/step4.py).
+    ("kappa_ts", -1.0, r"^kappa_ts=-1.0: must be >= 0$"),
+    ("k_b", -0.1, r"^k_b=-0.1: must be >= 0$"),
+    ("m_min", 0.0, r"^m_min=0.0: must be > 0$"),
+    ("m_min", 3.0, r"^m_min=3.0: must be <= m_max=2.0$"),
+    ("Is_min", -1.0, r"^Is_min=-1.0: must be > 0$"),
+    ("Is_min", 0.2, r"^Is_min=0.2: must be <= Is_max=0.1$"),
+    ("tau_max", (100.0, 0.0), r"^tau_max\[1\]=0.0: must be None \(no limit\) or in"),
+    ("tau_max", (math.nan, 1.0), r"^tau_max\[0\]=nan: must be finite$"),
+    ("tau_plausible", -math.inf, r"^tau_plausible=-inf: must be finite$"),
 ]
 
 

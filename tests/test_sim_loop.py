@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from runtime import Controller
+from runtime import Controller, ControllerParams, LawVariant
 from runtime.sim.loop import frame_agreement, simulate
 from runtime.sim.plant import Plant, RobotParams
 from runtime.sim.result import RunStatus
@@ -56,11 +56,11 @@ def test_leaving_the_domain_stops_the_run(frame):
 def test_sampled_data_holds_torques_and_converges_to_continuous():
     """ZOH of the torques over Ts, estimates advanced by est_next: first order in Ts.
     With Ts = dt the sampled loop approaches the continuous one as Ts halves
-    (0.2 s horizon, before the chatter window of t ~ 0.3-0.45 s)."""
-    # The paper's law at every period (kappa_ts = 0): the default sampled-data boundary
-    # layer (kappa_ts = 2) widens with Ts and is a different law from the continuous one.
-    base = _rk4_paper(t_final=0.2, dt=1e-5).replace(integration=dict(record_interval=4e-4),
-                                                     controller=dict(kappa_ts=0.0))
+    (0.2 s horizon, before the chatter window of t ~ 0.3-0.45 s).  The paper's law:
+    the sampled variant's boundary layer depends on Ts itself (tests/test_sampled.py)."""
+    base = _rk4_paper(t_final=0.2, dt=1e-5).replace(
+        integration=dict(record_interval=4e-4),
+        controller=ControllerParams.paper().with_variant(LawVariant.PAPER))
     cont = simulate(base)
     errs = []
     for Ts in (4e-5, 2e-5):
@@ -72,16 +72,19 @@ def test_sampled_data_holds_torques_and_converges_to_continuous():
     assert errs[1] < 0.7 * errs[0] and errs[1] < 1e-4
 
 
-def test_sampled_data_at_1khz_stays_in_a_ball():
-    """A 1 kHz digital controller (plant at 0.1 ms): the steering torque chatters
-    (Ts is far above the boundary layer's limit, flagged by the stiffness estimate)
-    but the tracking errors still settle within a few mm."""
+@pytest.mark.parametrize("variant", [LawVariant.PAPER, LawVariant.SAMPLED])
+def test_sampled_data_at_1khz_stays_in_a_ball(variant):
+    """A 1 kHz digital controller (plant at 0.1 ms): with the paper's law the steering
+    torque chatters (Ts is far above the boundary layer's limit, flagged by the
+    stiffness estimate); the sampled variant's layer is resolved.  Either way the
+    tracking errors settle within a few mm."""
     sc = _rk4_paper(t_final=3.0, dt=1e-4).replace(
-        integration=dict(mode=Mode.SAMPLED, Ts=1e-3, record_interval=None))
+        integration=dict(mode=Mode.SAMPLED, Ts=1e-3, record_interval=None),
+        controller=ControllerParams.paper().with_variant(variant))
     res = simulate(sc)
     assert res.status is RunStatus.COMPLETED, res.reason
     assert np.allclose(np.diff(res.t), 1e-3)
-    assert not res.metadata["stiffness"]["resolved"]
+    assert res.metadata["stiffness"]["resolved"] is (variant is LawVariant.SAMPLED)
     late = res.t >= 2.0
     assert np.max(np.abs(res["d"][late])) < 0.01 and np.max(np.abs(res.v1_error[late])) < 0.02
     (b_l, b_u), (c_l, c_u) = res.metadata["estimate_bounds"]

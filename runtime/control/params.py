@@ -71,7 +71,8 @@ def _real(name: str, value) -> float:
 
 
 def _torque_limits(value) -> tuple[float | None, float | None]:
-    allowed = f"two limits (tau1, tau2) in N m, each None (no limit) or in (0, {NO_LIMIT:g}]"
+    allowed = (f"two limits (tau1, tau2) in N m, each None or inf (no limit) or in "
+               f"(0, {NO_LIMIT:g}]")
     try:
         items = tuple(value)
     except TypeError:
@@ -80,7 +81,8 @@ def _torque_limits(value) -> tuple[float | None, float | None]:
         raise ValueError(f"tau_max={value!r}: must be {allowed}")
     out = []
     for i, x in enumerate(items):
-        if x is None:
+        if x is None or (isinstance(x, (int, float)) and not isinstance(x, bool)
+                         and x == math.inf):
             out.append(None)
             continue
         x = _real(f"tau_max[{i}]", x)

@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from runtime.control.params import LawVariant
 from runtime.sim.scenario import Frame, Scenario, Solver, load_scenario
 
 
@@ -35,6 +36,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="override integration.solver (cvodes: the reference)")
     common.add_argument("--rtol", type=float, help="override integration.rtol (cvodes/idas)")
     common.add_argument("--atol", type=float, help="override integration.atol (cvodes/idas)")
+    common.add_argument("--variant", choices=[v.value for v in LawVariant],
+                        help="override the Step 4 law variant (controller.variant)")
     sub.add_parser("paper", parents=[common], help="Section V of the paper")
     run = sub.add_parser("run", parents=[common], help="a scenario TOML file")
     run.add_argument("scenario", type=Path, help="scenario file (see scenarios/*.toml)")
@@ -52,6 +55,8 @@ def _scenario(args) -> Scenario:
     for key in ("frame", "solver", "rtol", "atol"):
         if getattr(args, key) is not None:
             changes[key] = getattr(args, key)
+    if args.variant is not None:
+        sc = sc.replace(controller=sc.controller.with_variant(args.variant))
     return sc.replace(integration=changes) if changes else sc
 
 

@@ -113,6 +113,7 @@ class Scenario:
         c = self.controller
         ctrl = {f.name: getattr(c, f.name) for f in dataclasses.fields(c)}
         ctrl["Kp"] = [list(row) for row in c.Kp]
+        ctrl["tau_max"] = list(c.tau_max)
         ctrl["lambda_form"] = c.lambda_form.name.lower()
         # TOML has no null: a channel without a torque limit is "none".
         ctrl["tau_max"] = ["none" if t is None else t for t in c.tau_max]
