@@ -47,32 +47,45 @@ def paper_params(lambda_paper: float) -> dict[str, float]:
                 g_slope_max=0)
 
 
-def _closed_loop(build: ControllerBuild):
-    """SX graph of (V5, dV5/dt, bound (15), named residual terms) at a state."""
+#: Outputs of :func:`closed_loop_function`, in order.
+CLOSED_LOOP_OUTPUTS: tuple[str, ...] = ("V5", "dV5", "bound15", "R_b", "R_lambda", "Lg3V4",
+                                        "chi")
+
+
+def closed_loop_function(build: ControllerBuild) -> ca.Function:
+    """SX graph of V5, dV5/dt along the true closed loop, the bound (15) and named terms.
+
+    Inputs ``q[4], v[2], est[2], ref[2] = (v1*, dv1*/dt), path[4]`` (curv and its first
+    three derivatives at s), ``p`` and ``truth[6] = (m, I, I_s, l, r, slope)``; outputs
+    :data:`CLOSED_LOOP_OUTPUTS`. The time derivative runs along the true plant, the
+    update laws, v1*(t) and the path: d(curv^(k))/dt = curv^(k+1) ds/dt (V5 does not
+    depend on the third derivative or on dv1*/dt, checked).
+    """
     plants = {f.name(): f for f in plant_functions()}
     q, v, est = ca.SX.sym("q", 4), ca.SX.sym("v", 2), ca.SX.sym("est", 2)
+    ref, path = ca.SX.sym("ref", 2), ca.SX.sym("path", 4)
     p = ca.SX.sym("p", len(build.params))
     truth = ca.SX.sym("truth", 6)  # m, I, I_s, l, r, slope
-    kappa = ca.SX.sym("kappa")  # constant curvature (circle) for the audit
-    v1r = ca.SX.sym("v1r")
-    path = ca.vertcat(kappa, 0, 0, 0)
-    ref = ca.vertcat(v1r, 0)
+    v1r = ref[0]
     out = build.controller(q=q, v=v, est=est, ref=ref, path=path, p=p, Ts=0)
     tau, est_dot, diag = out["tau"], out["est_dot"], out["diag"]
     dg = {n: diag[i] for i, n in enumerate(DIAG_NAMES)}
-    qdot, vdot = plants["plant_path"](q, v, tau, ca.DM.zeros(2), kappa, truth)
+    qdot, vdot = plants["plant_path"](q, v, tau, ca.DM.zeros(2), path[0], truth)
     M = ca.reshape(plants["plant_matrices"](ca.vertcat(0, 0, 0, q[3]), v, truth)[0], 2, 2)
 
     pn = {n: p[i] for i, n in enumerate(build.params)}
     b, c = 1 / truth[3], 1 / truth[4]
-    psi11 = (1 - kappa * q[1]) / ca.cos(q[2])
+    psi11 = (1 - path[0] * q[1]) / ca.cos(q[2])
     Psi = ca.diag(ca.vertcat(psi11, 1))
     M1 = Psi.T @ M @ Psi
     ut = ca.vertcat(dg["u_tilde1"], dg["u_tilde2"])
     V5 = (dg["V_known"] + 0.5 * ut.T @ M1 @ ut + 0.5 * (est[0] - b) ** 2 / pn["gamma1"]
           + 0.5 * (est[1] - c) ** 2 / pn["gamma2"])
-    X = ca.vertcat(q, v, est)
-    Xdot = ca.vertcat(qdot, vdot, est_dot)
+    if ca.depends_on(V5, path[3]) or ca.depends_on(V5, ref[1]):
+        raise ValueError("V5 depends on the third curvature derivative or on dv1*/dt, "
+                         "whose rates the audit does not model")
+    X = ca.vertcat(q, v, est, path[:3], v1r)
+    Xdot = ca.vertcat(qdot, vdot, est_dot, path[1:] * qdot[0], ref[1])
     dV5 = ca.jtimes(V5, X, Xdot)
 
     z2, z3, z4 = dg["z2"], dg["z3"], dg["z4"]
@@ -94,8 +107,20 @@ def _closed_loop(build: ControllerBuild):
     residual_b = ut[0] * (b - est[0]) * Lg3V4
     lam_derived = conv(tl.Lambda_derived[0])
     residual_lambda = ut[0] * (dg["Lambda1"] - lam_derived)
-    inputs = [q, v, est, p, truth, kappa, v1r]
-    return ca.Function("audit", inputs, [V5, dV5, bound, residual_b, residual_lambda])
+    return ca.Function("closed_loop_audit", [q, v, est, ref, path, p, truth],
+                       [V5, dV5, bound, residual_b, residual_lambda, Lg3V4, dg["chi"]],
+                       ["q", "v", "est", "ref", "path", "p", "truth"],
+                       list(CLOSED_LOOP_OUTPUTS))
+
+
+def _closed_loop(build: ControllerBuild) -> ca.Function:
+    """The sampled audit's slice of the closed loop: a circle of curvature kappa, v1* constant."""
+    f = closed_loop_function(build)
+    q, v, est = ca.SX.sym("q", 4), ca.SX.sym("v", 2), ca.SX.sym("est", 2)
+    p, truth = ca.SX.sym("p", len(build.params)), ca.SX.sym("truth", 6)
+    kappa, v1r = ca.SX.sym("kappa"), ca.SX.sym("v1r")
+    outs = f(q, v, est, ca.vertcat(v1r, 0), ca.vertcat(kappa, 0, 0, 0), p, truth)
+    return ca.Function("audit", [q, v, est, p, truth, kappa, v1r], list(outs[:5]))
 
 
 def lyapunov_audit(n: int = 2000, seed: int = 15, lambda_paper: float = 0.0,
