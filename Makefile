@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check bench robustness fuzz clean
+.PHONY: all derive test lint sim c-export c-check bench robustness audit fuzz clean
 
 all: test
 
@@ -41,6 +41,11 @@ bench: $(STAMP)
 
 robustness: $(STAMP)
 	$(PY) -m runtime.robustness --out out/robustness
+
+# Adversarial search for states where dV5/dt exceeds each law's bound (15):
+# out/audit/audit.json (see derive/audit_search.py; the short version is in make test).
+audit: $(STAMP)
+	$(PY) -m derive.audit_search --out out/audit
 
 # The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each
