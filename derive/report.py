@@ -12,6 +12,7 @@ from dataclasses import asdict
 import sympy as sp
 
 from derive.audit import AuditResult, lyapunov_audit
+from derive.audit_search import SearchSettings, paper_law, run_audit
 from derive.controller import ControllerBuild
 from derive.crosscheck import Finding, dV4_identity, paper_crosscheck
 from derive.model import substitute_curvature
@@ -28,6 +29,34 @@ def _fmt(x: float) -> str:
 def audit_summary(res: AuditResult) -> dict:
     d = asdict(res)
     return {k: (float(_fmt(v)) if isinstance(v, float) else v) for k, v in d.items()}
+
+
+#: The report runs the short seeded adversarial search (make audit runs the full one).
+ADVERSARIAL_SETTINGS = SearchSettings.quick()
+#: The worst state's entries the report prints.
+ADV_STATE_KEYS = ("d", "theta", "beta", "u_tilde1", "u_tilde2", "v1_ref", "bhat", "chat",
+                  "l", "r", "m", "I", "curv0", "p_k2", "p_k3", "p_delta2")
+
+
+def _rounded(x):
+    if isinstance(x, dict):
+        return {k: _rounded(v) for k, v in x.items()}
+    return float(_fmt(x)) if isinstance(x, float) else x
+
+
+def adversarial_summary(build: ControllerBuild) -> list[dict]:
+    """The short seeded adversarial search of the paper's law, rounded for the report."""
+    res = run_audit(ADVERSARIAL_SETTINGS, laws=[paper_law()], build=build)["results"]
+    keep = ("law", "lambda_form", "n_starts", "n_resolved", "n_violations", "worst_excess",
+            "worst_family", "decomposition")
+    out = []
+    for e in res:
+        d = {k: _rounded(e[k]) for k in keep}
+        d["worst_state"] = {k: _rounded(e["worst_state"][k]) for k in ADV_STATE_KEYS}
+        d["residuals_subtracted"] = _rounded({k: e["residuals_subtracted"][k] for k in (
+            "n_starts", "n_violations", "worst_excess")})
+        out.append(d)
+    return out
 
 
 def render(build: ControllerBuild, manifest: dict) -> str:
@@ -51,6 +80,19 @@ def render(build: ControllerBuild, manifest: dict) -> str:
     audit_block = json.dumps({"audits": [audit_summary(a) for a in audits],
                               "negative_control": audit_summary(control)},
                              indent=1, sort_keys=True)
+    adv = adversarial_summary(build)
+    adv_rows = "\n".join(
+        f"| {e['lambda_form']} | {e['n_starts']} | {e['n_violations']} | "
+        f"{_fmt(e['worst_excess'])} | {e['worst_family']} | {_fmt(e['decomposition']['R_b'])} | "
+        f"{_fmt(e['decomposition']['R_lambda'])} | {_fmt(e['decomposition']['slack'])} | "
+        f"{e['residuals_subtracted']['n_violations']} violations (worst "
+        f"{_fmt(e['residuals_subtracted']['worst_excess'])}) |" for e in adv)
+    adv_states = "\n".join(
+        f"- {e['lambda_form']} Lambda_1: " + ", ".join(
+            f"{k} = {_fmt(v)}" for k, v in e["worst_state"].items()) for e in adv)
+    adv_block = json.dumps(adv, indent=1, sort_keys=True)
+    adv_n = adv[0]["n_starts"]
+    adv_families = ", ".join(ADVERSARIAL_SETTINGS.families)
     return f"""<!-- {manifest['_stamp']} -->
 # Derivation report
 
@@ -152,12 +194,13 @@ What (15) does not cover, analytically:
 - **Printed Lambda_1**: with lambda_paper = 1 the term u~1 z4 (Pi - alpha5 L_g2 z4)/v1*
   is left as well.
 
-What the numbers say: at every sampled state dV5/dt stays below (15) all the
-same: the robust term Delta contributes -chi^2 |u~|^2/(chi |u~| + delta2), which
-is far below the delta2 that (15) budgets for it whenever chi |u~| is not small,
-and near the origin the residuals are of higher order (L_g3L_g1z2 vanishes with
-beta). So the uncovered terms are dominated here, but not by an argument the paper
-gives; a bound that holds for every gain is not established. Negative control:
+What the sampled states say: at every one of them dV5/dt stays below (15): the
+robust term Delta contributes -chi^2 |u~|^2/(chi |u~| + delta2), which is far below
+the delta2 that (15) budgets for it whenever chi |u~| is not small, and near the
+origin the residuals are of higher order (L_g3L_g1z2 vanishes with beta). Random
+sampling is weak evidence for an inequality, though: the states where R_b is large
+and the slack of (15) small are a thin set, and the adversarial search below finds
+them. Negative control of the sampled audit:
 with every constant of (15) dropped ((rho + 1) delta2 and the leakage terms in
 (b - b0)^2, (c - c0)^2), the same audit finds {control.violations} of {control.n}
 states above the bound (max excess {_fmt(control.max_excess)}), so it does see an
@@ -165,6 +208,41 @@ inequality that does not hold.
 
 ```json audit
 {audit_block}
+```
+
+## Adversarial audit of (15)
+
+Instead of sampling, a local optimiser maximises dV5/dt - RHS(15) along the same
+true closed loop (`derive/audit_search.py`): IPOPT (CasADi `nlpsol`, limited-memory
+Hessian, small monotone barrier) on the SX graph, over d, theta, beta (margins
+0.02 R, 0.05 rad), u~ = 10^e (cos, sin) with e in [-6, 1], v1* in [0.1, 5] m/s,
+bhat, chat in their intervals, the true l, r, m, I, I_s over their ranges, the
+curvature (and, on the varying-curvature path, its first three derivatives and
+dv1*/dt) and, in the free-gain families, k2, k3, k4, Kp, gamma1, gamma2, delta1,
+delta2, b0, c0. Starts: the best states of a random pool (u~ profiled), the states
+where |b - bhat| |L_g3 V4| / chi is largest, and random points. Precision filter:
+every optimum is replayed in 50-digit arithmetic on the same SX graph (its
+constants restored exactly, `derive/mp_eval.py`) and kept only if double agrees to
+1e-3 relative. Below, the short seeded search ({adv_n} starts per Lambda form over
+{adv_families}); `make audit` runs the full one over six families, the paper's
+Section V setting included (`out/audit/audit.json`).
+
+| Lambda_1 | starts | resolved violations | worst dV5/dt - (15) | family | R_b | R_lambda | slack | searched again with R_b + R_lambda in the bound |
+|---|---|---|---|---|---|---|---|---|
+{adv_rows}
+
+(15) fails for the paper's law, and R_b accounts for the failure: at the worst
+state excess = R_b + R_lambda - slack with slack > 0 (R_lambda = 0 for the derived
+Lambda_1), and the same search with R_b + R_lambda added to the bound finds no
+violation. The worst states lie on the edges of the searched box (|d| = 0.98 R,
+slow v1*, |u~| of order 10, and for the printed Lambda_1 |theta| = pi/2 - 0.05),
+where |b - bhat| |L_g3 V4| outgrows the robust gain chi; `make audit` also reports
+how far inside (its moderate and Section V families). Worst states:
+
+{adv_states}
+
+```json adversarial
+{adv_block}
 ```
 
 ## Operation counts of the generated functions

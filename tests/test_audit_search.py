@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -18,6 +20,8 @@ import pytest
 from derive import audit_search as A
 from derive.audit import closed_loop_function, paper_params
 from derive.mp_eval import exact_constant, mp_evaluate
+
+REPORT = Path(__file__).resolve().parents[1] / "docs" / "derivation-report.md"
 
 
 @pytest.fixture(scope="module")
@@ -99,3 +103,14 @@ def test_law_configuration_errors_name_the_problem(build_tan):
     assert names[0] == "paper"
     assert names == (["paper", "corrected", "negative_control"] if "k_b" in build_tan.params
                      else ["paper"])
+
+
+def test_report_states_the_adversarial_audit():
+    block = re.search(r"```json adversarial\n(.*?)\n```", REPORT.read_text(), re.S)
+    assert block, "docs/derivation-report.md has no adversarial block; run `make derive`"
+    stated = {e["lambda_form"]: e for e in json.loads(block.group(1))}
+    assert set(stated) == {"derived", "paper"}
+    for e in stated.values():
+        assert e["law"] == "paper" and e["n_violations"] > 0 and e["worst_excess"] > 0
+        assert e["decomposition"]["excess_minus_residuals"] < 0
+        assert e["residuals_subtracted"]["n_violations"] == 0
