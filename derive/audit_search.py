@@ -103,17 +103,22 @@ def corrected_law(k_b: float = 1.0, k_b_range: tuple[float, float] = (0.1, 10.0)
                description="(13) with the R_b damping; bound (15) + 1/(4 k_b)")
 
 
-def negative_control_law(k_b: float = 1.0, mode: str = "halved") -> Law:
+def negative_control_law(k_b: float = 0.1, mode: str = "halved") -> Law:
     """The corrected law with its proof weakened, so that the search must fail it.
 
-    ``mode="halved"``: the claimed constant 1/(4 k_b) is halved, 1/(8 k_b) (Young's
-    inequality is tight, so the search should reach the gap); ``mode="removed"``:
+    ``mode="halved"``: the corrected law at a fixed ``k_b`` with the claimed constant
+    halved, 1/(8 k_b). Young's inequality is tight where |b - bhat| = b_u - b_l and
+    |u~1 L_g3 V4| (b_u - b_l) = 1/(2 k_b), so the search must find the gap 1/(8 k_b)
+    wherever the rest of the slack of (15) is smaller; that slack is about
+    (rho + 1) delta2 = 0.128 at the paper's gains, hence the default k_b = 0.1
+    (gap 1.25; at k_b = 1 the gap 0.125 is not reliably larger). ``mode="removed"``:
     the damping is switched off (k_b = 0) while the bound still claims 1/(4 k_b).
     """
     if mode == "halved":
         return Law("negative_control", overrides={"k_b": k_b},
                    extra_bound=lambda n: 1 / (8 * n["k_b"]), lambda_forms=(0.0,),
-                   description="corrected law, claimed constant halved: 1/(8 k_b)")
+                   description=f"corrected law at k_b = {k_b}, claimed constant halved: "
+                               "1/(8 k_b)")
     if mode == "removed":
         return Law("negative_control", overrides={"k_b": 0.0},
                    extra_bound=lambda n: ca.SX(1 / (4 * k_b)), lambda_forms=(0.0,),
@@ -545,6 +550,14 @@ def _starts(prob: SearchProblem, lo, hi, pbase, settings: SearchSettings,
         seeds += _resolved_seeds(prob, pts[np.argsort(-ex)], settings.n_top, lo, hi, pbase)
     if settings.n_top_rb:
         pool = uniform(settings.n_pool_rb)
+        # |b - bhat| is largest, = b_u - b_l, at two corners of (bhat, l): bhat = b_l
+        # with l = l_min, bhat = b_u with l = l_max; Young's inequality for R_b is
+        # tight only there. Half the pool sits on them (a uniform pool never does).
+        half = settings.n_pool_rb // 2
+        for name in ("bhat", "l"):
+            i = prob.var_names.index(name)
+            if free[i]:
+                pool[:half // 2, i], pool[half // 2:half, i] = 0.0, 1.0
         ratio = _eval_t(prob, pool, lo, hi, pbase)[1]
         cand = pool[np.argsort(-ratio)[:settings.n_top_rb * SEED_CHECKS]]
         pts, ex = _profiled(prob, cand, PROFILE_FINE, lo, hi, pbase)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
@@ -85,8 +86,7 @@ def test_a_law_and_its_bound_are_configuration(build_tan):
     # A law whose claimed bound covers |R_b| passes; the same with only half of R_b
     # covered fails. Exactly how the corrected law (1/(4 k_b)) and its negative
     # control plug in, without the k_b parameter this build may not have.
-    settings = A.SearchSettings(n_pool=0, n_top=0, n_pool_rb=2000, n_top_rb=2, n_random=0,
-                                max_iter=60, families=("circle_free_gains",))
+    settings = replace(A.SearchSettings.quick(), n_top=0)
     covered = A.Law("covered", extra_bound=lambda n: ca.fabs(n["R_b"]), lambda_forms=(0.0,))
     half = A.Law("half", extra_bound=lambda n: n["R_b"] / 2, lambda_forms=(0.0,))
     res = {e["law"]: e for e in A.run_audit(settings, [covered, half], build_tan)["results"]}
