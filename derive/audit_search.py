@@ -24,6 +24,7 @@ import json
 import math
 import sys
 import time
+import zlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -572,7 +573,9 @@ def search_family(prob: SearchProblem, family: Family, lambda_paper: float,
     """Multistart IPOPT over one family; every optimum replayed in 50 digits."""
     lo, hi = family.bounds(prob.var_names)
     fixed = lo == hi
-    seed = settings.seed + 1000 * settings.families.index(family.name) + int(lambda_paper)
+    # Seeded by the family's name, so a family's result does not depend on which
+    # other families are searched.
+    seed = settings.seed + zlib.crc32(family.name.encode()) + int(lambda_paper)
     rng = np.random.default_rng(seed)
     starts = _starts(prob, lo, hi, np.asarray(pbase), settings, rng)
     lbx, ubx = np.zeros(len(lo)), np.where(fixed, 0.0, 1.0)
@@ -645,7 +648,7 @@ def run_law(build: ControllerBuild, law: Law, settings: SearchSettings,
             cands += fc
             by_family[name] = {k: v for k, v in _summary(fc, build.params).items()
                                if k in ("n_starts", "n_resolved", "n_violations",
-                                        "worst_excess")}
+                                        "worst_excess", "worst_state", "decomposition")}
         entry = {"law": law.name, "description": law.description,
                  "lambda_form": "paper" if lp else "derived", "lambda_paper": lp,
                  **_summary(cands, build.params), "by_family": by_family}
