@@ -40,7 +40,7 @@ bench: $(STAMP)
 	$(PY) -m bench --out out/bench
 
 robustness: $(STAMP)
-	$(PY) -m runtime.robustness --out out/robustness
+	$(PY) -m runtime.studies.robustness --out out/robustness
 
 # Adversarial search for states where dV5/dt exceeds each law's bound (15):
 # out/audit/audit.json (see derive/audit_search.py; the short version is in make test).
