@@ -217,3 +217,14 @@ def test_result_lookup(runner):
         runner.run(RolloutCase.paper(t_final=0.01))["chi"]
     with pytest.raises(KeyError):
         res["nope"]
+
+
+def test_module_level_rollout_returns(runner):
+    # rollout() builds its shared CompiledRollout under a lock; it used to hold the
+    # driver's own (non-reentrant) lock, which load_driver takes again: a deadlock.
+    from runtime.sim.rollout import rollout
+
+    case = RolloutCase.paper(dt=1e-3, t_final=0.01)
+    res = rollout(case)
+    assert res.completed and len(res.t) == 11
+    np.testing.assert_array_equal(res.state, runner.run(case).state)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import threading
 import warnings
 
 import numpy as np
@@ -11,7 +12,7 @@ import numpy as np
 from runtime.control import build
 from runtime.control.controller import Backend
 from runtime.sim.rollout._case import RolloutCase
-from runtime.sim.rollout._driver import _LOCK, _STRICT, _Driver, _run_casadi, load_driver
+from runtime.sim.rollout._driver import _STRICT, _Driver, _run_casadi, load_driver
 from runtime.sim.rollout._result import RolloutResult, Workspace, _exit_for
 
 
@@ -92,12 +93,15 @@ class CompiledRollout:
 
 
 _DEFAULT: dict[Backend, CompiledRollout] = {}
+#: Guards _DEFAULT. Not the driver's lock: CompiledRollout() takes that one in
+#: load_driver, and a threading.Lock is not reentrant (rollout() deadlocked).
+_DEFAULT_LOCK = threading.Lock()
 
 
 def rollout(case: RolloutCase, *, diag: bool = False, backend: Backend = Backend.AUTO
             ) -> RolloutResult:
     """Run one case with a shared :class:`CompiledRollout` (see :meth:`CompiledRollout.run`)."""
-    with _LOCK:
+    with _DEFAULT_LOCK:
         if backend not in _DEFAULT:
             _DEFAULT[backend] = CompiledRollout(backend=backend)
         runner = _DEFAULT[backend]
