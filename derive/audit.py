@@ -48,8 +48,10 @@ def paper_params(lambda_paper: float) -> dict[str, float]:
 
 
 #: Outputs of :func:`closed_loop_function`, in order.
+#: ``damping`` is u~1 times the controller's ``damping_b`` (its contribution to dV5/dt;
+#: zero at k_b = 0).
 CLOSED_LOOP_OUTPUTS: tuple[str, ...] = ("V5", "dV5", "bound15", "R_b", "R_lambda", "Lg3V4",
-                                        "chi")
+                                        "chi", "damping")
 
 
 def closed_loop_function(build: ControllerBuild) -> ca.Function:
@@ -107,8 +109,12 @@ def closed_loop_function(build: ControllerBuild) -> ca.Function:
     residual_b = ut[0] * (b - est[0]) * Lg3V4
     lam_derived = conv(tl.Lambda_derived[0])
     residual_lambda = ut[0] * (dg["Lambda1"] - lam_derived)
+    # The R_b damping of the corrected law enters dV5/dt as u~1 damping_b (the part
+    # (c - chat) of B1 B1_hat^-1 is cancelled by (14), which uses the applied torque).
+    damping = ut[0] * dg["damping_b"] if "damping_b" in dg else ca.SX(0)
     return ca.Function("closed_loop_audit", [q, v, est, ref, path, p, truth],
-                       [V5, dV5, bound, residual_b, residual_lambda, Lg3V4, dg["chi"]],
+                       [V5, dV5, bound, residual_b, residual_lambda, Lg3V4, dg["chi"],
+                        damping],
                        ["q", "v", "est", "ref", "path", "p", "truth"],
                        list(CLOSED_LOOP_OUTPUTS))
 

@@ -299,7 +299,7 @@ STATE_NAMES: tuple[str, ...] = (
 )
 #: Outputs of the excess function, in order.
 TERMS: tuple[str, ...] = ("excess", "dV5", "bound15", "extra_bound", "R_b", "R_lambda",
-                          "Lg3V4", "chi")
+                          "Lg3V4", "chi", "damping")
 #: The objective is -asinh(excess / EXCESS_SCALE): same maximisers, but excesses from
 #: 1e-3 to 1e12 stay on one scale for the optimiser.
 EXCESS_SCALE = 1e-3
@@ -330,7 +330,7 @@ def excess_function(build: ControllerBuild, law: Law) -> ca.Function:
     extra = ca.SX(law.extra_bound(named)) if law.extra_bound else ca.SX(0)
     excess = outs["dV5"] - outs["bound15"] - extra
     vals = [excess, outs["dV5"], outs["bound15"], extra, outs["R_b"], outs["R_lambda"],
-            outs["Lg3V4"], outs["chi"]]
+            outs["Lg3V4"], outs["chi"], outs["damping"]]
     return ca.Function(f"excess_{law.name}", args, vals, cl.name_in(), list(TERMS))
 
 
@@ -463,7 +463,8 @@ class SearchSettings:
     starts from ``n_top`` seeds (the best of ``n_pool`` random states, each with its
     best u~ of a profile), ``n_top_rb`` seeds (the states of ``n_pool_rb`` random ones
     where |b - bhat| |L_g3 V4| / chi is largest, u~ profiled finely), and ``n_random``
-    uniformly random points."""
+    uniformly random points. The attribution search (a law's bound plus R_b +
+    R_lambda) runs over ``attribution_families`` (None: all of ``families``)."""
 
     n_pool: int = 1000
     n_top: int = 6
@@ -475,6 +476,10 @@ class SearchSettings:
     families: tuple[str, ...] = ("circle_paper_gains", "circle_free_gains",
                                  "varying_paper_gains", "varying_free_gains",
                                  "circle_paper_gains_moderate", "section_v")
+    #: The free-gain boxes contain the paper's gains, so they cover the paper-gain
+    #: families (and the worst violations lie in them); this keeps make audit < 5 min.
+    attribution_families: tuple[str, ...] | None = ("circle_free_gains",
+                                                    "varying_free_gains")
 
     @property
     def n_starts(self) -> int:
@@ -484,7 +489,8 @@ class SearchSettings:
     def quick(cls) -> SearchSettings:
         """The seeded short search of the test suite."""
         return cls(n_pool=200, n_top=1, n_pool_rb=4000, n_top_rb=3, n_random=0,
-                   max_iter=100, families=("circle_free_gains", "varying_paper_gains"))
+                   max_iter=100, families=("circle_free_gains", "varying_paper_gains"),
+                   attribution_families=None)
 
 
 #: The pool's profile over u~: per random state, these scales (log10 |u~|) and angles
@@ -595,14 +601,24 @@ def search_family(prob: SearchProblem, family: Family, lambda_paper: float,
 
 
 def _decomposition(c: Candidate) -> dict[str, float]:
+    """The worst excess split into the named terms of dV5/dt.
+
+    dV5/dt = (what the paper's argument bounds by (15)) + R_b + R_lambda + damping,
+    with damping = u~1 damping_b (the corrected law's -k_b x^2, zero for the paper).
+    ``slack15`` is what (15) leaves once the three are taken out (>= 0 if they are
+    all it misses); ``slack`` adds the law's extra bound; so
+    excess = R_b + R_lambda + damping - slack. ``young_gap`` = R_b + damping -
+    extra_bound is the part Young's inequality bounds (<= 0 for the corrected law).
+    """
     e = c.exact
-    # excess = R_b + R_lambda - slack: slack is what the bound has left over once
-    # the two named residuals are taken out of dV5/dt (>= 0 if they are all it misses).
-    slack = e["bound15"] + e["extra_bound"] - (e["dV5"] - e["R_b"] - e["R_lambda"])
+    rest = e["dV5"] - e["R_b"] - e["R_lambda"] - e["damping"]
+    slack15 = e["bound15"] - rest
     return {
-        **{k: e[k] for k in TERMS}, "slack": slack,
+        **{k: e[k] for k in TERMS}, "slack15": slack15, "slack": slack15 + e["extra_bound"],
+        "R_b_plus_damping": e["R_b"] + e["damping"],
+        "young_gap": e["R_b"] + e["damping"] - e["extra_bound"],
         "excess_minus_R_b": e["excess"] - e["R_b"],
-        "excess_minus_residuals": e["excess"] - e["R_b"] - e["R_lambda"],
+        "excess_minus_residuals": e["excess"] - e["R_b"] - e["R_lambda"] - e["damping"],
         "excess_double": c.double["excess"],
     }
 
@@ -681,11 +697,14 @@ def run_audit(settings: SearchSettings, laws: Sequence[Law] | None = None,
     for law in laws:
         entries = run_law(build, law, settings)
         if law.attribution:
-            attr = run_law(build, residuals_subtracted(law), settings)
+            fams = settings.attribution_families
+            attr_settings = settings if fams is None else replace(settings, families=fams)
+            attr = run_law(build, residuals_subtracted(law), attr_settings)
             for e, a in zip(entries, attr, strict=True):
                 e["residuals_subtracted"] = {k: a[k] for k in (
                     "n_starts", "n_resolved", "n_violations", "worst_excess", "worst_family",
-                    "decomposition")}
+                    "decomposition", "wall_time_s")}
+                e["residuals_subtracted"]["families"] = list(attr_settings.families)
         results += entries
     return {"results": results, "settings": settings_dict(settings),
             "wall_time_s": time.perf_counter() - t0}
@@ -695,6 +714,7 @@ def settings_dict(s: SearchSettings) -> dict:
     return {"n_pool": s.n_pool, "n_top": s.n_top, "n_pool_rb": s.n_pool_rb,
             "n_top_rb": s.n_top_rb, "n_random": s.n_random,
             "max_iter": s.max_iter, "seed": s.seed, "families": list(s.families),
+            "attribution_families": list(s.attribution_families or s.families),
             "optimiser": "IPOPT (casadi nlpsol), limited-memory Hessian, tol 1e-8, "
                          "objective -asinh(excess/1e-3), variables normalized to [0, 1]",
             "precision_filter": f"every optimum replayed in {MP_DIGITS}-digit mpmath on the "

@@ -3,7 +3,9 @@
 ``make audit`` runs the full search (out/audit/audit.json); here a few IPOPT starts
 over two families must already find what it finds: the paper's law violates (15),
 by a margin far above the precision filter, and R_b (with the printed Lambda_1 also
-R_lambda) accounts for all of it.
+R_lambda) accounts for all of it; the corrected law (R_b damping k_b, bound (15) +
+1/(4 k_b)) is never above its bound; its negative control (k_b = 0.1, constant
+halved to 1/(8 k_b)) is.
 """
 
 from __future__ import annotations
@@ -11,18 +13,24 @@ from __future__ import annotations
 import json
 import math
 import re
-from dataclasses import replace
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 
 from derive import audit_search as A
-from derive.audit import closed_loop_function, paper_params
+from derive.audit import closed_loop_function
 from derive.mp_eval import exact_constant, mp_evaluate
 
 REPORT = Path(__file__).resolve().parents[1] / "docs" / "derivation-report.md"
+
+
+@pytest.fixture(scope="module")
+def quick_corrected(build_tan):
+    assert "k_b" in build_tan.params
+    laws = [A.corrected_law(), A.negative_control_law()]
+    res = A._jsonable(A.run_audit(A.SearchSettings.quick(), laws=laws, build=build_tan))
+    return {e["law"]: e for e in res["results"]}
 
 
 @pytest.fixture(scope="module")
@@ -35,8 +43,7 @@ def test_mp_replay_agrees_with_double_at_ordinary_states(build_tan):
     # Away from the edges double resolves everything: the 50-digit replay of the same
     # SX graph must agree closely, or the replay is not the same function.
     f = closed_loop_function(build_tan)
-    pp = paper_params(0.0)
-    p = [pp[n] for n in build_tan.params]
+    p = A.base_parameters(build_tan, 0.0, A.corrected_law())  # k_b = 1: the damping too
     rng = np.random.default_rng(3)
     for _ in range(3):
         q = [0.0, rng.uniform(-2, 2), rng.uniform(-0.8, 0.8), rng.uniform(-0.8, 0.8)]
@@ -82,18 +89,6 @@ def test_paper_law_violates_15_and_R_b_accounts_for_it(quick_paper):
     assert entries["derived"]["decomposition"]["excess_minus_R_b"] < 0
 
 
-def test_a_law_and_its_bound_are_configuration(build_tan):
-    # A law whose claimed bound covers |R_b| passes; the same with only half of R_b
-    # covered fails. Exactly how the corrected law (1/(4 k_b)) and its negative
-    # control plug in, without the k_b parameter this build may not have.
-    settings = replace(A.SearchSettings.quick(), n_top=0)
-    covered = A.Law("covered", extra_bound=lambda n: ca.fabs(n["R_b"]), lambda_forms=(0.0,))
-    half = A.Law("half", extra_bound=lambda n: n["R_b"] / 2, lambda_forms=(0.0,))
-    res = {e["law"]: e for e in A.run_audit(settings, [covered, half], build_tan)["results"]}
-    assert res["covered"]["n_violations"] == 0
-    assert res["half"]["n_violations"] > 0
-
-
 def test_law_configuration_errors_name_the_problem(build_tan):
     with pytest.raises(ValueError, match="not_a_param"):
         A.base_parameters(build_tan, 0.0, A.Law("x", overrides={"not_a_param": 1.0}))
@@ -114,3 +109,74 @@ def test_report_states_the_adversarial_audit():
         assert e["law"] == "paper" and e["n_violations"] > 0 and e["worst_excess"] > 0
         assert e["decomposition"]["excess_minus_residuals"] < 0
         assert e["residuals_subtracted"]["n_violations"] == 0
+
+
+def _decomposition_adds_up(e):
+    dec = e["decomposition"]
+    total = dec["R_b"] + dec["R_lambda"] + dec["damping"] - dec["slack"]
+    assert math.isclose(total, e["worst_excess"], rel_tol=1e-9, abs_tol=1e-12)
+    assert math.isclose(dec["slack"], dec["slack15"] + dec["extra_bound"], rel_tol=1e-12,
+                        abs_tol=1e-15)
+
+
+def test_corrected_law_search_finds_no_state_above_its_bound(quick_corrected):
+    e = quick_corrected["corrected"]
+    assert e["lambda_form"] == "derived" and e["n_starts"] == 8
+    # Every optimum resolved in 50 digits, none above (15) + 1/(4 k_b) ...
+    assert e["n_resolved"] == e["n_starts"] and e["n_violations"] == 0
+    # ... and the search came close to it (seeded: -0.0295), so it was not far off.
+    assert -0.1 < e["worst_excess"] < 0
+    dec = e["decomposition"]
+    # The damping is named and negative, R_b is positive there, and Young's
+    # inequality holds: R_b + damping <= 1/(4 k_b); the rest is (15)'s own slack.
+    assert dec["damping"] < 0 < dec["R_b"]
+    assert dec["young_gap"] <= 0 and dec["slack15"] >= 0
+    assert dec["R_lambda"] == 0
+    k_b = e["worst_state"]["p_k_b"]
+    assert 0.1 <= k_b <= 10 and math.isclose(dec["extra_bound"], 1 / (4 * k_b), rel_tol=1e-9)
+    _decomposition_adds_up(e)
+
+
+def test_negative_control_finds_a_violation(quick_corrected):
+    e = quick_corrected["negative_control"]
+    assert e["lambda_form"] == "derived" and e["n_starts"] == 8
+    assert e["n_violations"] >= 1 and e["worst_excess"] > 0.01  # seeded: 0.0549
+    assert math.isclose(e["mp_check_70_digits"], e["worst_excess"], rel_tol=1e-9)
+    dec = e["decomposition"]
+    # The claimed constant 1/(8 k_b) = 1.25 at k_b = 0.1; Young's inequality allows
+    # R_b + damping up to 1/(4 k_b) = 2.5, so the gap is at most 1.25 -- and the
+    # search reaches most of it (seeded: 1.21) where (15) has less slack left.
+    assert e["worst_state"]["p_k_b"] == pytest.approx(0.1)
+    assert dec["extra_bound"] == pytest.approx(1.25)
+    assert 1.0 < dec["young_gap"] <= 1.25
+    assert dec["damping"] < 0 and dec["R_lambda"] == 0
+    _decomposition_adds_up(e)
+
+
+def test_report_states_the_corrected_law_and_its_cost():
+    text = REPORT.read_text()
+    block = re.search(r"```json corrected\n(.*?)\n```", text, re.S)
+    assert block, "docs/derivation-report.md has no corrected block; run `make derive`"
+    stated = {e["law"]: e for e in json.loads(block.group(1))}
+    assert set(stated) == {"corrected", "negative_control"}
+    assert stated["corrected"]["n_violations"] == 0 and stated["corrected"]["worst_excess"] < 0
+    assert stated["corrected"]["decomposition"]["young_gap"] <= 0
+    assert stated["negative_control"]["n_violations"] > 0
+    assert stated["negative_control"]["worst_excess"] > 0
+    assert "1/(4 k_b)" in text and "does not cover" in text
+    cost = re.search(r"```json correction_cost\n(.*?)\n```", text, re.S)
+    assert cost, "docs/derivation-report.md has no correction_cost block; run `make derive`"
+    cost = json.loads(cost.group(1))
+    for h in ("tan", "identity"):
+        c = cost["instructions"][h]
+        assert 0 < c["damping_costs"] == c["with_damping"] - c["without_damping"] < 50
+    sv = cost["section_v"]["laws"]
+    paper, corr = sv["paper"], sv["k_b = 1"]
+    assert paper["k_b"] == 0 and corr["k_b"] == 1
+    assert paper["max_abs_damping_b"] == 0 < corr["max_abs_damping_b"]
+    # Section V: the same final errors (to 1e-6 mm) and RMS torques (to 1e-3).
+    assert abs(paper["d_mm"] - corr["d_mm"]) < 1e-6 and abs(paper["d_mm"] + 5.356) < 1e-3
+    for k in ("rms_tau1_after_1s", "rms_tau2_after_1s"):
+        assert math.isclose(paper[k], corr[k], rel_tol=1e-3)
+    assert math.isclose(paper["peak_tau1_first_s_20us"], corr["peak_tau1_first_s_20us"],
+                        rel_tol=1e-4)
