@@ -13,7 +13,8 @@
  *   xs       (n_steps + 1) x NX, row k = state at t = k dt (row 0 = x0)
  *   tau      n_steps x NTAU, torques applied in step k (computed at its start)
  *   margins  (n_steps + 1) x NMARGIN, domain margins at state k
- *   diag     n_steps x NDIAG (diagnostics at the start of step k) or NULL
+ *   diag     n_steps x ndiag (diagnostics at the start of step k) or NULL; ndiag
+ *            is the step's diag output size (the manifest's diag list)
  *   done     on return: the loop stopped at state *done; rows 0..*done of xs
  *            and margins and 0..*done-1 of tau and diag are valid
  *   returns  0: every state inside the domain (*done == n_steps);
@@ -38,7 +39,7 @@
 typedef int (*nht_step_fn)(const casadi_real** arg, casadi_real** res, casadi_int* iw,
                            casadi_real* w, int mem);
 
-enum { NX = 8, NTAU = 2, NMARGIN = 9, NDIAG = 19, N_IN = 6, N_OUT = 4 };
+enum { NX = 8, NTAU = 2, NMARGIN = 9, N_IN = 6, N_OUT = 4 };
 
 static long numel(const casadi_int* sp) { return (long)(sp[0] * sp[1]); }
 
@@ -81,12 +82,13 @@ NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
   casadi_real* res[64];
   casadi_int iw[64];
   casadi_real w[NHT_MAX_WORK], scratch[NX + NTAU];
-  long k;
+  long k, ndiag;
   int i, status;
   if (scheme)
     rollout_step_zoh_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
   else
     rollout_step_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  ndiag = numel(scheme ? rollout_step_zoh_sparsity_out(3) : rollout_step_sparsity_out(3));
   *done = 0;
   if (sz_arg > 64 || sz_res > 64 || sz_iw > 64 || sz_w > NHT_MAX_WORK) return -1;
   for (i = 0; i < NX; ++i) xs[i] = x0[i];
@@ -100,7 +102,7 @@ NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
     res[0] = xs + (k + 1) * NX;
     res[1] = tau + k * NTAU;
     res[2] = margins + k * NMARGIN;
-    res[3] = diag ? diag + k * NDIAG : 0;
+    res[3] = diag ? diag + k * ndiag : 0;
     step(arg, res, iw, w, 0);
     *done = k;
     if ((status = failed_margin(res[2], strict))) return status;
