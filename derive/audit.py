@@ -12,6 +12,7 @@ checked: subtracting them must remove every violation.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -45,6 +46,30 @@ def paper_params(lambda_paper: float) -> dict[str, float]:
                 delta2=0.1, b0=0.91, c0=2, l_min=0.8, l_max=1.4, r_min=0.2, r_max=0.6, R=5,
                 eps_v=0.1, lambda_paper=lambda_paper, m_max=2, I_max=2, Is_max=0.1,
                 g_slope_max=0)
+
+
+#: Run-time parameters of the Step 4 extensions at their inert ("paper") values: with
+#: Ts = 0 (as the audits pass it) the sampled-data ones do nothing, k_b = 0 is the
+#: paper's law, and no torque limit (a missing entry must not default to 0: a limit
+#: tau_max = 0 zeroes the torque).
+INERT_EXTENSIONS: dict[str, float] = {
+    "kappa_ts": 0.0, "m_min": 0.5, "Is_min": 0.01, "k_b": 0.0,
+    "tau_max1": math.inf, "tau_max2": math.inf, "tau_plausible": math.inf,
+}
+
+
+def audit_parameters(build: ControllerBuild, lambda_paper: float,
+                     overrides: dict[str, float] | None = None) -> list[float]:
+    """The controller's ``p`` vector of the audits: Section V's values, the bound
+    parameters' defaults, the inert extensions, then ``overrides``. Every entry must
+    be given a value: a parameter this module does not know raises."""
+    values = {**INERT_EXTENSIONS, **build.param_defaults, **paper_params(lambda_paper),
+              **(overrides or {})}
+    missing = [n for n in build.params if n not in values]
+    if missing:
+        raise ValueError(f"no audit value for controller parameters {missing}: add them to "
+                         "derive.audit.INERT_EXTENSIONS or the law's overrides")
+    return [float(values[n]) for n in build.params]
 
 
 #: Outputs of :func:`closed_loop_function`, in order.
@@ -149,7 +174,7 @@ def lyapunov_audit(n: int = 2000, seed: int = 15, lambda_paper: float = 0.0,
         return out["diag"][a5]
     rng = np.random.default_rng(seed)
     params = paper_params(lambda_paper)
-    pvec = [params.get(name, 0.0) for name in build.params]
+    pvec = audit_parameters(build, lambda_paper)
     truth = [1.0, 1.0, 0.05, 1.3, 0.4, 0.0]
     viol = viol_after = 0
     max_ex = max_ex_after = max_rb = max_rl = -np.inf

@@ -33,7 +33,12 @@ import casadi as ca
 import mpmath
 import numpy as np
 
-from derive.audit import CLOSED_LOOP_OUTPUTS, closed_loop_function, paper_params
+from derive.audit import (
+    CLOSED_LOOP_OUTPUTS,
+    audit_parameters,
+    closed_loop_function,
+    paper_params,
+)
 from derive.config import DeriveConfig, HFunction
 from derive.controller import DIAG_NAMES, ControllerBuild, build_controller
 from derive.mp_eval import mp_evaluate
@@ -152,14 +157,6 @@ def residuals_subtracted(law: Law) -> Law:
 #: Controller parameters that the free-gain families search (the rest are fixed).
 SEARCHED_GAINS: tuple[str, ...] = ("k2", "k3", "k4", "kp11", "kp22", "gamma1", "gamma2",
                                    "delta1", "delta2", "b0", "c0")
-#: Run-time parameters of Step 4 extensions at their inert ("paper") values; used only
-#: if the build has them (Ts = 0 is passed, so the sampled-data ones are inert).
-INERT_EXTENSIONS: dict[str, float] = {
-    "kappa_ts": 0.0, "m_min": 0.5, "Is_min": 0.01, "k_b": 0.0,
-    "tau_max1": math.inf, "tau_max2": math.inf, "tau_plausible": math.inf,
-}
-
-
 @dataclass(frozen=True)
 class Var:
     """One search variable: physical range [lo, hi], searched linearly or in log10."""
@@ -276,17 +273,11 @@ def base_parameters(build: ControllerBuild, lambda_paper: float, law: Law) -> li
     """The controller's ``p`` vector for ``law``: Section V's values, the bound
     parameters' defaults, inert extensions, the law's overrides. Every entry must be
     given a value: a parameter this module does not know raises."""
-    values = {**INERT_EXTENSIONS, **build.param_defaults, **paper_params(lambda_paper)}
     unknown = sorted(set(law.overrides) - set(build.params))
     if unknown:
         raise ValueError(f"Law {law.name} sets {unknown}, which the controller does not "
                          f"have; its parameters are {list(build.params)}")
-    values.update(law.overrides)
-    missing = [n for n in build.params if n not in values]
-    if missing:
-        raise ValueError(f"no audit value for controller parameters {missing}: add them to "
-                         "derive.audit_search.INERT_EXTENSIONS or the law's overrides")
-    return [float(values[n]) for n in build.params]
+    return audit_parameters(build, lambda_paper, dict(law.overrides))
 
 
 # --- the NLP -------------------------------------------------------------------------

@@ -185,10 +185,14 @@ def _joint_cse(outputs: list[ca.SX]) -> list[ca.SX]:
     return [ca.reshape(p, o.size1(), o.size2()) for p, o in zip(parts, outputs, strict=True)]
 
 
-def build_controller(cfg: DeriveConfig) -> ControllerBuild:
-    """Derive the controller of the paper and return it as CasADi functions."""
+def build_controller(cfg: DeriveConfig, *, damping: bool = True) -> ControllerBuild:
+    """Derive the controller of the paper and return it as CasADi functions.
+
+    ``damping=False``: without the R_b damping of Step 4 (see
+    :func:`derive.step4.derive_torque_law`; for measuring its cost only).
+    """
     bs = derive_backstepping(cfg.h)
-    tl = derive_torque_law(bs, cfg.bounds)
+    tl = derive_torque_law(bs, cfg.bounds, damping=damping)
     params = tuple(str(p) for p in CONTROLLER_PARAMS + cfg.bounds.params)
     sizes = {name: len(entries) for name, entries in INPUTS}
     sizes["p"] = len(params)

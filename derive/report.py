@@ -6,14 +6,23 @@ Deterministic: seeded points, numbers rounded to three significant digits.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import asdict
 
+import numpy as np
 import sympy as sp
 
-from derive.audit import AuditResult, lyapunov_audit
-from derive.audit_search import SearchSettings, paper_law, run_audit
-from derive.controller import ControllerBuild
+from derive.audit import RHO, AuditResult, lyapunov_audit
+from derive.audit_search import (
+    SearchSettings,
+    corrected_law,
+    negative_control_law,
+    paper_law,
+    run_audit,
+)
+from derive.config import DeriveConfig, HFunction
+from derive.controller import ControllerBuild, build_controller
 from derive.crosscheck import Finding, dV4_identity, paper_crosscheck
 from derive.model import substitute_curvature
 
@@ -59,6 +68,93 @@ def adversarial_summary(build: ControllerBuild) -> list[dict]:
     return out
 
 
+#: The decomposition entries the report prints for the corrected law and its control.
+CORR_DEC_KEYS = ("excess", "R_b", "damping", "R_b_plus_damping", "extra_bound", "young_gap",
+                 "slack15", "R_lambda")
+CORR_STATE_KEYS = ("d", "theta", "beta", "u_tilde1", "v1_ref", "bhat", "l", "curv0", "p_k_b",
+                   "p_k2", "p_k3", "p_delta2")
+
+
+def corrected_summary(build: ControllerBuild) -> list[dict]:
+    """The short seeded search of the corrected law and of its negative control."""
+    laws = [corrected_law(), negative_control_law()]
+    res = run_audit(ADVERSARIAL_SETTINGS, laws=laws, build=build)["results"]
+    out = []
+    for e in res:
+        d = {k: _rounded(e[k]) for k in ("law", "lambda_form", "n_starts", "n_resolved",
+                                          "n_violations", "worst_excess", "worst_family")}
+        d["decomposition"] = {k: _rounded(e["decomposition"][k]) for k in CORR_DEC_KEYS}
+        d["worst_state"] = {k: _rounded(e["worst_state"][k]) for k in CORR_STATE_KEYS}
+        out.append(d)
+    return out
+
+
+#: The generated controller (h = tan) before the Step 4 variants (git history: the
+#: manifest of the commit before 688eb28); quoted, not recomputed.
+OPS_BEFORE_VARIANTS = 1386
+
+
+def damping_cost(manifest: dict) -> dict:
+    """CasADi instructions of the generated controllers with and without the R_b damping."""
+    names = {HFunction.TAN: "nhtrack_controller", HFunction.IDENTITY: "nhtrack_controller_lin"}
+    out = {}
+    for h, name in names.items():
+        without = build_controller(DeriveConfig(h=h), damping=False).controller
+        with_ = manifest["functions"][name]["n_instructions"]
+        out[h.value] = {"function": name, "with_damping": with_,
+                        "without_damping": int(without.n_instructions()),
+                        "damping_costs": with_ - int(without.n_instructions())}
+    return out
+
+
+#: Section V in continuous time: the compiled RK4 rollout (Ts = 0 at every stage).
+SECTION_V_DT = 2e-5
+SECTION_V_DT_CHECK = 1e-5  # the first second again, for the torque peaks
+SECTION_V_T = 20.0
+
+
+def section_v_comparison() -> dict:
+    """Section V with the paper's law (k_b = 0) and with k_b = 1, in continuous time.
+
+    Runs ``runtime.sim.rollout`` (compiled from the ``generated/`` just written; the
+    report is rendered after it, and ``generated/`` itself never depends on runtime).
+    Final state at 20 s, RMS torque over t in [1, 20] s, peak torques in the first
+    second at 20 us and 10 us (the steering peak falls in a chattering window and is
+    not converged in dt), the largest damping term |damping_b|.
+    """
+    from runtime.control.params import ControllerParams
+    from runtime.sim.rollout import RolloutCase, Scheme, rollout
+
+    out = {}
+    for label, k_b in (("paper", 0.0), ("k_b = 1", 1.0)):
+        ctrl = dataclasses.replace(ControllerParams.paper(), k_b=k_b)
+        row: dict = {"k_b": k_b}
+        for dt, tf in ((SECTION_V_DT, SECTION_V_T), (SECTION_V_DT_CHECK, 1.0)):
+            case = dataclasses.replace(RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=dt,
+                                                         t_final=tf), controller=ctrl)
+            r = rollout(case, diag=dt == SECTION_V_DT)
+            if not r.completed:
+                raise RuntimeError(f"Section V with k_b = {k_b}, dt = {dt}: {r.exit}")
+            t, tau = r.t[:-1], np.abs(r.tau)
+            first = t < 1.0
+            us = f"{dt * 1e6:g}us"
+            row[f"peak_tau1_first_s_{us}"] = float(tau[first, 0].max())
+            row[f"peak_tau2_first_s_{us}"] = float(tau[first, 1].max())
+            if dt != SECTION_V_DT:
+                continue
+            x = r.state[-1]
+            row.update(d_mm=x[1] * 1e3, theta=x[2], beta=x[3], v1_minus_ref_mm_s=(x[4] - 3) * 1e3,
+                       bhat=x[6], chat=x[7])
+            late = ~first
+            row["rms_tau1_after_1s"] = float(np.sqrt(np.mean(r.tau[late, 0] ** 2)))
+            row["rms_tau2_after_1s"] = float(np.sqrt(np.mean(r.tau[late, 1] ** 2)))
+            row["t_peak_tau1"] = float(t[first][tau[first, 0].argmax()])
+            row["max_abs_damping_b"] = float(np.abs(r["damping_b"]).max())
+        out[label] = row
+    return {"dt": SECTION_V_DT, "t_final": SECTION_V_T, "dt_check": SECTION_V_DT_CHECK,
+            "laws": {k: {n: float(f"{v:.7g}") for n, v in row.items()} for k, row in out.items()}}
+
+
 def render(build: ControllerBuild, manifest: dict) -> str:
     bs, tl = build.backstepping, build.torque_law
     findings: list[Finding] = paper_crosscheck(bs, tl.Lambda_derived[0], tl.Lambda_paper[0])
@@ -93,6 +189,36 @@ def render(build: ControllerBuild, manifest: dict) -> str:
     adv_block = json.dumps(adv, indent=1, sort_keys=True)
     adv_n = adv[0]["n_starts"]
     adv_families = ", ".join(ADVERSARIAL_SETTINGS.families)
+    corr = corrected_summary(build)
+    corr_by = {e["law"]: e for e in corr}
+    c_ok, c_neg = corr_by["corrected"], corr_by["negative_control"]
+    corr_rows = "\n".join(
+        f"| {e['law']} | {e['lambda_form']} | {e['n_starts']} | {e['n_resolved']} | "
+        f"{e['n_violations']} | {_fmt(e['worst_excess'])} | {e['worst_family']} | "
+        + " | ".join(_fmt(e["decomposition"][k]) for k in ("R_b", "damping", "extra_bound",
+                                                         "young_gap", "slack15"))
+        + f" | k_b = {_fmt(e['worst_state']['p_k_b'])}, d = {_fmt(e['worst_state']['d'])}, "
+        f"theta = {_fmt(e['worst_state']['theta'])}, u~1 = {_fmt(e['worst_state']['u_tilde1'])}, "
+        f"v1* = {_fmt(e['worst_state']['v1_ref'])}, bhat = {_fmt(e['worst_state']['bhat'])}, "
+        f"l = {_fmt(e['worst_state']['l'])} |" for e in corr)
+    corr_block = json.dumps(corr, indent=1, sort_keys=True)
+    cost = damping_cost(manifest)
+    secv = section_v_comparison()
+    sv_p, sv_c = secv["laws"]["paper"], secv["laws"]["k_b = 1"]
+    sv_keys = (("d_mm", "final d [mm]"), ("theta", "final theta [rad]"),
+               ("beta", "final beta [rad]"), ("v1_minus_ref_mm_s", "final v1 - v1* [mm/s]"),
+               ("bhat", "final bhat"), ("chat", "final chat"),
+               ("rms_tau1_after_1s", "RMS tau1 over 1-20 s [N m]"),
+               ("rms_tau2_after_1s", "RMS tau2 over 1-20 s [N m]"),
+               ("peak_tau1_first_s_20us", "max abs tau1, first second, 20 us [N m]"),
+               ("peak_tau1_first_s_10us", "max abs tau1, first second, 10 us [N m]"),
+               ("peak_tau2_first_s_20us", "max abs tau2, first second, 20 us [N m]"),
+               ("peak_tau2_first_s_10us", "max abs tau2, first second, 10 us [N m]"),
+               ("max_abs_damping_b", "max abs damping_b over the run"))
+    sv_rows = "\n".join(f"| {label} | {sv_p[k]:.7g} | {sv_c[k]:.7g} |" for k, label in sv_keys)
+    cost_block = json.dumps({"instructions": cost, "before_variants": OPS_BEFORE_VARIANTS,
+                             "section_v": secv}, indent=1, sort_keys=True)
+    ct = cost["tan"]
     return f"""<!-- {manifest['_stamp']} -->
 # Derivation report
 
@@ -243,6 +369,124 @@ how far inside (its moderate and Section V families). Worst states:
 
 ```json adversarial
 {adv_block}
+```
+
+## A corrected law: nonlinear damping of R_b
+
+The generated torque law has a run-time gain `k_b` >= 0 (`derive/step4.py`,
+`damping_R_b`; `ControllerParams(k_b=...)`, `runtime.control.LawVariant.CORRECTED`,
+and the same parameter in the exported C). `k_b = 0` is the paper's law and stays
+the default for Section V; `k_b > 0` adds to the first channel of (13)
+
+    damping_b = -k_b (b_u - b_l)^2 (L_g3 V4)^2 u~1,   b_l = 1/l_max, b_u = 1/l_min,
+
+built only from known bounds and the computable L_g3 V4 (the derivation's
+`Lg3V4`, the same one Lambda_1 uses). The proof sketch, step by step, for the
+derived Lambda_1 (`lambda_paper` = 0):
+
+1. **Where the damping enters dV5/dt.** tau = B1_hat^-1 (... + [damping_b, 0]'),
+   and u~' M1 du~/dt contains u~' B1 tau. Since B1 B1_hat^-1 = diag(c/chat, 1),
+   the damping contributes u~1 damping_b plus (c - chat)/chat u~1 damping_b; the
+   latter is part of u~' (B1 - B1_hat) tau = (c - chat) xi_c, which the update law
+   (14) cancels because xi_c is built from the applied torque tau1, damping
+   included (where the projection cuts the drive, the usual projection
+   inequality replaces the cancellation, as for the paper's law). So dV5/dt gains exactly u~1 damping_b = -k_b x^2 with
+   x = (b_u - b_l) u~1 L_g3 V4 (checked: the audit's dV5/dt at k_b = 1 minus at
+   k_b = 0 equals u~1 damping_b).
+2. **The residual.** With the derived Lambda_1 the only term of dV5/dt that the
+   paper's argument does not bound is R_b = (b - bhat) u~1 L_g3 V4 (derived in the
+   Lyapunov audit above; the adversarial search with R_b added to the bound finds
+   nothing else).
+3. **The projection bounds the estimation error.** b = 1/l lies in [b_l, b_u] by
+   assumption, and the projection of (10) (emitted in its sliding form) keeps
+   bhat(t) in [b_l, b_u] for bhat(0) there; so |b - bhat| <= b_u - b_l and
+   R_b <= |b - bhat| |u~1 L_g3 V4| <= |x|.
+4. **Young's inequality.** |x| <= k_b x^2 + 1/(4 k_b), because
+   k_b x^2 - |x| + 1/(4 k_b) = k_b (|x| - 1/(2 k_b))^2 >= 0. Hence
+   R_b + u~1 damping_b <= |x| - k_b x^2 <= 1/(4 k_b), for every state, tight where
+   |b - bhat| = b_u - b_l and |x| = 1/(2 k_b).
+5. **The analogue of (15).** Every other term is bounded exactly as in the paper
+   (the robust term by Polycarpou's lemma, the leakage by completing squares):
+
+       dV5/dt <= -(k2 z2^2 + k3 z3^2 + k4 z4^2) v1* - u~' Kp u~
+                 - delta1/(2 gamma1) (bhat - b)^2 - delta1/(2 gamma2) (chat - c)^2
+                 + delta1/(2 gamma1) (b - b0)^2 + delta1/(2 gamma2) (c - c0)^2
+                 + (rho + 1) delta2 + 1/(4 k_b)
+
+   with k2, k3, k4 > 0 the backstepping gains, v1* >= eps_v > 0 the speed
+   reference, Kp > 0 the velocity-error gain, gamma1, gamma2 > 0 the adaptation
+   gains, delta1 > 0 the leakage and b0, c0 its centres, delta2 > 0 the width of
+   the robust term, rho = {RHO} (rho = exp(-(rho + 1))) and k_b > 0 the damping
+   gain. The negative terms are those of (15), so Theorem 1's argument goes
+   through with its constant raised by 1/(4 k_b): uniform ultimate boundedness
+   with a ball that shrinks as k_b grows (towards the paper's for k_b -> inf),
+   at the price of a torque growing with (L_g3 V4)^2 u~1.
+6. **Printed Lambda_1.** With `lambda_paper` = 1 dV5/dt also contains
+   R_lambda = u~1 (Lambda_1,printed - Lambda_1,derived), which does not carry the
+   factor (b - bhat) and which the damping does not cover (the search above finds
+   it up to ~1e19 at the box edges). The corrected law is the damping **with the
+   derived Lambda_1**; its audit searches that form only.
+
+The same adversarial search, run on the corrected law against the bound above
+(`Law` `corrected`: k_b = 1 in the paper-gain families, k_b in [0.1, 10] searched
+in the free-gain ones), and on a negative control (`negative_control`: k_b = 0.1
+with the claimed constant halved, 1/(8 k_b); Young's inequality is tight, so the
+search must find up to 1/(8 k_b) = 1.25 wherever the rest of the slack of (15) is
+smaller). Short seeded search, {adv_n} starts per law over {adv_families}; the
+decomposition is excess = R_b + damping - extra bound - slack15 (R_lambda = 0),
+`damping` = u~1 damping_b, `young` = R_b + damping - extra bound (<= 0 by step 4
+for the corrected law), `slack15` = what (15) leaves once R_b and the damping are
+taken out (>= 0 by the paper's argument):
+
+| law | Lambda_1 | starts | resolved | violations | worst excess | family | R_b | damping | extra bound | young | slack15 | worst state |
+|---|---|---|---|---|---|---|---|---|---|---|---|---|
+{corr_rows}
+
+The corrected law: no state above its bound, every optimum resolved in 50 digits
+(worst excess {_fmt(c_ok['worst_excess'])}: Young's inequality close to tight,
+young = {_fmt(c_ok['decomposition']['young_gap'])}, with the slack of (15) left over).
+The negative control: {c_neg['n_violations']} resolved violation(s), worst
+{_fmt(c_neg['worst_excess'])}, where young = {_fmt(c_neg['decomposition']['young_gap'])}
+of the possible 1.25 exceeds the slack {_fmt(c_neg['decomposition']['slack15'])}: the
+search does find an inequality that does not hold. `make audit` runs the full
+search of both over the six families (`out/audit/audit.json`).
+
+```json corrected
+{corr_block}
+```
+
+### What the correction costs
+
+Operations: the damping costs {ct['damping_costs']} CasADi instructions in the generated
+controller ({ct['with_damping']} with it, {ct['without_damping']} from the same derivation
+with the damping left out, `build_controller(..., damping=False)`;
+h = identity: {cost['identity']['with_damping']} vs {cost['identity']['without_damping']}):
+L_g3 V4 is already computed for Lambda_1, so the damping is a square, three
+products and an addition (plus its diagnostic). All Step 4 variants together
+(sampled-data boundary layer, damping, torque limits with held adaptation,
+plausibility flag, sliding projection) took the controller from
+{OPS_BEFORE_VARIANTS} to {ct['with_damping']} instructions.
+
+Section V (continuous time: the compiled RK4 rollout `runtime.sim.rollout`, the
+controller at every stage with Ts = 0, dt = {secv['dt'] * 1e6:g} us, {secv['t_final']:g} s;
+`ControllerParams.paper()` and the same with k_b = 1; at Ts = 0 this is also
+`LawVariant.CORRECTED`, whose kappa_ts acts only in sampled data):
+
+| quantity | paper (k_b = 0) | k_b = 1 |
+|---|---|---|
+{sv_rows}
+
+Along Section V's trajectory the damping term is tiny: |damping_b| <= {_fmt(sv_c['max_abs_damping_b'])}
+over the run at k_b = 1 (L_g3 V4 and u~1 are not large together there), so the
+final errors agree to about seven digits and the RMS torques after the transient
+to about 1e-5 relative. The peak drive torque (at t = 9.4 ms) is converged in
+dt and unchanged; the peak steering torque falls in the window t = 0.24-0.64 s
+where the robust term chatters (docs/simulation.md) and is **not converged**: it
+moves by more between 20 us and 10 us than between the two laws, so it shows no
+cost of the correction either way.
+
+```json correction_cost
+{cost_block}
 ```
 
 ## Operation counts of the generated functions

@@ -222,8 +222,13 @@ def _exceeds(x: sp.Expr, limit: sp.Expr) -> sp.Basic:
     return sp.Gt(sp.Abs(x, evaluate=False), limit, evaluate=False)
 
 
-def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
-    """Torque law (13), Lambda, chi, Delta and the update law (14) of chat."""
+def derive_torque_law(bs: Backstepping, bounds: BoundFunctions, *, damping: bool = True
+                      ) -> TorqueLaw:
+    """Torque law (13), Lambda, chi, Delta and the update law (14) of chat.
+
+    ``damping=False`` leaves the R_b damping out of the derivation altogether (k_b
+    then has no effect): only to measure what the correction costs in operations.
+    """
     one_minus = 1 - curv * d
     u1 = v1 * sp.cos(theta) / one_minus
     u_tilde = sp.Matrix([u1 - v1r, v2 - bs.alpha5])
@@ -256,7 +261,7 @@ def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
            + (bounds.f_C + bounds.f_M * psi_dot_bound) * Psi_norm**2 * eta_norm)
     J_lo = inertia_lower_bounds(Psi11)
     Delta, delta2_eff = robust_term(chi, u_tilde, J_lo)
-    damping_b = damping_R_b(Lg3V4, u_tilde[0])
+    damping_b = damping_R_b(Lg3V4, u_tilde[0]) if damping else sp.Integer(0)
     Kp = sp.Matrix([[kp11, kp12], [kp12, kp22]])
     tau_raw = B1_hat.inv() * (-Kp * u_tilde + Delta + Lambda + sp.Matrix([damping_b, 0]))
     tau, limited = torque_limit(tau_raw)
