@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign fuzz clean
+.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit fuzz clean
 
 all: test
 
@@ -71,6 +71,11 @@ sampled: $(STAMP)
 # Parts of the robustness campaign re-run with the sampled variant (docs/robustness.md).
 sampled-campaign: $(STAMP)
 	$(PY) -m runtime.studies.sampled campaign --out out/sampled
+
+# Adversarial search for states where dV5/dt exceeds each law's bound (15):
+# out/audit/audit.json (see derive/audit_search.py; the short version is in make test).
+audit: $(STAMP)
+	$(PY) -m derive.audit_search --out out/audit
 
 # The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each

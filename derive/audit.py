@@ -12,6 +12,7 @@ checked: subtracting them must remove every violation.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -53,32 +54,71 @@ def paper_params(lambda_paper: float) -> dict[str, float]:
                                                   strict=True)})
 
 
-def _closed_loop(build: ControllerBuild):
-    """SX graph of (V5, dV5/dt, bound (15), named residual terms) at a state."""
+#: Run-time parameters of the Step 4 extensions at their inert ("paper") values: with
+#: Ts = 0 (as the audits pass it) the sampled-data ones do nothing, k_b = 0 is the
+#: paper's law, and no torque limit (a missing entry must not default to 0: a limit
+#: tau_max = 0 zeroes the torque).
+INERT_EXTENSIONS: dict[str, float] = {
+    "kappa_ts": 0.0, "m_min": 0.5, "Is_min": 0.01, "k_b": 0.0,
+    "tau_max1": math.inf, "tau_max2": math.inf, "tau_plausible": math.inf,
+}
+
+
+def audit_parameters(build: ControllerBuild, lambda_paper: float,
+                     overrides: dict[str, float] | None = None) -> list[float]:
+    """The controller's ``p`` vector of the audits: Section V's values, the bound
+    parameters' defaults, the inert extensions, then ``overrides``. Every entry must
+    be given a value: a parameter this module does not know raises."""
+    values = {**INERT_EXTENSIONS, **build.param_defaults, **paper_params(lambda_paper),
+              **(overrides or {})}
+    missing = [n for n in build.params if n not in values]
+    if missing:
+        raise ValueError(f"no audit value for controller parameters {missing}: add them to "
+                         "derive.audit.INERT_EXTENSIONS or the law's overrides")
+    return [float(values[n]) for n in build.params]
+
+
+#: Outputs of :func:`closed_loop_function`, in order.
+#: ``damping`` is u~1 times the controller's ``damping_b`` (its contribution to dV5/dt;
+#: zero at k_b = 0).
+CLOSED_LOOP_OUTPUTS: tuple[str, ...] = ("V5", "dV5", "bound15", "R_b", "R_lambda", "Lg3V4",
+                                        "chi", "damping")
+
+
+def closed_loop_function(build: ControllerBuild) -> ca.Function:
+    """SX graph of V5, dV5/dt along the true closed loop, the bound (15) and named terms.
+
+    Inputs ``q[4], v[2], est[2], ref[2] = (v1*, dv1*/dt), path[4]`` (curv and its first
+    three derivatives at s), ``p`` and ``truth[6] = (m, I, I_s, l, r, slope)``; outputs
+    :data:`CLOSED_LOOP_OUTPUTS`. The time derivative runs along the true plant, the
+    update laws, v1*(t) and the path: d(curv^(k))/dt = curv^(k+1) ds/dt (V5 does not
+    depend on the third derivative or on dv1*/dt, checked).
+    """
     plants = {f.name(): f for f in plant_functions()}
     q, v, est = ca.SX.sym("q", 4), ca.SX.sym("v", 2), ca.SX.sym("est", 2)
+    ref, path = ca.SX.sym("ref", 2), ca.SX.sym("path", 4)
     p = ca.SX.sym("p", len(build.params))
     truth = ca.SX.sym("truth", 6)  # m, I, I_s, l, r, slope
-    kappa = ca.SX.sym("kappa")  # constant curvature (circle) for the audit
-    v1r = ca.SX.sym("v1r")
-    path = ca.vertcat(kappa, 0, 0, 0)
-    ref = ca.vertcat(v1r, 0)
+    v1r = ref[0]
     out = build.controller(q=q, v=v, est=est, ref=ref, path=path, p=p, Ts=0)
     tau, est_dot, diag = out["tau"], out["est_dot"], out["diag"]
     dg = {n: diag[i] for i, n in enumerate(DIAG_NAMES)}
-    qdot, vdot = plants["plant_path"](q, v, tau, ca.DM.zeros(2), kappa, truth)
+    qdot, vdot = plants["plant_path"](q, v, tau, ca.DM.zeros(2), path[0], truth)
     M = ca.reshape(plants["plant_matrices"](ca.vertcat(0, 0, 0, q[3]), v, truth)[0], 2, 2)
 
     pn = {n: p[i] for i, n in enumerate(build.params)}
     b, c = 1 / truth[3], 1 / truth[4]
-    psi11 = (1 - kappa * q[1]) / ca.cos(q[2])
+    psi11 = (1 - path[0] * q[1]) / ca.cos(q[2])
     Psi = ca.diag(ca.vertcat(psi11, 1))
     M1 = Psi.T @ M @ Psi
     ut = ca.vertcat(dg["u_tilde1"], dg["u_tilde2"])
     V5 = (dg["V_known"] + 0.5 * ut.T @ M1 @ ut + 0.5 * (est[0] - b) ** 2 / pn["gamma1"]
           + 0.5 * (est[1] - c) ** 2 / pn["gamma2"])
-    X = ca.vertcat(q, v, est)
-    Xdot = ca.vertcat(qdot, vdot, est_dot)
+    if ca.depends_on(V5, path[3]) or ca.depends_on(V5, ref[1]):
+        raise ValueError("V5 depends on the third curvature derivative or on dv1*/dt, "
+                         "whose rates the audit does not model")
+    X = ca.vertcat(q, v, est, path[:3], v1r)
+    Xdot = ca.vertcat(qdot, vdot, est_dot, path[1:] * qdot[0], ref[1])
     dV5 = ca.jtimes(V5, X, Xdot)
 
     z2, z3, z4 = dg["z2"], dg["z3"], dg["z4"]
@@ -100,8 +140,24 @@ def _closed_loop(build: ControllerBuild):
     residual_b = ut[0] * (b - est[0]) * Lg3V4
     lam_derived = conv(tl.Lambda_derived[0])
     residual_lambda = ut[0] * (dg["Lambda1"] - lam_derived)
-    inputs = [q, v, est, p, truth, kappa, v1r]
-    return ca.Function("audit", inputs, [V5, dV5, bound, residual_b, residual_lambda])
+    # The R_b damping of the corrected law enters dV5/dt as u~1 damping_b (the part
+    # (c - chat) of B1 B1_hat^-1 is cancelled by (14), which uses the applied torque).
+    damping = ut[0] * dg["damping_b"] if "damping_b" in dg else ca.SX(0)
+    return ca.Function("closed_loop_audit", [q, v, est, ref, path, p, truth],
+                       [V5, dV5, bound, residual_b, residual_lambda, Lg3V4, dg["chi"],
+                        damping],
+                       ["q", "v", "est", "ref", "path", "p", "truth"],
+                       list(CLOSED_LOOP_OUTPUTS))
+
+
+def _closed_loop(build: ControllerBuild) -> ca.Function:
+    """The sampled audit's slice of the closed loop: a circle of curvature kappa, v1* constant."""
+    f = closed_loop_function(build)
+    q, v, est = ca.SX.sym("q", 4), ca.SX.sym("v", 2), ca.SX.sym("est", 2)
+    p, truth = ca.SX.sym("p", len(build.params)), ca.SX.sym("truth", 6)
+    kappa, v1r = ca.SX.sym("kappa"), ca.SX.sym("v1r")
+    outs = f(q, v, est, ca.vertcat(v1r, 0), ca.vertcat(kappa, 0, 0, 0), p, truth)
+    return ca.Function("audit", [q, v, est, p, truth, kappa, v1r], list(outs[:5]))
 
 
 def lyapunov_audit(n: int = 2000, seed: int = 15, lambda_paper: float = 0.0,
@@ -124,7 +180,7 @@ def lyapunov_audit(n: int = 2000, seed: int = 15, lambda_paper: float = 0.0,
         return out["diag"][a5]
     rng = np.random.default_rng(seed)
     params = paper_params(lambda_paper)
-    pvec = [params[name] for name in build.params]
+    pvec = audit_parameters(build, lambda_paper)
     truth = [1.0, 1.0, 0.05, 1.3, 0.4, 0.0]
     viol = viol_after = 0
     max_ex = max_ex_after = max_rb = max_rl = -np.inf
