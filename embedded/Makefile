@@ -54,6 +54,10 @@ HDRS := nhtrack.h nhtrack_layout.h nhtrack_params.h nhtrack_controller.h nhtrack
 # amplifies that as much as it amplifies float-vs-double rounding: up to 2.2x seen).
 TOL_F64 := 1e-9
 F32_LOOP_FACTOR := 4
+# One evaluation of the law (replay) on target against the host float build: newlib's
+# last-bit differences from glibc are of the order of float-vs-double rounding itself
+# (1.22x seen in est after the drive channel's layer gained chat/c_u), hence 2.
+F32_REPLAY_FACTOR := 2
 
 # The closed-loop runs (the schemes of runtime.simulate in the path frame, README.md):
 # - zoh, the sampled-data loop of a firmware (nhtrack_step once per period): STEPS
@@ -285,7 +289,7 @@ check: warnings figures $(addprefix $(B)/host/,f64-arm.txt f32-arm.txt f64-arm-c
 	@$(MAKE) --no-print-directory $(QEMU_OUT)
 	@{ tolc=$$($(AWK) -v emit=1 -v factor=$(F32_LOOP_FACTOR) -f tools/compare.awk $(B)/host/f64-arm.txt $(B)/host/f32-arm.txt); \
 	  tolk=$$($(AWK) -v emit=1 -v factor=$(F32_LOOP_FACTOR) -f tools/compare.awk $(B)/host/f64-arm-ct.txt $(B)/host/f32-arm-ct.txt); \
-	  tolr=$$($(AWK) -v emit=1 -f tools/compare.awk $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt); \
+	  tolr=$$($(AWK) -v emit=1 -v factor=$(F32_REPLAY_FACTOR) -f tools/compare.awk $(B)/host/replay-f64.txt $(B)/host/replay-f32.txt); \
 	  for c in $(ARM_CONFIGS); do \
 	    case $$c in m7*) p=f64 tc=$(TOL_F64) tk=$(TOL_F64) tr=$(TOL_F64);; *) p=f32 tc="$$tolc" tk="$$tolk" tr="$$tolr";; esac; \
 	    $(AWK) -v label="QEMU $$c vs host $$p, zoh closed loop $(ARM_STEPS) periods of $(DT) s" -v tol="$$tc" -f tools/compare.awk $(B)/host/$$p-arm.txt $(B)/qemu/$$c.txt || echo "FAIL"; \

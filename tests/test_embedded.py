@@ -239,9 +239,10 @@ def test_host_zoh_matches_simulate(host_build, python_zoh):
     """The firmware loop (nhtrack_step once per 1 ms) over the paper's 20 s, every step."""
     py_rows, res = python_zoh
     assert len(py_rows) == ZOH_STEPS + 1
-    # Ts = 1 ms does not resolve the robust term (lambda Ts >> 2): the torques
-    # chatter, boundedly, for the whole run; the comparison still holds to rounding.
-    assert not res.metadata["stiffness"]["resolved"]
+    # The default (sampled-data) law sizes its boundary layer for Ts = 1 ms, so the
+    # stiffness estimate, which uses the width the law used, finds the run resolved
+    # (with the paper's law it is not: tests/test_sampled.py).
+    assert res.metadata["stiffness"]["resolved"]
     text = run_example(host_build, "f64", str(ZOH_STEPS), "1", "zoh", repr(ZOH_DT))
     _compare_with_simulate(text, py_rows, "zoh, Ts = 1 ms, 20 s")
 

@@ -82,7 +82,7 @@ def _torque_limits(value) -> tuple[float | None, float | None]:
     out = []
     for i, x in enumerate(items):
         if x is None or (isinstance(x, (int, float)) and not isinstance(x, bool)
-                         and x == math.inf):
+                         and x in (math.inf, NO_LIMIT)):
             out.append(None)
             continue
         x = _real(f"tau_max[{i}]", x)
@@ -172,7 +172,8 @@ class ControllerParams:
         gets :data:`NO_LIMIT`).  While a channel is limited the update laws are held
         (conditional adaptation) and ``limited1``/``limited2`` are set in ``diag``.
     tau_plausible : float
-        A demanded |tau_i| above it sets the ``implausible`` flag in ``diag``, > 0.
+        A demanded |tau_i| above it sets the ``implausible`` flag in ``diag``, > 0
+        (+inf: none, stored as :data:`NO_LIMIT`).
     m_max, I_max, Is_max, g_slope_max : float
         Parameters of the known bound functions f_M, f_C, f_G (assumption 2):
         m_max > 0, the others >= 0.
@@ -213,7 +214,10 @@ class ControllerParams:
         for f in dataclasses.fields(self):
             if f.name in ("Kp", "lambda_form", "tau_max"):
                 continue
-            object.__setattr__(self, f.name, _real(f.name, getattr(self, f.name)))
+            value = getattr(self, f.name)
+            if f.name == "tau_plausible" and value == math.inf:
+                value = NO_LIMIT  # +inf: no plausibility limit, as in the C API
+            object.__setattr__(self, f.name, _real(f.name, value))
         object.__setattr__(self, "tau_max", _torque_limits(self.tau_max))
         for name in positive:
             if not getattr(self, name) > 0:

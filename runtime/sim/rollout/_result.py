@@ -26,7 +26,8 @@ class DomainExit:
 
     def __str__(self) -> str:
         if self.reason == "nonfinite":
-            return f"non-finite state or torque in the step at t = {self.time:.6g} s"
+            return (f"non-finite state or torque in the step at t = {self.time:.6g} s: "
+                    f"{self.condition} fails")
         return (f"left the domain at t = {self.time:.6g} s: {self.condition} fails "
                 f"(margin {self.reason} = {self.margin:.6g})")
 
