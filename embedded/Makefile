@@ -67,7 +67,9 @@ F32_REPLAY_FACTOR := 2
 # The ARM examples run the zoh loop over the whole 20 s (ARM_STEPS; smooth with the
 # sampled-data boundary layer, kappa_ts = 2) and the rk4 loop for ARM_CT_STEPS only:
 # the transient's chattering robust term turns last-bit differences between newlib's
-# and glibc's libm into jumps (from t ~ 0.3 s; README.md). The replay compares the
+# and glibc's libm, and float-vs-double rounding, into jumps: the float build's
+# chatter phase departs from the double's at t ~ 27 ms, where chat leaves its lower
+# bound and the robust term starts switching at 20 us (README.md). The replay compares the
 # law along the whole 20 s zoh trajectory.
 STEPS ?= 20000
 EVERY ?= 1
@@ -77,7 +79,7 @@ CT_STEPS ?= 100000
 CT_EVERY ?= 50
 ARM_STEPS ?= 20000
 ARM_EVERY ?= 10
-ARM_CT_STEPS ?= 12000
+ARM_CT_STEPS ?= 1250
 ARM_CT_EVERY ?= 50
 
 .PHONY: all host arm arm-replay figures bench check warnings run-m7 run-m4f clean \

@@ -7,9 +7,10 @@ the double build to 1e-9, the float build to the deviation of the host float bui
 from the host double build (the law), or 4 times it (closed loops: two float libms
 differ in the last bit too). Three runs per build: the sampled-data loop over the
 paper's 20 s at 1 ms (ARM_STEPS, every 10th period printed; smooth with the
-sampled-data boundary layer kappa_ts = 2), the continuous-time loop for 0.24 s at
+sampled-data boundary layer kappa_ts = 2), the continuous-time loop for 25 ms at
 20 us (ARM_CT_STEPS: short because the transient's chattering robust term turns
-last-bit differences between newlib's and glibc's libm into jumps from t ~ 0.3 s,
+last-bit differences into jumps: the float build's from t ~ 27 ms, where chat
+leaves its lower bound,
 see the bundle README), and the replay of the law at every state of the host's 20 s
 sampled-data trajectory. Then `make bench`: instructions per step.
 """
