@@ -128,7 +128,7 @@ def test_far_from_the_path_reports_a_solver_failure_not_a_result():
 
 def test_domain_exit_is_located_and_named():
     """A straight line with a 2 m tube (h = identity, smooth at |d| = R), starting 1 cm
-    inside it and heading out: OutsideTubeError, located within 1e-9 s; the last
+    inside it and heading out: OutsideTubeError, located to a bracket of < 40 ns; the last
     sample is the last state inside."""
     sc = load_scenario(ROOT / "scenarios" / "straight_line.toml").replace(
         controller=dict(R=2.0), initial=InitialState(q=(0.0, 1.99, 0.2, 0.0), v=(1.0, 0.0)),
@@ -137,7 +137,8 @@ def test_domain_exit_is_located_and_named():
     assert res.status is RunStatus.DOMAIN_ERROR
     assert res.reason.startswith("OutsideTubeError") and "d_within_R" in res.reason
     assert 2.0 - 1e-7 < res["d"][-1] < 2.0 and res.t[-1] < 0.05
-    assert "within 1e-09 s" in res.reason
+    bracket = float(res.reason.split("left the domain within ")[1].split(" s")[0])
+    assert bracket < 4e-8
 
 
 def test_output_grid_is_the_users():

@@ -6,8 +6,8 @@
 2. At every sample the guarded law (the compiled ``Controller.batch``) gives the
    torques, ``est_dot``, the diagnostics and the domain status.  The first sample
    outside the domain brackets the exit: the interval before it is re-integrated
-   on finer grids (32 outputs per level, down to ~1e-9 s) and the run ends at the
-   last state inside, with the failing margin's name in the reason.
+   on finer grids (32 outputs per level, to a bracket of 1-32 ns) and the run
+   ends at the last state inside, with the failing margin's name in the reason.
 3. A solver failure is localised the same way (the output range bisected, then
    the failing interval refined) and ends the run with ``solver_failure`` and
    SUNDIALS' flag and message: never a result past it.
@@ -34,7 +34,7 @@ from runtime.sim.result import BASE_CHANNELS, RunStatus, SimResult, _jsonable
 from runtime.sim.scenario import Frame, Scenario, Solver
 
 _SUB = 32  #: outputs per level when a domain exit or a failure is localised
-_LOCATE_WIDTH = 1e-9  #: [s] stop localising below this interval
+_LOCATE_WIDTH = 1e-9  #: [s] localise down to brackets of 1-32 ns
 
 
 class _Guard:
@@ -110,8 +110,9 @@ def _locate(ints: Integrators, guard: _Guard, x0: np.ndarray, t0: float, width: 
     """Refine the interval ``(t0, t0 + width]`` that holds a domain exit or a failure.
 
     Returns the last state inside the domain that the solver reached (its time,
-    state and ``int tau dt`` from ``t0``), and the event: ``("domain", message)``
-    or ``("solver", SolverFailure)``.
+    state and ``int tau dt`` from ``t0``), the event: ``("domain", message)`` or
+    ``("solver", SolverFailure)`` (None if no finer level reproduced it), and the
+    width of the bracket after that state that holds the event.
     """
     event = ("solver", failure) if failure is not None else None
     x, t, q_acc = x0, t0, np.zeros(2)
@@ -135,7 +136,7 @@ def _locate(ints: Integrators, guard: _Guard, x0: np.ndarray, t0: float, width: 
             x, t = X[:, bad - 1], float(times[bad - 1])
             q_acc = q_acc + Q[:, :bad].sum(axis=1)
         width = H
-    return t, x, q_acc, event
+    return t, x, q_acc, event, width
 
 
 def run(sc: Scenario, *, controller: Controller | None = None,
@@ -204,21 +205,23 @@ def run(sc: Scenario, *, controller: Controller | None = None,
         kind = event[0]
         width = event[2] if len(event) > 2 else 0.0
         fail = event[1] if kind == "solver" else None
-        t_last, x_last, q_acc, located = _locate(ints, guard, X[:, -1], float(t[-1]), width,
-                                                 fail)
+        t_last, x_last, q_acc, located, bracket = _locate(ints, guard, X[:, -1],
+                                                          float(t[-1]), width, fail)
         if located is not None:
             kind = located[0]
             event = (kind, located[1])
         if t_last > t[-1]:
             t, X = np.r_[t, t_last], np.hstack([X, x_last[:, None]])
             Qs = np.hstack([Qs, q_acc[:, None]])
+    else:
+        bracket = 0.0
     if event is not None:
         kind, what = event[0], event[1]
         t_end = float(t[-1]) if len(t) else 0.0
         if kind == "domain":
             status = (RunStatus.NONFINITE if what.startswith("NonFiniteOutputError")
                       else RunStatus.DOMAIN_ERROR)
-            reason = (f"{what} (left the domain within {_LOCATE_WIDTH:g} s after "
+            reason = (f"{what} (left the domain within {bracket:.2g} s after "
                       f"t = {t_end:.9g} s, the last state inside)" if len(t) else what)
         else:
             status = RunStatus.SOLVER_FAILURE
