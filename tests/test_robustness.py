@@ -46,7 +46,8 @@ def test_failures_are_kept_with_their_reason(campaign):
     assert failed
     for r in failed:
         assert r["exit"]["reason"] and r["exit"]["time"] >= 0, r
-        assert r["exit"]["reason"] in r["reason"] or r["exit"]["condition"] in r["reason"]
+        assert (r["exit"]["reason"] in r["reason"] or r["exit"]["condition"] in r["reason"]
+                or (r["exit"]["reason"] == "nonfinite" and "non-finite" in r["reason"]))
         assert "resolved" in r["reason"] or "unknown" in r["reason"]
         assert not r["in_ball"] and r["time_to_ball"] is None
     agg = rep["monte_carlo"]["aggregate"]["all"]

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import tqdm
 
-from runtime.control.params import ControllerParams
+from runtime.control.params import ControllerParams, LawVariant
 from runtime.sim.plant import RobotParams
 from runtime.studies.robustness import report
 from runtime.studies.robustness._design import design_sweeps
@@ -116,7 +116,8 @@ def run_campaign(c: Campaign, out: Path, *, log: Callable[[str], None] = print) 
                      "ball": dataclasses.asdict(c.ball),
                      "paths": {"circle": dataclasses.asdict(CIRCLE),
                                "sine": dataclasses.asdict(SINE)},
-                     "controller": dataclasses.asdict(ControllerParams.paper()) | {
+                     "controller": dataclasses.asdict(ControllerParams.paper().with_variant(
+                         LawVariant.PAPER)) | {
                          "lambda_form": ControllerParams.paper().lambda_form.name},
                      "robot_I_s": RobotParams.paper().I_s,
                      "noise_unit": NOISE_UNIT, "noise_period": NOISE_PERIOD,

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from runtime.control.params import ControllerParams, LawVariant
 from runtime.sim.hooks import HookedController, Hooks
 from runtime.sim.plant import RobotParams
 from runtime.sim.rollout import CurvatureFamily
@@ -59,7 +60,9 @@ def sweep_scenario(effect: Effect, size, c: Campaign):
         dt = Ts / max(1, math.ceil(Ts / 2e-5 - 1e-9))
     T = c.saturation_t_final if effect is Effect.SATURATION else c.sweep_t_final
     sc = Scenario.paper(t_final=T, frame=Frame.PATH)
-    sc = sc.replace(integration={"dt": dt, "mode": Mode.SAMPLED, "Ts": Ts,
+    # The paper's law at every Ts (the sampled variant: runtime.studies.sampled).
+    sc = sc.replace(controller=sc.controller.with_variant(LawVariant.PAPER),
+                    integration={"dt": dt, "mode": Mode.SAMPLED, "Ts": Ts,
                                  "record_interval": Ts * max(1, round(1e-3 / Ts))})
     hooks = None
     if effect is Effect.DISTURBANCE and size:
@@ -99,6 +102,7 @@ def saturated_rerun(run: dict, limit: float, c: Campaign) -> dict:
         initial=InitialState(q=run["q0"], v=run["v0"], bhat=run["est0"][0],
                              chat=run["est0"][1]),
         robot=RobotParams(l=run["l"], r=run["r"], m=run["m"], I=run["I"]),
+        controller=ControllerParams.paper().with_variant(LawVariant.PAPER),
         integration={"dt": c.sweep_Ts, "mode": Mode.SAMPLED, "Ts": c.sweep_Ts,
                      "record_interval": c.sweep_Ts * max(1, round(1e-3 / c.sweep_Ts))})
     rec = simulate_point(sc, Hooks(torque_limit=limit), c)
