@@ -3,7 +3,9 @@
 - :mod:`.montecarlo` -- many sampled cases through the compiled rollout, per-run
   summaries, local threads or a Dask cluster (``python -m runtime.studies.montecarlo``);
 - :mod:`.robustness` -- the robustness campaign of ``make robustness`` and its
-  report (``python -m runtime.studies.robustness``).
+  report (``python -m runtime.studies.robustness``);
+- :mod:`.reference_check` -- the robustness Monte Carlo's cases on the reference
+  integrator (``python -m runtime.studies.reference_check``).
 
 The comparison with peer controllers and the sampled-data study belong here too.
 May import :mod:`runtime.sim` and :mod:`runtime.control`; nothing imports this
