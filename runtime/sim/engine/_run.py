@@ -201,7 +201,11 @@ def run(sc: Scenario, *, controller: Controller | None = None,
             k = int(failed[0])
             event = ("domain", batch.message(k), float(t[k] - t[k - 1]))
             t, X, Qs = t[:k], X[:, :k], Qs[:, :k]
-    if event is not None and len(t):
+    # A work limit (TOO_MUCH_WORK) is not a point event: refining its interval would only
+    # spend the step budget again per sub-interval, so it is reported on the grid.
+    work_limit = (event is not None and event[0] == "solver"
+                  and event[1].flag.endswith("TOO_MUCH_WORK"))
+    if event is not None and len(t) and not work_limit:
         kind = event[0]
         width = event[2] if len(event) > 2 else 0.0
         fail = event[1] if kind == "solver" else None
