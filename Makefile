@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check bench robustness fuzz clean
+.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit fuzz clean
 
 all: test
 
@@ -30,17 +30,52 @@ lint: $(STAMP)
 sim: $(STAMP)
 	$(PY) -m runtime.sim paper --out out/paper
 
+# SHARE_RECIPROCALS=1: the bundle from a derivation with shared reciprocals
+# (python -m derive --share-reciprocals, in out/generated-reciprocals): about a
+# quarter fewer cycles per step on a Cortex-M; it rounds differently from the
+# committed generated/ that the Python runtime uses (derive/emit.py).
+RECIP_GEN := out/generated-reciprocals
 c-export: $(STAMP)
+ifeq ($(SHARE_RECIPROCALS),1)
+	$(PY) -m derive --out $(RECIP_GEN) --share-reciprocals
+	$(PY) -m runtime.export --dest $(DEST) --generated $(RECIP_GEN)
+else
 	$(PY) -m runtime.export --dest $(DEST)
+endif
 
 c-check: c-export
 	$(MAKE) -C $(DEST) check
+
+# Instructions per nhtrack_step on the emulated Cortex-M7 / M4F (also part of c-check).
+c-bench: c-export
+	$(MAKE) -C $(DEST) bench
 
 bench: $(STAMP)
 	$(PY) -m bench --out out/bench
 
 robustness: $(STAMP)
 	$(PY) -m runtime.studies.robustness --out out/robustness
+
+# The paper's law against pure pursuit, Stanley and NMPC (docs/comparison.md); the
+# generated tables also go into docs/comparison.md's marked block.
+compare: $(STAMP)
+	$(PY) -m runtime.studies.compare --out out/compare --docs docs/comparison.md
+
+# Re-run the peers' one tuning procedure (out/compare/tuning.json).
+compare-tune: $(STAMP)
+	$(PY) -m runtime.studies.compare.tuning --out out/compare
+# The paper's law and the sampled variant side by side (docs/sampled-data.md).
+sampled: $(STAMP)
+	$(PY) -m runtime.studies.sampled table --out out/sampled
+
+# Parts of the robustness campaign re-run with the sampled variant (docs/robustness.md).
+sampled-campaign: $(STAMP)
+	$(PY) -m runtime.studies.sampled campaign --out out/sampled
+
+# Adversarial search for states where dV5/dt exceeds each law's bound (15):
+# out/audit/audit.json (see derive/audit_search.py; the short version is in make test).
+audit: $(STAMP)
+	$(PY) -m derive.audit_search --out out/audit
 
 # The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each

@@ -10,7 +10,7 @@ One torque law with three run-time extensions beyond the paper, each inert at it
 * nonlinear damping (``k_b``): -k_b (b_u - b_l)^2 (L_g3 V4)^2 u~1 in the first
   channel dominates R_b = (b - bhat) u~1 L_g3 V4, the term (15) leaves uncovered
   (k_b = 0: the paper's law);
-* per-channel torque limits (``tau_max1``, ``tau_max2``, +inf: none) with the
+* per-channel torque limits (``tau_max1``, ``tau_max2``; 1e30: none) with the
   update laws held while a channel is limited (conditional adaptation).
 
 The update laws are emitted in the sliding (Filippov) form of the projection:
@@ -67,6 +67,12 @@ eta_dot_bound = sp.Symbol("eta_dot_bound", nonnegative=True)
 #: Upper bound of ||Psi_dot|| over the unknown b in [b_l, b_u] (computed by AD).
 psi_dot_bound = sp.Symbol("psi_dot_bound", nonnegative=True)
 
+#: The unprojected rate of (14), a placeholder in the projection's conditions: its
+#: expression holds the limited torque (a Piecewise), and SymPy folds a Piecewise
+#: inside a condition, which on this expression takes minutes. The converter binds
+#: it to ``TorqueLaw.chat_rate_full_expr``.
+chat_rate_full = sp.Symbol("chat_rate_full", real=True)
+
 b_l, b_u = 1 / l_max, 1 / l_min
 c_l, c_u = 1 / r_max, 1 / r_min
 
@@ -109,7 +115,14 @@ class TorqueLaw:
     chat_dot: sp.Expr
     chat_cut: sp.Expr
     xi_c: sp.Expr
+    #: The expression that ``chat_rate_full`` in ``chat_dot`` and ``chat_cut`` stands for.
+    chat_rate_full_expr: sp.Expr
     V4_known: sp.Expr
+
+    @property
+    def placeholders(self) -> dict[sp.Symbol, sp.Expr]:
+        """Symbols of the law's expressions that stand for a sub-expression."""
+        return {chat_rate_full: self.chat_rate_full_expr}
 
 
 def projection_update(estimate: sp.Expr, drive: sp.Expr, gain_drive: sp.Expr,
@@ -130,8 +143,7 @@ def projection_update(estimate: sp.Expr, drive: sp.Expr, gain_drive: sp.Expr,
     return rate, cut
 
 
-def sliding_projection_update(estimate: sp.Expr, drive: sp.Expr, gain_drive: sp.Expr,
-                              leak: sp.Expr, center: sp.Expr, lo: sp.Expr, hi: sp.Expr,
+def sliding_projection_update(estimate: sp.Expr, full: sp.Expr, lo: sp.Expr, hi: sp.Expr,
                               hold: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     """The Filippov (sliding) solution of the projection (10)/(14), and a hold.
 
@@ -145,10 +157,10 @@ def sliding_projection_update(estimate: sp.Expr, drive: sp.Expr, gain_drive: sp.
     is what a stiff (implicit) integrator needs, and it is what fixed-step RK4
     with a clamp converges to.
 
+    ``full`` is the unprojected rate ``gain drive - leak (estimate - center)``;
     ``hold`` = 1 sets the rate to zero (conditional adaptation while a torque is
     limited). Returns (rate, cut) where cut = 1 on a bound with the rate held there.
     """
-    full = gain_drive * drive - leak * (estimate - center)
     # evaluate=False throughout: SymPy would query the sign of the huge rate.
     cut = sp.Piecewise(
         (1, sp.And(sp.Le(estimate, lo), sp.Lt(full, 0, evaluate=False), evaluate=False)),
@@ -163,15 +175,29 @@ def update_law_bhat(bs: Backstepping) -> tuple[sp.Expr, sp.Expr]:
     return projection_update(bhat, bs.zeta2, 1, delta1, b0, b_l, b_u)
 
 
-def inertia_lower_bounds(Psi11: sp.Expr) -> sp.Matrix:
-    """Lower bounds of the diagonal of M1 = Psi' M Psi, per channel.
+def inertia_lower_bounds(Psi11: sp.Expr, chat: sp.Expr) -> sp.Matrix:
+    """Lower bounds of each channel's inertia as the sampled robust term sees it.
 
-    M1_11 = Psi11^2 M_11 with M_11 = m + (I + I_s) tan^2(beta)/l^2 >= m >= m_min;
-    M1_22 = M_22 = I_s >= Is_min (the car of docs/plant.md; for another plant
-    these are the known lower bounds of M's diagonal, as (2) already assumes M
-    bounded and positive definite).
+    What limits one sample of channel i is its effective inertia divided by the
+    unknown part of its input gain.  Effective inertia: u~_dot = M1^-1 (...), so
+    channel i responds to its own force through (M1^-1)_ii = 1/J_i with J_i the
+    Schur complement of M1 = Psi' M Psi (the inertia with the other channel free).
+    For the car of docs/plant.md (M11 = m + (I + I_s) t^2/l^2, M12 = I_s t/l,
+    M22 = I_s, t = tan(beta)):
+
+        J_1 = Psi11^2 (m + I t^2/l^2) >= Psi11^2 m_min,
+        J_2 = I_s (m + I t^2/l^2) / (m + (I + I_s) t^2/l^2) >= I_s I / (I + I_s),
+
+    so Is_min must bound I_s I/(I + I_s) (0.91 I_s for I >= 0.5, I_s = 0.05; the
+    default 0.025 does).  Input gain: (13) inverts B1_hat, so channel 1 receives
+    (c/chat) times the force the law asks for, c = 1/r unknown in [c_l, c_u]
+    (channel 2's gain is 1, known).  The bound of channel 1 is therefore
+    J_1 chat / c >= Psi11^2 m_min chat / c_u: without the factor chat/c_u
+    (up to 1/3 for r in [0.2, 0.6]) a small wheel with a light body overshoots
+    every sample and, with a one-sample computation delay, limit-cycles
+    (docs/sampled-data.md).
     """
-    return sp.Matrix([Psi11**2 * m_min, Is_min])
+    return sp.Matrix([Psi11**2 * m_min * chat / c_u, Is_min])
 
 
 def robust_term(chi: sp.Expr, u_tilde: sp.Matrix, J_lo: sp.Matrix
@@ -179,14 +205,27 @@ def robust_term(chi: sp.Expr, u_tilde: sp.Matrix, J_lo: sp.Matrix
     """Robust term Delta of (13), with a sampled-data boundary layer per channel.
 
     Delta_i = -chi^2 u~_i / (chi ||u~|| + delta2_eff,i) with
-    delta2_eff,i = max(delta2, kappa_ts chi^2 Ts / J_lo,i). Its gain on u~_i is at
-    most chi^2/delta2_eff,i <= J_lo,i / (kappa_ts Ts): one sample period of the
-    channel's error dynamics J u~_dot = -gain u~ then contracts by a factor
-    1 - Ts gain/J in [1 - 1/kappa_ts, 1] for every J >= J_lo,i, so a
-    zero-order-hold loop cannot overshoot (kappa_ts = 2: at most half the error
-    per sample). Since u~' Delta <= -chi^2 ||u~||^2 / (chi ||u~|| + max_i delta2_eff,i),
-    u~' (Delta - w) <= max_i delta2_eff,i for ||w|| <= chi: the budget delta2 of
-    (15) becomes max_i delta2_eff,i, and the ultimate bound grows with Ts.
+    delta2_eff,i = max(delta2, kappa_ts chi^2 Ts / J_lo,i).
+
+    Per sample: inside its layer Delta is a gain g_i = chi^2 / (chi ||u~|| + delta2_eff,i)
+    <= J_lo,i / (kappa_ts Ts) on u~_i.  By (12) a torque held over Ts moves u~ by
+    -Ts M1^-1 D G u~ (D = B1 B1_hat^-1 = diag(c/chat, 1), G = diag(g_i), the slow terms
+    frozen), so channel i contracts by 1 - Ts D_ii g_i / J_i with J_i = 1/(M1^-1)_ii;
+    with J_lo,i <= J_i / D_ii (``inertia_lower_bounds``) that factor is in
+    [1 - 1/kappa_ts, 1]: a zero-order-hold loop cannot overshoot (kappa_ts = 2: at
+    most half the error per sample).  Coupled, the eigenvalues of Ts M1^-1 D G are
+    real, positive and at most its trace, <= 2/kappa_ts = 1.  With a one-sample
+    computation delay the channel obeys u~_{k+1} = u~_k - a u~_{k-1}, stable for
+    a < 1 (|z| = sqrt(a) <= 0.71 at a <= 1/2).  The Kp term adds kp_ii to g_i:
+    it needs kp_ii <= (1 - 1/kappa_ts) J_lo,i / Ts on its own (kp22 = 1 holds to
+    Ts = 12.5 ms with Is_min = 0.025).
+
+    What it does to (15): u~' Delta <= -chi^2 ||u~||^2 / (chi ||u~|| + dbar) with
+    dbar = max_i delta2_eff,i, so u~' (Delta - w) <= dbar for ||w|| <= chi: the
+    budget delta2 of (15) becomes dbar, mu2 of (16) gains dbar - delta2 <=
+    kappa_ts chi^2 Ts / min_i J_lo,i, and the ultimate bound mu2 / mu1 grows
+    linearly with Ts (docs/sampled-data.md).  Ts = 0 or kappa_ts = 0 give
+    max(delta2, 0) = delta2 exactly: the paper's Delta.
     """
     ut_norm = sp.sqrt(u_tilde[0] ** 2 + u_tilde[1] ** 2)
     widths = sp.Matrix([sp.Max(delta2, kappa_ts * chi**2 * Ts / J_lo[i], evaluate=False)
@@ -208,12 +247,20 @@ def damping_R_b(Lg3V4: sp.Expr, ut1: sp.Expr) -> sp.Expr:
 
 
 def torque_limit(tau_raw: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
-    """Per-channel limits |tau_i| <= tau_max_i; returns (applied torque, limited flags)."""
+    """Per-channel limits |tau_i| <= tau_max_i; returns (applied torque, limited flags).
+
+    Comparisons, not min/max: a NaN demand stays NaN (fmin/fmax would return the
+    limit and hide it from the guard), and on a microcontroller two compares are
+    cheaper than the libm calls.
+    """
     limits = (tau_max1, tau_max2)
-    tau = sp.Matrix([sp.Min(sp.Max(tau_raw[i], -limits[i], evaluate=False), limits[i],
-                            evaluate=False) for i in range(2)])
     limited = sp.Matrix([sp.Piecewise((1, _exceeds(tau_raw[i], limits[i])), (0, True),
                                       evaluate=False) for i in range(2)])
+    # if |x| > L then sign(x) L else x (a clamp written with min/max is what CasADi
+    # would otherwise reduce it to).
+    tau = sp.Matrix([sp.Piecewise((sp.sign(tau_raw[i], evaluate=False) * limits[i],
+                                   _exceeds(tau_raw[i], limits[i])),
+                                  (tau_raw[i], True), evaluate=False) for i in range(2)])
     return tau, limited
 
 
@@ -222,8 +269,13 @@ def _exceeds(x: sp.Expr, limit: sp.Expr) -> sp.Basic:
     return sp.Gt(sp.Abs(x, evaluate=False), limit, evaluate=False)
 
 
-def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
-    """Torque law (13), Lambda, chi, Delta and the update law (14) of chat."""
+def derive_torque_law(bs: Backstepping, bounds: BoundFunctions, *, damping: bool = True
+                      ) -> TorqueLaw:
+    """Torque law (13), Lambda, chi, Delta and the update law (14) of chat.
+
+    ``damping=False`` leaves the R_b damping out of the derivation altogether (k_b
+    then has no effect): only to measure what the correction costs in operations.
+    """
     one_minus = 1 - curv * d
     u1 = v1 * sp.cos(theta) / one_minus
     u_tilde = sp.Matrix([u1 - v1r, v2 - bs.alpha5])
@@ -254,9 +306,9 @@ def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
     eta_norm = sp.sqrt(v1r**2 + bs.alpha5**2)
     chi = (bounds.f_M * Psi_norm**2 * eta_dot_bound + bounds.f_G * Psi_norm
            + (bounds.f_C + bounds.f_M * psi_dot_bound) * Psi_norm**2 * eta_norm)
-    J_lo = inertia_lower_bounds(Psi11)
+    J_lo = inertia_lower_bounds(Psi11, chat)
     Delta, delta2_eff = robust_term(chi, u_tilde, J_lo)
-    damping_b = damping_R_b(Lg3V4, u_tilde[0])
+    damping_b = damping_R_b(Lg3V4, u_tilde[0]) if damping else sp.Integer(0)
     Kp = sp.Matrix([[kp11, kp12], [kp12, kp22]])
     tau_raw = B1_hat.inv() * (-Kp * u_tilde + Delta + Lambda + sp.Matrix([damping_b, 0]))
     tau, limited = torque_limit(tau_raw)
@@ -269,13 +321,13 @@ def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
     # (10) as printed feeds chi's bound of d(alpha5)/dt (so the torques are those of
     # the paper's law); the estimates themselves move by its sliding form.
     bhat_dot_printed, _ = update_law_bhat(bs)
-    bhat_dot, bhat_cut = sliding_projection_update(bhat, bs.zeta2, 1, delta1, b0, b_l, b_u,
-                                                   hold)
+    bhat_dot, bhat_cut = sliding_projection_update(bhat, bs.zeta2 - delta1 * (bhat - b0),
+                                                   b_l, b_u, hold)
     # (14) with the applied torque: the cross term of dV5/dt is u~' (B1 - B1_hat) tau
     # for the torque the robot receives.
     xi_c = u_tilde[0] * tau[0] * one_minus / (sp.cos(theta) * sp.cos(beta))
-    chat_dot, chat_cut = sliding_projection_update(chat, xi_c, gamma2, delta1, c0, c_l, c_u,
-                                                   hold)
+    chat_full = gamma2 * xi_c - delta1 * (chat - c0)
+    chat_dot, chat_cut = sliding_projection_update(chat, chat_rate_full, c_l, c_u, hold)
     return TorqueLaw(
         u1=u1, u_tilde=u_tilde, Psi11=Psi11, Psi_norm=Psi_norm, B1=B1, B1_hat=B1_hat,
         Lambda_derived=Lambda_derived, Lambda_paper=Lambda_paper, Lambda=Lambda,
@@ -283,5 +335,5 @@ def derive_torque_law(bs: Backstepping, bounds: BoundFunctions) -> TorqueLaw:
         Lg3V4=Lg3V4, damping_b=damping_b, tau_raw=tau_raw, tau=tau, limited=limited,
         implausible=implausible, hold=hold, bhat_dot_printed=bhat_dot_printed,
         bhat_dot=bhat_dot, bhat_cut=bhat_cut, chat_dot=chat_dot, chat_cut=chat_cut,
-        xi_c=xi_c, V4_known=V4,
+        xi_c=xi_c, chat_rate_full_expr=chat_full, V4_known=V4,
     )

@@ -5,7 +5,7 @@
  * The plant is the generated path-frame model plant_path (nhtrack_plant.c), in
  * double precision in every build: it stands for the real robot.
  *
- * usage: example [steps [every [zoh|rk4|replay [dt]]]]   (ARM builds: the defaults)
+ * usage: example [steps [every [zoh|rk4|replay|replay-zoh [dt]]]]   (ARM builds: the defaults)
  *
  * Both closed loops are the path-frame schemes of the Python simulation
  * (runtime.simulate, frame = path), operation for operation, so that the double
@@ -26,8 +26,10 @@
  *   rate ~6.9e4 1/s; e.g. 2e-5, as Scenario.paper()); at 1 ms it limit-cycles.
  * Both RK4 steps are written as in runtime.simulate: stage points x + (dt/2) k1,
  *   x + (dt/2) k2, x + dt k3, then x + (dt/6) ((k1 + 2 (k2 + k3)) + k4).
- * replay, the open-loop check: the law (nhtrack_evaluate) at the states of a
- *   trajectory printed by this program, read from stdin, or from the table
+ * replay, the open-loop check: the law at the states of a trajectory printed by this
+ *   program (replay: the continuous law, nhtrack_evaluate, for rk4 trajectories;
+ *   replay-zoh: the sampled-data law of nhtrack_step at Ts = dt, on a copy of the
+ *   estimates, for zoh trajectories), read from stdin, or from the table
  *   NHTRACK_REPLAY_TABLE compiled in (ARM); prints k tau1 tau2 bhat_dot chat_dot
  *   s d theta beta v1 v2. Unlike the closed loop, it does not amplify rounding.
  * Printed every `every` steps and at the last, with %.17g:
@@ -69,16 +71,12 @@ typedef struct scenario {
 
 static void section_v(scenario *sc)
 {
-    nhtrack_params *p = &sc->prm;
-    p->k2 = 1; p->k3 = 1; p->k4 = 1;
-    p->kp11 = 1; p->kp12 = 0; p->kp22 = 1;
-    p->gamma1 = 1; p->gamma2 = 1;
-    p->delta1 = (nhtrack_real)0.1; p->delta2 = (nhtrack_real)0.1;
-    p->b0 = (nhtrack_real)0.91; p->c0 = 2;
-    p->l_min = (nhtrack_real)0.8; p->l_max = (nhtrack_real)1.4;
-    p->r_min = (nhtrack_real)0.2; p->r_max = (nhtrack_real)0.6;
-    p->R = 5; p->eps_v = (nhtrack_real)0.1; p->lambda_paper = 0;
-    p->m_max = 2; p->I_max = 2; p->Is_max = (nhtrack_real)0.1; p->g_slope_max = 0;
+    /* k2 = k3 = k4 = 1, Kp = I, gamma1 = gamma2 = 1, delta1 = delta2 = 0.1,
+     * b0 = 0.91, c0 = 2, l in [0.8, 1.4], r in [0.2, 0.6], R = 5, eps_v = 0.1, ...:
+     * runtime ControllerParams.paper(), every field (params.def). */
+    static const nhtrack_params paper = NHTRACK_PARAMS_PAPER;
+    const nhtrack_params *p = &sc->prm;
+    sc->prm = paper;
     sc->ref.v1 = 3; sc->ref.v1_dot = 0;
     sc->curv = 0.2;
     sc->path.curv = (nhtrack_real)sc->curv;
@@ -249,8 +247,10 @@ static int run_zoh(const scenario *sc, long steps, long every, double h)
     }
 }
 
-/* The law at one trajectory state y = (bhat, chat, s, d, theta, beta, v1, v2). */
-static int replay_one(const scenario *sc, long k, const double y[8])
+/* The law at one trajectory state y = (bhat, chat, s, d, theta, beta, v1, v2): the
+ * sampled-data law of nhtrack_step at Ts > 0 (on a copy of the estimates; the
+ * robust term's boundary layer depends on Ts), the continuous one at Ts = 0. */
+static int replay_one(const scenario *sc, long k, const double y[8], double Ts)
 {
     nhtrack_measurement m;
     nhtrack_state est;
@@ -260,7 +260,8 @@ static int replay_one(const scenario *sc, long k, const double y[8])
     to_measurement(y + 2, &m);
     est.bhat = (nhtrack_real)y[0];
     est.chat = (nhtrack_real)y[1];
-    st = nhtrack_evaluate(&est, &sc->prm, &m, &sc->ref, &sc->path, &out);
+    st = Ts > 0 ? nhtrack_step(&est, &sc->prm, &m, &sc->ref, &sc->path, (nhtrack_real)Ts, &out)
+                : nhtrack_evaluate(&est, &sc->prm, &m, &sc->ref, &sc->path, &out);
     if (st != NHTRACK_OK) {
         printf("# replay step %ld: %s\n", k, nhtrack_status_string(st));
         return 1;
@@ -276,17 +277,17 @@ static int replay_one(const scenario *sc, long k, const double y[8])
 #ifdef NHTRACK_REPLAY_TABLE
 /* static const double replay_table[][9] = {{k, bhat, chat, s, d, theta, beta, v1, v2}, ...}; */
 #include NHTRACK_REPLAY_TABLE
-static int run_replay(const scenario *sc)
+static int run_replay(const scenario *sc, double Ts)
 {
     size_t i;
     int bad = 0;
     for (i = 0; i < sizeof replay_table / sizeof replay_table[0]; ++i) {
-        bad |= replay_one(sc, (long)replay_table[i][0], replay_table[i] + 1);
+        bad |= replay_one(sc, (long)replay_table[i][0], replay_table[i] + 1, Ts);
     }
     return bad ? 3 : 0;
 }
 #else
-static int run_replay(const scenario *sc)
+static int run_replay(const scenario *sc, double Ts)
 {
     char line[1024];
     int bad = 0;
@@ -298,7 +299,7 @@ static int run_replay(const scenario *sc)
         }
         if (sscanf(line, "%ld %lf %lf %lf %lf %lf %lf %lf %lf %lf %lf", &k, &tau[0], &tau[1],
                    &y[0], &y[1], &y[2], &y[3], &y[4], &y[5], &y[6], &y[7]) == 11) {
-            bad |= replay_one(sc, k, y);
+            bad |= replay_one(sc, k, y, Ts);
         }
     }
     return bad ? 3 : 0;
@@ -369,8 +370,8 @@ int main(int argc, char **argv)
     if (argc > 4) dt = strtod(argv[4], NULL);
     if (steps < 0 || every < 1 || !(dt > 0)
         || (strcmp(mode, "rk4") != 0 && strcmp(mode, "zoh") != 0
-            && strcmp(mode, "replay") != 0)) {
-        printf("usage: example [steps >= 0 [every >= 1 [zoh|rk4|replay [dt > 0]]]]\n");
+            && strcmp(mode, "replay") != 0 && strcmp(mode, "replay-zoh") != 0)) {
+        printf("usage: example [steps >= 0 [every >= 1 [zoh|rk4|replay|replay-zoh [dt > 0]]]]\n");
         return 2;
     }
 #if defined(__arm__)
@@ -378,9 +379,9 @@ int main(int argc, char **argv)
 #endif
     printf("# nhtrack example: scheme %s, dt %.17g, steps %ld, real %s\n", mode, dt, steps,
            sizeof(nhtrack_real) == sizeof(float) ? "float" : "double");
-    if (strcmp(mode, "replay") == 0) {
+    if (strncmp(mode, "replay", 6) == 0) {
         printf("# k tau1 tau2 bhat_dot chat_dot s d theta beta v1 v2\n");
-        return run_replay(&sc);
+        return run_replay(&sc, strcmp(mode, "replay-zoh") == 0 ? dt : 0.0);
     }
     printf("# k tau1 tau2 bhat chat s d theta beta v1 v2\n");
     return strcmp(mode, "rk4") == 0 ? run_rk4(&sc, steps, every, dt)

@@ -132,7 +132,7 @@ def test_simulate_path_frame_matches(runner):
                                       (Mode.CONTINUOUS, Scheme.CONTINUOUS, 1e-4, 0.2)):
         sc = Scenario.paper(t_final=t_final, dt=dt, frame=Frame.PATH)
         sc = sc.replace(integration=dict(mode=mode, Ts=dt if mode is Mode.SAMPLED else None,
-                                         record_interval=dt))
+                                         record_interval=dt, solver="rk4"))
         sim = simulate.simulate(sc)
         assert sim.ok, sim.reason
         res = runner.run(RolloutCase.from_scenario(sc))
@@ -156,11 +156,10 @@ def test_paper_zoh_one_khz_runs_20s(runner):
 def test_exit_mid_run_by_margin_name(runner, scheme, dt):
     """Weak gains, heading out of the tube: the run stops at the first state outside
     the domain, names the failed margin and returns no NaN; the Python loop over
-    the serialized step stops at the same state for the same reason."""
-    # The paper's law (kappa_ts = 0): the sampled-data boundary layer of the default law keeps
-    # this weak-gain ZOH case inside the domain.
-    ctrl = dataclasses.replace(ControllerParams.paper().with_variant("paper"), k2=0.01, k3=0.01,
-                               k4=0.01)
+    the serialized step stops at the same state for the same reason.  The paper's
+    law (kappa_ts = 0): the sampled-data law keeps this ZOH run inside the domain."""
+    ctrl = dataclasses.replace(ControllerParams.paper().with_variant("paper"),
+                               k2=0.01, k3=0.01, k4=0.01)
     case = dataclasses.replace(RolloutCase.paper(t_final=2.0, scheme=scheme, dt=dt),
                                controller=ctrl, q0=(0.0, -3.0, -0.5, 0.0), v0=(3.0, 0.0))
     res = runner.run(case)
@@ -220,3 +219,14 @@ def test_result_lookup(runner):
         runner.run(RolloutCase.paper(t_final=0.01))["chi"]
     with pytest.raises(KeyError):
         res["nope"]
+
+
+def test_module_level_rollout_returns(runner):
+    # rollout() builds its shared CompiledRollout under a lock; it used to hold the
+    # driver's own (non-reentrant) lock, which load_driver takes again: a deadlock.
+    from runtime.sim.rollout import rollout
+
+    case = RolloutCase.paper(dt=1e-3, t_final=0.01)
+    res = rollout(case)
+    assert res.completed and len(res.t) == 11
+    np.testing.assert_array_equal(res.state, runner.run(case).state)

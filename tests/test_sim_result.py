@@ -15,8 +15,9 @@ from runtime.sim.scenario import Scenario
 
 @pytest.fixture(scope="module")
 def short_run() -> SimResult:
-    # 0.2 s of the paper scenario: enough samples for the I/O checks.
-    return simulate(Scenario.paper(t_final=0.2, dt=1e-4))
+    # 0.2 s of the paper scenario in the RK4 loop: enough samples for the I/O checks.
+    return simulate(Scenario.paper(t_final=0.2, dt=1e-4).replace(
+        integration=dict(solver="rk4")))
 
 
 def test_every_channel_is_recorded(short_run):
@@ -53,6 +54,7 @@ def test_save_load_round_trip(short_run, tmp_path, suffix):
     np.testing.assert_array_equal(back.t, short_run.t)  # repr() in CSV is exact
     for name in short_run.channels:
         np.testing.assert_array_equal(back[name], short_run[name])
+    # Non-finite numbers (tau_max = inf: no limit) are written as strings.
     assert back.metadata["scenario"] == _jsonable(short_run.metadata["scenario"])
     assert back.summary()["final"] == short_run.summary()["final"]
 

@@ -1,7 +1,9 @@
 /*
  * Coverage-guided fuzz target of the nhtrack C API: nhtrack_validate, nhtrack_init,
  * nhtrack_step and nhtrack_evaluate, with the contract of nhtrack.h checked as an
- * oracle on every call (abort() on a violation, so libFuzzer reports it):
+ * oracle on every call (abort() on a violation, so libFuzzer reports it); every call
+ * is repeated through the validated handle (nhtrack_configure + the _validated
+ * calls: byte-identical results) and nhtrack_retune is checked on each case:
  *
  *   - the status is the one nhtrack.h documents for the input, computed here
  *     independently: pointers, parameter rules, Ts, finiteness, the first failing
@@ -100,20 +102,21 @@ typedef struct fuzz_case {
     nhtrack_real Ts;
 } fuzz_case;
 
-#define FIELDS(X)                                                                          \
+/* The reals of a case; the parameters are every field of nhtrack_params.h. */
+#define FIELDS_IN(X)                                                                       \
     X(meas.s) X(meas.d) X(meas.theta) X(meas.beta) X(meas.v1) X(meas.v2)                   \
     X(ref.v1) X(ref.v1_dot)                                                                \
-    X(path.curv) X(path.curv_1) X(path.curv_2) X(path.curv_3)                              \
-    X(prm.k2) X(prm.k3) X(prm.k4) X(prm.kp11) X(prm.kp12) X(prm.kp22)                      \
-    X(prm.gamma1) X(prm.gamma2) X(prm.delta1) X(prm.delta2) X(prm.b0) X(prm.c0)            \
-    X(prm.l_min) X(prm.l_max) X(prm.r_min) X(prm.r_max) X(prm.R) X(prm.eps_v)              \
-    X(prm.lambda_paper) X(prm.m_max) X(prm.I_max) X(prm.Is_max) X(prm.g_slope_max)         \
-    X(state.bhat) X(state.chat) X(Ts)
+    X(path.curv) X(path.curv_1) X(path.curv_2) X(path.curv_3)
+#define FIELDS_STATE(X) X(state.bhat) X(state.chat) X(Ts)
 
 #define FIELD_OFFSET(m) offsetof(fuzz_case, m),
 #define FIELD_NAME(m) #m,
-static const size_t field_offset[] = {FIELDS(FIELD_OFFSET)};
-static const char *const field_name[] = {FIELDS(FIELD_NAME)};
+#define PRM_OFFSET(field, index, rule) offsetof(fuzz_case, prm.field),
+#define PRM_NAME(field, index, rule) "prm." #field,
+static const size_t field_offset[] = {FIELDS_IN(FIELD_OFFSET) NHTRACK_PARAM_LIST(PRM_OFFSET)
+                                      FIELDS_STATE(FIELD_OFFSET)};
+static const char *const field_name[] = {FIELDS_IN(FIELD_NAME) NHTRACK_PARAM_LIST(PRM_NAME)
+                                         FIELDS_STATE(FIELD_NAME)};
 #define N_FIELDS ((int)(sizeof field_offset / sizeof field_offset[0]))
 
 static nhtrack_real *field(fuzz_case *c, int f)
@@ -127,17 +130,10 @@ static nhtrack_real field_value(const fuzz_case *c, int f)
 }
 
 /* nhtrack_params field -> generated parameter index (as nhtrack.c packs them). */
-#define PARAM_FIELDS(X)                                                                    \
-    X(k2, K2) X(k3, K3) X(k4, K4) X(kp11, KP11) X(kp12, KP12) X(kp22, KP22)                \
-    X(gamma1, GAMMA1) X(gamma2, GAMMA2) X(delta1, DELTA1) X(delta2, DELTA2) X(b0, B0)      \
-    X(c0, C0) X(l_min, L_MIN) X(l_max, L_MAX) X(r_min, R_MIN) X(r_max, R_MAX) X(R, R)      \
-    X(eps_v, EPS_V) X(lambda_paper, LAMBDA_PAPER) X(m_max, M_MAX) X(I_max, I_MAX)         \
-    X(Is_max, IS_MAX) X(g_slope_max, G_SLOPE_MAX)
-
 static void pack_params(const nhtrack_params *prm, nhtrack_real p[NHTRACK_SIZE_P])
 {
-#define PACK(field, index) p[NHTRACK_P_##index] = prm->field;
-    PARAM_FIELDS(PACK)
+#define PACK(field, index, rule) p[NHTRACK_P_##index] = prm->field;
+    NHTRACK_PARAM_LIST(PACK)
 #undef PACK
 }
 
@@ -155,15 +151,8 @@ static int field_index(const char *name)
 
 static void paper_params(nhtrack_params *p)
 {
-    p->k2 = 1; p->k3 = 1; p->k4 = 1;
-    p->kp11 = 1; p->kp12 = 0; p->kp22 = 1;
-    p->gamma1 = 1; p->gamma2 = 1;
-    p->delta1 = R_(0.1); p->delta2 = R_(0.1);
-    p->b0 = R_(0.91); p->c0 = 2;
-    p->l_min = R_(0.8); p->l_max = R_(1.4);
-    p->r_min = R_(0.2); p->r_max = R_(0.6);
-    p->R = 5; p->eps_v = R_(0.1); p->lambda_paper = 0;
-    p->m_max = 2; p->I_max = 2; p->Is_max = R_(0.1); p->g_slope_max = 0;
+    static const nhtrack_params paper = NHTRACK_PARAMS_PAPER;
+    *p = paper;
 }
 
 static void baseline(fuzz_case *c, int which)
@@ -414,21 +403,32 @@ static int all_zero(const nhtrack_real *x, int n)
     return 1;
 }
 
+/* The per-field rules of params.def (the RULE column of NHTRACK_PARAM_LIST). */
+enum { FUZZ_RULE_POSITIVE, FUZZ_RULE_NONNEGATIVE, FUZZ_RULE_REAL, FUZZ_RULE_UNIT,
+       FUZZ_RULE_POSITIVE_OR_INF };
+static int rule_ok(int rule, nhtrack_real x)
+{
+    switch (rule) {
+    case FUZZ_RULE_POSITIVE: return isfinite(x) && x > 0;
+    case FUZZ_RULE_NONNEGATIVE: return isfinite(x) && x >= 0;
+    case FUZZ_RULE_UNIT: return isfinite(x) && x >= 0 && x <= 1;
+    case FUZZ_RULE_POSITIVE_OR_INF: return !isnan(x) && x > 0;
+    default: return isfinite(x);
+    }
+}
+
 /* The parameter rules as nhtrack.h and the bundle README state them. */
 static int params_valid(const nhtrack_params *p)
 {
-    nhtrack_real x[NHTRACK_SIZE_P];
-    pack_params(p, x);
-    return all_finite(x, NHTRACK_SIZE_P)
-        && p->k2 > 0 && p->k3 > 0 && p->k4 > 0 && p->gamma1 > 0 && p->gamma2 > 0
-        && p->delta1 > 0 && p->delta2 > 0 && p->R > 0 && p->eps_v > 0
-        && p->kp11 > 0 && p->kp11 * p->kp22 - p->kp12 * p->kp12 > 0
+#define RULE_OK(field, index, rule) && rule_ok(FUZZ_RULE_##rule, p->field)
+    return 1 NHTRACK_PARAM_LIST(RULE_OK)
+#undef RULE_OK
+        && p->kp11 * p->kp22 - p->kp12 * p->kp12 > 0
         && p->l_min > 0 && p->l_min <= p->l_max && p->r_min > 0 && p->r_min <= p->r_max
         && isfinite(R_(1.0) / p->l_min) && isfinite(R_(1.0) / p->r_min)
         && p->b0 >= R_(1.0) / p->l_max && p->b0 <= R_(1.0) / p->l_min
         && p->c0 >= R_(1.0) / p->r_max && p->c0 <= R_(1.0) / p->r_min
-        && p->lambda_paper >= 0 && p->lambda_paper <= 1
-        && p->m_max >= 0 && p->I_max >= 0 && p->Is_max >= 0 && p->g_slope_max >= 0;
+        && p->m_min <= p->m_max && (!(p->Is_max > 0) || p->Is_min <= p->Is_max);
 }
 
 static int is_estimate_margin(int i)
@@ -523,6 +523,11 @@ static void diag_array(const nhtrack_diagnostics *d, nhtrack_real g[NHTRACK_SIZE
     g[NHTRACK_DIAG_ETA_DOT_BOUND] = d->eta_dot_bound;
     g[NHTRACK_DIAG_PSI_DOT_BOUND] = d->psi_dot_bound;
     g[NHTRACK_DIAG_BHAT_CUT] = d->bhat_cut; g[NHTRACK_DIAG_CHAT_CUT] = d->chat_cut;
+    g[NHTRACK_DIAG_TAU_RAW1] = d->tau_raw1; g[NHTRACK_DIAG_TAU_RAW2] = d->tau_raw2;
+    g[NHTRACK_DIAG_LIMITED1] = d->limited1; g[NHTRACK_DIAG_LIMITED2] = d->limited2;
+    g[NHTRACK_DIAG_IMPLAUSIBLE] = d->implausible;
+    g[NHTRACK_DIAG_DELTA2_EFF1] = d->delta2_eff1; g[NHTRACK_DIAG_DELTA2_EFF2] = d->delta2_eff2;
+    g[NHTRACK_DIAG_DAMPING_B] = d->damping_b;
 }
 
 #define SAME(a, b) (memcmp(&(a), &(b), sizeof(a)) == 0)
@@ -555,8 +560,25 @@ static void check_output(const char *call, nhtrack_status st, const expected *e,
                           && SAME(out->chat_next, e->est_next[NHTRACK_EST_NEXT_CHAT_NEXT]), st);
         REQUIRE(call, memcmp(g, e->diag, sizeof g) == 0, st);
         REQUIRE(call, memcmp(out->margin, e->margin, sizeof e->margin) == 0, st);
+        /* The flags are the generated law's limit and plausibility outputs; a limited
+         * channel is at its limit, and while one is the update laws are held. */
+        REQUIRE(call, ((out->flags & NHTRACK_FLAG_TAU1_LIMITED) != 0) == (e->diag[NHTRACK_DIAG_LIMITED1] != 0)
+                          && ((out->flags & NHTRACK_FLAG_TAU2_LIMITED) != 0) == (e->diag[NHTRACK_DIAG_LIMITED2] != 0)
+                          && ((out->flags & NHTRACK_FLAG_IMPLAUSIBLE) != 0) == (e->diag[NHTRACK_DIAG_IMPLAUSIBLE] != 0)
+                          && (out->flags & ~7u) == 0, st);
+        REQUIRE(call, r_fabs(out->tau1) <= prm->tau_max1 && r_fabs(out->tau2) <= prm->tau_max2, st);
+        if (out->flags & NHTRACK_FLAG_TAU1_LIMITED) {
+            REQUIRE(call, r_fabs(out->tau1) == prm->tau_max1, st);
+        }
+        if (out->flags & NHTRACK_FLAG_TAU2_LIMITED) {
+            REQUIRE(call, r_fabs(out->tau2) == prm->tau_max2, st);
+        }
+        if (out->flags & (NHTRACK_FLAG_TAU1_LIMITED | NHTRACK_FLAG_TAU2_LIMITED)) {
+            REQUIRE(call, out->bhat_dot == 0 && out->chat_dot == 0, st);
+        }
         return;
     }
+    REQUIRE(call, out->flags == 0u, st);
     REQUIRE(call, out->tau1 == 0 && out->tau2 == 0, st);
     REQUIRE(call, out->bhat_dot == 0 && out->chat_dot == 0, st);
     REQUIRE(call, all_zero(g, NHTRACK_SIZE_DIAG), st);
@@ -604,6 +626,56 @@ static void check_validate_and_init(fuzz_case *c, int null_arg)
     }
 }
 
+/* The _validated call with a handle configured from the case's parameters: the same
+ * status, output and state as the checked call, byte for byte (an invalid parameter
+ * set leaves the handle unconfigured: NHTRACK_ERR_INVALID_PARAMS, as the checked call). */
+static void check_validated(const fuzz_case *c, int step, const nhtrack_state *before,
+                            nhtrack_status st_checked, const nhtrack_output *out_checked)
+{
+    const char *call = step ? "nhtrack_step_validated" : "nhtrack_evaluate_validated";
+    nhtrack_config cfg;
+    nhtrack_state s = *before;
+    nhtrack_output out;
+    nhtrack_status st;
+    memset(&cfg, 0, sizeof cfg);
+    (void)nhtrack_configure(&cfg, &c->prm, NULL);
+    memset(&out, 0x5a, sizeof out);
+    st = step ? nhtrack_step_validated(&s, &cfg, &c->meas, &c->ref, &c->path, c->Ts, &out)
+              : nhtrack_evaluate_validated(&s, &cfg, &c->meas, &c->ref, &c->path, &out);
+    REQUIRE(call, st == st_checked, st);
+    REQUIRE(call, memcmp(&out, out_checked, sizeof out) == 0, st);
+    REQUIRE(call, SAME(s, c->state), st);
+}
+
+/* nhtrack_retune from the paper's parameters to the case's: all or nothing, and a
+ * success projects the state onto the new intervals. */
+static void check_retune(const fuzz_case *c)
+{
+    static const nhtrack_params paper = NHTRACK_PARAMS_PAPER;
+    nhtrack_config cfg, cfg0;
+    nhtrack_state s = c->state;
+    const char *why = NULL;
+    const int valid = params_valid(&c->prm);
+    const int finite = isfinite(s.bhat) && isfinite(s.chat);
+    nhtrack_status st;
+    REQUIRE("nhtrack_configure", nhtrack_configure(&cfg, &paper, NULL) == NHTRACK_OK, 0);
+    cfg0 = cfg;
+    st = nhtrack_retune(&cfg, &s, &c->prm, &why);
+    REQUIRE("nhtrack_retune", st == (!valid ? NHTRACK_ERR_INVALID_PARAMS
+                                     : !finite ? NHTRACK_ERR_NONFINITE_INPUT : NHTRACK_OK), st);
+    REQUIRE("nhtrack_retune", (why == NULL) == valid, st);
+    if (st != NHTRACK_OK) {
+        REQUIRE("nhtrack_retune", SAME(s, c->state) && memcmp(&cfg, &cfg0, sizeof cfg) == 0, st);
+    } else {
+        const nhtrack_real b_l = R_(1.0) / c->prm.l_max, b_u = R_(1.0) / c->prm.l_min;
+        const nhtrack_real c_l = R_(1.0) / c->prm.r_max, c_u = R_(1.0) / c->prm.r_min;
+        const nhtrack_real b = c->state.bhat, h = c->state.chat;
+        const nhtrack_real b_want = b < b_l ? b_l : (b > b_u ? b_u : b);
+        const nhtrack_real c_want = h < c_l ? c_l : (h > c_u ? c_u : h);
+        REQUIRE("nhtrack_retune", SAME(s.bhat, b_want) && SAME(s.chat, c_want), st);
+    }
+}
+
 /* One nhtrack_step (step != 0) or nhtrack_evaluate call on the case, checked. */
 static nhtrack_status check_call(fuzz_case *c, int step, int null_arg)
 {
@@ -643,6 +715,9 @@ static nhtrack_status check_call(fuzz_case *c, int step, int null_arg)
     if (out != NULL) {
         check_output(call, st, &e, out, state != NULL ? &before : NULL, &c->prm);
     }
+    if (null_arg == NULL_NONE || null_arg == NULL_WHY) {
+        check_validated(c, step, &before, st, &out_buf);
+    }
     return st;
 }
 
@@ -673,6 +748,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     current = &c;
 
     check_validate_and_init(&c, null_arg);
+    check_retune(&c);
     (void)check_call(&c, 0, null_arg);
     for (k = 0; k < steps; ++k) {
         if (check_call(&c, 1, null_arg) != NHTRACK_OK) {

@@ -17,13 +17,17 @@ from runtime.export._bundle import (
     EMBEDDED_DIR,
     EMBEDDED_FILES,
     GENERATED_DIR,
+    PARAMS_SPEC,
     PLANT,
     ExportError,
     c_ident,
     export,
     layout_header,
     main,
+    params_header,
+    read_params_spec,
 )
 
 __all__ = ["CONTROLLER", "CONTROLLER_LIN", "DOMAIN", "EMBEDDED_DIR", "EMBEDDED_FILES",
-           "GENERATED_DIR", "PLANT", "ExportError", "c_ident", "export", "layout_header", "main"]
+           "GENERATED_DIR", "PARAMS_SPEC", "PLANT", "ExportError", "c_ident", "export",
+           "layout_header", "main", "params_header", "read_params_spec"]

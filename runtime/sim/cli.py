@@ -24,7 +24,8 @@ import time
 from pathlib import Path
 
 from runtime._version import __version__
-from runtime.sim.scenario import Frame, Mode, Scenario, load_scenario
+from runtime.control.params import LawVariant
+from runtime.sim.scenario import Frame, Mode, Scenario, Solver, load_scenario
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT, EXIT_UNRESOLVED = 0, 1, 2, 3
 FORMATS = ("png", "pdf", "svg")
@@ -50,6 +51,12 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--t-final", type=float, help="override integration.t_final [s]")
     common.add_argument("--frame", choices=[f.value for f in Frame],
                         help="override integration.frame")
+    common.add_argument("--solver", choices=[s.value for s in Solver],
+                        help="override integration.solver (cvodes: the reference)")
+    common.add_argument("--rtol", type=float, help="override integration.rtol (cvodes/idas)")
+    common.add_argument("--atol", type=float, help="override integration.atol (cvodes/idas)")
+    common.add_argument("--variant", choices=[v.value for v in LawVariant],
+                        help="override the Step 4 law variant (controller.variant)")
     sub.add_parser("paper", parents=[common], help="Section V of the paper",
                    description="Section V of the paper: circle R = 5 m at 3 m/s, 20 s.")
     run = sub.add_parser("run", parents=[common], help="a scenario TOML file",
@@ -67,8 +74,11 @@ def _scenario(args) -> Scenario:
         changes["record_interval"] = None  # re-derived from the new step
     if args.t_final is not None:
         changes["t_final"] = args.t_final
-    if args.frame is not None:
-        changes["frame"] = args.frame
+    for key in ("frame", "solver", "rtol", "atol"):
+        if getattr(args, key) is not None:
+            changes[key] = getattr(args, key)
+    if args.variant is not None:
+        sc = sc.replace(controller=sc.controller.with_variant(args.variant))
     return sc.replace(integration=changes) if changes else sc
 
 
@@ -146,11 +156,19 @@ def run(args) -> int:
 
 def _report(sc: Scenario, result, summary: dict, out: Path) -> None:
     fin = summary["final"]
-    steps = summary["steps"]
-    auto = " (automatic)" if sc.integration.dt_auto else ""
-    print(f"{sc.name}: {result.status.value} at t = {_num(summary['t_final'])} s, "
-          f"{steps} RK4 steps of {result.metadata.get('dt', sc.integration.dt):g} s{auto} "
-          f"({_num(summary['steps_per_s'], '.3g')} steps/s), {summary['samples']} samples")
+    integ = summary.get("integrator", {})
+    if integ.get("name", Solver.RK4.value) == Solver.RK4.value:
+        auto = " (automatic)" if sc.integration.dt_auto else ""
+        how = (f"{summary['steps']} RK4 steps of "
+               f"{result.metadata.get('dt', sc.integration.dt):g} s{auto} "
+               f"({_num(summary['steps_per_s'], '.3g')} steps/s)")
+        if integ.get("why"):
+            how += f" (not cvodes: {integ['why']})"
+    else:
+        how = (f"{integ['name']} rtol {integ['rtol']:g} atol {integ['atol']:g}, "
+               f"{integ['steps']} steps, {integ['rhs_evaluations']} RHS evaluations")
+    print(f"{sc.name}: {result.status.value} at t = {_num(summary['t_final'])} s, {how}, "
+          f"{summary['samples']} samples")
     if summary["samples"]:
         print(f"  final d = {_num(fin['d'], '.3e')} m, theta = {_num(fin['theta'], '.3e')} rad, "
               f"beta = {_num(fin['beta'], '.4g')} rad, "

@@ -214,6 +214,7 @@ def torque_plot(result: SimResult, file: Path | None = None, *,
     t = result.t
     t_tr = transient_end(t, result)
     period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    peaks = result.metadata.get("peaks", {})
     fig, axes = plt.subplots(2, 2, figsize=(9, 5.5), sharex="col")
     windows = ((t <= t_tr, f"transient, $t \\leq$ {t_tr:.3g} s"),
                (t >= t_tr, f"after the transient, $t \\geq$ {t_tr:.3g} s"))
@@ -238,8 +239,14 @@ def torque_plot(result: SimResult, file: Path | None = None, *,
                 ax.set_xlabel("time $t$ [s]")
             ax.set_ylabel(f"${symbol}$ ({what}) [N m]")
             ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 4))
-        if row == 0:
-            axes[row, 0].legend(loc="best", fontsize=7)
+        pk = peaks.get(name)
+        if pk:  # the reference integrator's extrema, located between the samples
+            for tk, xk in ((pk["t_max"], pk["max"]), (pk["t_min"], pk["min"])):
+                ax = axes[row, 0 if tk <= t_tr else 1]
+                ax.plot([tk], [xk], "v", ms=5, color="C3",
+                        label=None if tk != pk["t_max"] else
+                        f"extrema {pk['min']:.4g} / {pk['max']:.4g} N m")
+        axes[row, 0].legend(loc="best", fontsize=7)
     fig.suptitle(style.title("torques", "control inputs (13)"), fontsize=11)
     fig.tight_layout()
     return style.save(fig, "torques")

@@ -47,6 +47,9 @@ class RunStatus(enum.Enum):
     DOMAIN_ERROR = "domain_error"  #: the controller refused the state (DomainError)
     PROJECTION_ERROR = "projection_error"  #: the pose has no path coordinates
     NONFINITE = "nonfinite"  #: the law overflowed (NonFiniteOutputError)
+    #: the variable-step solver could not continue (step-size collapse, repeated Newton
+    #: or error-test failures): no result beyond the last accepted sample
+    SOLVER_FAILURE = "solver_failure"
     INTERRUPTED = "interrupted"  #: KeyboardInterrupt
 
     @property
@@ -188,9 +191,12 @@ class SimResult:
             "steps_per_s": meta.get("steps_per_s"),
             "stiffness": meta.get("stiffness", {}),
             "path": meta.get("path", {}),
+            "integrator": meta.get("integrator", {}),
         }
         if "step_selection" in meta:
             out["step_selection"] = meta["step_selection"]
+        if meta.get("peaks"):
+            out["tau_peaks"] = meta["peaks"]
         bounds = meta.get("estimate_bounds")
         if bounds:
             out["bhat"]["interval"], out["chat"]["interval"] = bounds

@@ -46,9 +46,11 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
     ``chi`` is its maximum over the whole run after the initial transient
     (:func:`transient_end`), corners and hairpins included: the initial transient
     chatters at any affordable step and the states are insensitive to it
-    (``docs/simulation.md``), a corner repeats every lap.  A run that never leaves
-    its transient (too short, or stopped) cannot be assessed: ``resolved`` is None
-    and ``assessable`` False, with the reason.
+    (``docs/simulation.md``), a corner repeats every lap.  The width is the one the law
+    used (the recorded ``delta2_eff2``: the sampled variant's layer keeps ``lambda Ts``
+    below ``I_s / (kappa_ts Is_min)`` plus the Kp share, docs/sampled-data.md).  A run
+    that never leaves its transient (too short, or stopped) cannot be assessed:
+    ``resolved`` is None and ``assessable`` False, with the reason.
     """
     t = result.t
     integ = sc.integration
@@ -71,18 +73,21 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
     j = int(np.nanargmax(chi_late))
     chi = float(chi_late[j])
     c = sc.controller
-    delta2 = c.delta2
-    if sampled:
-        # The sampled-data boundary layer of the law (kappa_ts > 0) widens the steering
-        # channel's layer to kappa_ts chi^2 Ts / Is_min (derive/step4.py).
-        delta2 = max(delta2, c.kappa_ts * chi**2 * integ.Ts / c.Is_min)
-    rate = (c.Kp[1][1] + chi**2 / delta2) / sc.robot.I_s
+    # The width the law used: delta2, or the sampled variant's delta2_eff (>= delta2).
+    width = result["delta2_eff2"][late] if "delta2_eff2" in result.channels else c.delta2
+    gain = float(np.nanmax(chi_late**2 / width))
+    rate = (c.Kp[1][1] + gain) / sc.robot.I_s
     out = {**base, "assessable": True, "transient_end": t_tr, "chi_max_late": chi,
            "t_chi_max": float(t[late][j]), "rate_estimate": rate}
     if sampled:
         # The held torque does not feed back within a sample: only Ts matters.
         out.update(zoh_Ts_limit=2.0 / rate, Ts_times_rate=integ.Ts * rate,
                    step_limit=2.0 / rate, resolved=bool(integ.Ts * rate < 2.0))
+    elif result.metadata.get("integrator", {}).get("name") in ("cvodes", "idas"):
+        # A variable-step implicit solver is not step-limited by the stiff term; the
+        # limit is what the RK4 cross-check would need.
+        out.update(rk4_dt_limit=RK4_STABILITY / rate, resolved=True,
+                   note="variable-step BDF (error-controlled): no step limit")
     else:
         out.update(rk4_dt_limit=RK4_STABILITY / rate, dt_times_rate=integ.dt * rate,
                    step_limit=RK4_STABILITY / rate,

@@ -6,6 +6,7 @@ import dataclasses
 import math
 import time
 
+import numpy as np
 import tqdm
 
 from runtime.control import artifacts, errors
@@ -26,7 +27,7 @@ from runtime.sim.loop._diagnostics import stiffness
 from runtime.sim.loop._sampled import _Sampled
 from runtime.sim.plant import Plant
 from runtime.sim.result import RunStatus, SimResult
-from runtime.sim.scenario import Frame, Mode, Scenario
+from runtime.sim.scenario import Frame, Mode, Scenario, Solver
 
 
 def simulate(scenario: Scenario, *, progress: bool = False, disturbance: Disturbance | None = None,
@@ -57,9 +58,22 @@ def simulate(scenario: Scenario, *, progress: bool = False, disturbance: Disturb
     SimResult
         Never raises for a state that leaves the domain: the run stops and
         ``result.status`` / ``result.reason`` say why.
+
+    Notes
+    -----
+    ``integration.solver`` picks the integrator: ``cvodes`` (the default for a
+    continuous-time scenario whose closed loop :mod:`runtime.sim.engine` has in
+    closed form) and ``idas`` run in :func:`runtime.sim.engine.run`; ``rk4`` (the
+    default in sampled mode, and where the engine does not apply: its reason is
+    in ``metadata["integrator"]["why"]``) is the fixed-step loop of this module.
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario={scenario!r}: must be a Scenario")
+    if controller is not None and (controller.params != scenario.controller
+                                   or controller.h != scenario.h):
+        raise ValueError("controller: its params/h differ from the scenario's")
+    if plant is not None and plant.robot != scenario.robot:
+        raise ValueError("plant: its robot differs from the scenario's")
     if controller is None:
         hooks = scenario_hooks(scenario)
         if hooks is None:
@@ -68,14 +82,25 @@ def simulate(scenario: Scenario, *, progress: bool = False, disturbance: Disturb
         else:
             controller = HookedController(scenario.controller, scenario.h, hooks=hooks,
                                           backend=backend, cache_dir=cache_dir)
-    elif controller.params != scenario.controller or controller.h != scenario.h:
-        raise ValueError("controller: its params/h differ from the scenario's")
+    solver, why = choose_solver(scenario, disturbance, controller)
+    if solver is not Solver.RK4:
+        from runtime.sim import engine
+
+        return engine.run(scenario, controller=controller, solver=solver)
     if plant is None:
         plant = Plant(scenario.robot, backend=backend, cache_dir=cache_dir)
-    elif plant.robot != scenario.robot:
-        raise ValueError("plant: its robot differs from the scenario's")
     gen = uncertainty(scenario, disturbance)
-    return resolve_step(scenario, lambda sc: _Loop(sc, controller, plant, gen).run(progress))
+
+    def run_rk4(sc: Scenario) -> SimResult:
+        result = _Loop(sc, controller, plant, gen).run(progress)
+        result.metadata["integrator"] = {"name": Solver.RK4.value, "dt": sc.integration.dt,
+                                         "steps": result.metadata["steps"],
+                                         "rhs_evaluations": 4 * result.metadata["steps"]}
+        if why:
+            result.metadata["integrator"]["why"] = why
+        return result
+
+    return resolve_step(scenario, run_rk4)
 
 
 def scenario_hooks(scenario: Scenario) -> Hooks | None:
@@ -132,6 +157,32 @@ def _attempt(result: SimResult, dt: float) -> dict:
             "wall_time_s": result.metadata.get("wall_time_s")}
 
 
+def choose_solver(scenario: Scenario, disturbance: Disturbance | None = None,
+                  controller: Controller | None = None) -> tuple[Solver, str]:
+    """The integrator of a run and, when ``rk4`` replaces the default, why.
+
+    ``integration.solver`` when given (``cvodes``/``idas`` on a closed loop the
+    engine cannot form raise ``ValueError`` with the reason); else ``rk4`` in
+    sampled mode and ``cvodes`` in continuous mode where the engine applies.
+    """
+    from runtime.sim.engine import unsupported
+
+    integ = scenario.integration
+    if integ.mode is Mode.SAMPLED:
+        return Solver.RK4, ""
+    why = unsupported(scenario)
+    if why is None and disturbance is not None:
+        why = "a Python disturbance callable has no CasADi form"
+    if why is None and controller is not None and type(controller) is not Controller:
+        why = (f"a {type(controller).__name__} (noise, saturation) acts on the law in the "
+               "Python loop")
+    if integ.solver is None:
+        return (Solver.RK4, why) if why else (Solver.CVODES, "")
+    if integ.solver is not Solver.RK4 and why:
+        raise ValueError(f"integration.solver = {integ.solver.value!r}: {why}; use 'rk4'")
+    return integ.solver, ""
+
+
 class _Loop(_Continuous, _Sampled):
     """Kernels, memoryviews and closures of one run."""
 
@@ -141,8 +192,12 @@ class _Loop(_Continuous, _Sampled):
         self.path = sc.path.path
         self.kernel = controller.kernel()
         world = sc.integration.frame is Frame.WORLD
+        # With a computation delay the plant reads the torque the loop releases
+        # (runtime.sim.loop._sampled), otherwise straight from the controller.
+        self.tau_applied = (np.zeros(2) if sc.integration.delay_samples
+                            else self.kernel.tau)
         self.pk = plant.kernel("plant_world" if world else "plant_path",
-                               bind={"tau": self.kernel.tau})
+                               bind={"tau": self.tau_applied})
         (self.bl, self.bu), (self.cl, self.cu) = sc.controller.estimate_bounds
         self.geometry = fast_geometry(self.path)
         self.project = self.geometry.project
@@ -210,7 +265,8 @@ class _Loop(_Continuous, _Sampled):
             channels["x"], channels["y"], channels["psi"] = x, y, psi
         meta = {
             "scenario": sc.to_dict(),
-            "dt": integ.dt, "Ts": integ.Ts, "mode": integ.mode.value,
+            "dt": integ.dt, "Ts": integ.Ts, "delay_samples": integ.delay_samples,
+            "mode": integ.mode.value,
             "frame": integ.frame.value, "steps": done, "t_end": done * integ.dt,
             "wall_time_s": wall, "steps_per_s": done / wall if wall > 0 else math.nan,
             "controller_backend": self.controller.backend.value,

@@ -27,6 +27,7 @@ from runtime.sim.scenario._sections import (
     InitialState,
     Integration,
     Mode,
+    Solver,
     SpeedKind,
     SpeedProfile,
     TorqueDisturbance,
@@ -35,5 +36,5 @@ from runtime.sim.scenario._toml import LARGE_R, load_scenario, scenario_from_dic
 
 __all__ = ["LARGE_R", "Frame", "Friction", "InitialState", "Integration", "MeasurementNoise",
            "Mode", "PathKind", "Saturation",
-           "PathSpec", "Scenario", "SpeedKind", "SpeedProfile", "TorqueDisturbance",
+           "PathSpec", "Scenario", "Solver", "SpeedKind", "SpeedProfile", "TorqueDisturbance",
            "load_scenario", "scenario_from_dict"]

@@ -29,7 +29,7 @@ _TOP = ("name", "description", "path", "speed", "initial", "robot", "controller"
 _REQUIRED_TOP = ("path", "speed", "initial", "integration")
 _ROBOT_KEYS = ("preset", "m", "I", "l", "r", "I_s", "slope")
 _CTRL_FIELDS = tuple(f.name for f in dataclasses.fields(ControllerParams))
-_CTRL_KEYS = ("preset", "variant", "h", *_CTRL_FIELDS)
+_CTRL_KEYS = ("preset", "h", "variant", *_CTRL_FIELDS)
 _INTEGRATION_KEYS = tuple(f.name for f in dataclasses.fields(Integration) if f.name != "dt_auto")
 _SPEED_KEYS = ("profile", "v", "v_end", "t_start", "duration", "amplitude", "period")
 _INITIAL_KEYS = tuple(f.name for f in dataclasses.fields(InitialState))
@@ -84,30 +84,33 @@ def _robot(t: dict[str, Any]) -> RobotParams:
 
 def _controller(t: dict[str, Any], path: PathSpec) -> tuple[ControllerParams, HFunction]:
     preset = t.pop("preset", None)
-    variant = t.pop("variant", None)
     h = _choice("controller.h", t.pop("h", "tan"), HFunction)
+    problems = []
+    variant = t.pop("variant", None)
+    if variant is not None:
+        try:
+            # The variant's kappa_ts and k_b, unless the section sets them itself.
+            for k, v in LawVariant(variant).fields.items():
+                t.setdefault(k, v)
+        except ValueError:
+            problems.append(f"controller.variant = {variant!r}: must be one of "
+                            + ", ".join(repr(v.value) for v in LawVariant))
     if "lambda_form" in t:
         t["lambda_form"] = _choice("controller.lambda_form", t["lambda_form"], LambdaForm)
-    problems = []
     for k, v in t.items():
         if k == "tau_max":
             if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(
-                    isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
-                problems.append(f"controller.tau_max = {v!r}: must be [tau1, tau2] [N m], "
-                                "each > 0 or inf")
+                    x == "none" or (isinstance(x, (int, float)) and not isinstance(x, bool))
+                    for x in v)):
+                problems.append(f"controller.tau_max = {v!r}: must be two limits "
+                                "[tau1, tau2] in N m, each a number > 0, inf or \"none\"")
             else:
-                t[k] = tuple(v)
+                t[k] = tuple(None if x == "none" else x for x in v)
         elif k not in ("Kp", "lambda_form") and (isinstance(v, bool)
                                                  or not isinstance(v, (int, float))):
             problems.append(f"controller.{k} = {v!r}: must be a real number")
     if preset is not None and preset != "paper":
         problems.append(f"controller.preset = {preset!r}: must be 'paper'")
-    if variant is not None:
-        try:
-            t.update(LawVariant(variant).fields)
-        except ValueError:
-            problems.append(f"controller.variant = {variant!r}: must be one of "
-                            + ", ".join(repr(v.value) for v in LawVariant))
     if problems:
         raise ValueError("\n".join(problems))
     if "R" not in t:

@@ -13,7 +13,7 @@
  *   xs       (n_steps + 1) x NX, row k = state at t = k dt (row 0 = x0)
  *   tau      n_steps x NTAU, torques applied in step k (computed at its start)
  *   margins  (n_steps + 1) x NMARGIN, domain margins at state k
- *   diag     n_steps x NDIAG (diagnostics at the start of step k) or NULL
+ *   diag     n_steps x n_diag (diagnostics at the start of step k) or NULL
  *   done     on return: the loop stopped at state *done; rows 0..*done of xs
  *            and margins and 0..*done-1 of tau and diag are valid
  *   returns  0: every state inside the domain (*done == n_steps);
@@ -105,7 +105,7 @@ NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
                                casadi_real* tau, casadi_real* margins, casadi_real* diag,
                                long* done) {
   nht_step_fn step = scheme ? rollout_step_zoh : rollout_step;
-  const long NDIAG = numel(sparsity_out(scheme ? 1 : 0)(3)); /* from the generated step */
+  const long ndiag = numel(sparsity_out(scheme ? 1 : 0)(3)); /* from the generated step */
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   const casadi_real* arg[64];
   casadi_real* res[64];
@@ -130,7 +130,7 @@ NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
     res[0] = xs + (k + 1) * NX;
     res[1] = tau + k * NTAU;
     res[2] = margins + k * NMARGIN;
-    res[3] = diag ? diag + k * NDIAG : 0;
+    res[3] = diag ? diag + k * ndiag : 0;
     step(arg, res, iw, w, 0);
     *done = k;
     if ((status = failed_margin(res[2], strict))) return status;
@@ -177,7 +177,7 @@ NHT_EXPORT int nht_rollout_run_table(int scheme, long n_steps, const casadi_real
                                      casadi_real* tau, casadi_real* margins,
                                      casadi_real* diag, long* done) {
   nht_step_fn step = scheme ? rollout_step_poly_zoh : rollout_step_poly;
-  const long NDIAG = numel(sparsity_out(scheme ? 3 : 2)(3));
+  const long ndiag = numel(sparsity_out(scheme ? 3 : 2)(3));
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   const casadi_real* arg[64];
   casadi_real* res[64];
@@ -204,7 +204,7 @@ NHT_EXPORT int nht_rollout_run_table(int scheme, long n_steps, const casadi_real
     res[0] = xs + (k + 1) * NX;
     res[1] = tau + k * NTAU;
     res[2] = margins + k * NMARGIN;
-    res[3] = diag ? diag + k * NDIAG : 0;
+    res[3] = diag ? diag + k * ndiag : 0;
     step(arg, res, iw, w, 0);
     if ((status = failed_margin(res[2], strict))) return status;
     if (!all_finite(res[0], NX) || !all_finite(res[1], NTAU)) return NHT_NONFINITE;
