@@ -120,7 +120,8 @@ def test_zero_sample_summary_from_the_api(tmp_path):
 
 
 def test_unresolved_step_exit_3(tmp_path):
-    f = scenario(tmp_path, PAPER.replace("dt = 2e-5", "dt = 1e-3").replace(
+    # The RK4 loop at a given 1 ms step (CVODES, the default here, chooses its own).
+    f = scenario(tmp_path, PAPER.replace("dt = 2e-5", "dt = 1e-3\nsolver = \"rk4\"").replace(
         "t_final = 20.0", "t_final = 3.0"))
     res = cli("run", str(f), "--out", str(tmp_path / "o"), "--no-progress")
     assert res.returncode == 3, res.stderr

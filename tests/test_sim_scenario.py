@@ -249,7 +249,7 @@ def test_run_time_law_parameters_noise_and_saturation_from_toml(tmp_path):
     sc = load_scenario(f)
     c = sc.controller
     assert (c.kappa_ts, c.k_b) == (2.0, 1.0)  # the corrected variant
-    assert c.tau_max == (50.0, math.inf) and c.tau_plausible == 1e4 and c.Is_min == 0.03
+    assert c.tau_max == (50.0, None) and c.tau_plausible == 1e4 and c.Is_min == 0.03
     hooks = scenario_hooks(sc)
     assert hooks.noise_sigma == (0, 0.001, 0.001, 0, 0.01, 0) and hooks.noise_hold == 2
     assert hooks.seed == 5 and hooks.torque_limit == (100.0, 200.0)

@@ -169,9 +169,13 @@ def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
             label="robot (point $P$)")
     ax.plot(px, py, color="k", lw=1.0, zorder=3, label="reference path")
     # Direction of the reference path: arrows at a few arc lengths.
-    for i in np.linspace(0, len(px) - 2, 7)[1:-1].astype(int):
-        ax.annotate("", xy=(px[i + 1], py[i + 1]), xytext=(px[i], py[i]), zorder=4,
-                    arrowprops=dict(arrowstyle="-|>", color="k", lw=1.0, mutation_scale=14))
+    # No shrink: matplotlib shortens an arrow by 2 points at each end by default, which
+    # turns a segment shorter than the head (one sample of the path) the wrong way round.
+    ahead = max(1, len(px) // 30)  # a segment longer than the arrow head
+    for i in np.linspace(0, len(px) - 1 - ahead, 7)[1:-1].astype(int):
+        ax.annotate("", xy=(px[i + ahead], py[i + ahead]), xytext=(px[i], py[i]), zorder=4,
+                    arrowprops=dict(arrowstyle="-|>", color="k", lw=1.0, mutation_scale=14,
+                                    shrinkA=0, shrinkB=0))
     if len(t) > 1:
         step = _nice_step(t[-1] - t[0], 8)
         marks = np.arange(math.ceil(t[0] / step) * step, t[-1] + 1e-9, step)

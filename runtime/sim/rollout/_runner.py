@@ -12,7 +12,7 @@ import numpy as np
 from runtime.control import build
 from runtime.control.controller import Backend
 from runtime.sim.rollout._case import CurvatureTable, RolloutCase
-from runtime.sim.rollout._driver import _LOCK, _STRICT, _Driver, _run_casadi, load_driver
+from runtime.sim.rollout._driver import _STRICT, _Driver, _run_casadi, load_driver
 from runtime.sim.rollout._result import RolloutResult, Workspace, _exit_for
 
 

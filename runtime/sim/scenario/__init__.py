@@ -12,22 +12,19 @@ optional non-parametric uncertainty (torque disturbance, friction).
 or range.
 
 Private modules: ``_validate`` (the checks every section uses), ``_path`` (the
-``[path]`` section), ``_sections`` (speed, initial state, integration,
+``[path]`` section), ``_integration`` (``[integration]``), ``_sections`` (speed, initial state,
 uncertainty), ``_scenario`` (:class:`Scenario` and its cross-section checks),
 ``_noise`` (``[noise]``, ``[saturation]``), ``_toml`` (the file and dict forms).
 May import: ``runtime.control.params``, ``runtime.sim.paths`` and ``runtime.sim.plant``.
 """
 
+from runtime.sim.scenario._integration import Frame, Integration, Mode, Solver
 from runtime.sim.scenario._noise import MeasurementNoise, Saturation
 from runtime.sim.scenario._path import PathKind, PathSpec
 from runtime.sim.scenario._scenario import Scenario
 from runtime.sim.scenario._sections import (
-    Frame,
     Friction,
     InitialState,
-    Integration,
-    Mode,
-    Solver,
     SpeedKind,
     SpeedProfile,
     TorqueDisturbance,

@@ -10,16 +10,10 @@ from typing import Any
 from runtime.control.params import ControllerParams, HFunction
 from runtime.sim.paths import Path, PathProjectionError
 from runtime.sim.plant import RobotParams
+from runtime.sim.scenario._integration import Frame, Integration
 from runtime.sim.scenario._noise import MeasurementNoise, Saturation
 from runtime.sim.scenario._path import PathKind, PathSpec
-from runtime.sim.scenario._sections import (
-    Frame,
-    Friction,
-    InitialState,
-    Integration,
-    SpeedProfile,
-    TorqueDisturbance,
-)
+from runtime.sim.scenario._sections import Friction, InitialState, SpeedProfile, TorqueDisturbance
 from runtime.sim.scenario._validate import _choice
 
 #: Tube half-width for a path without curvature (a straight line): Section II, "choose R

@@ -11,13 +11,13 @@ from typing import Any
 
 from runtime.control.params import ControllerParams, HFunction, LambdaForm, LawVariant
 from runtime.sim.plant import RobotParams
+from runtime.sim.scenario._integration import Integration
 from runtime.sim.scenario._noise import MeasurementNoise, Saturation
 from runtime.sim.scenario._path import _PATH_KEYS, PathKind, PathSpec
 from runtime.sim.scenario._scenario import LARGE_R, Scenario
 from runtime.sim.scenario._sections import (
     Friction,
     InitialState,
-    Integration,
     SpeedKind,
     SpeedProfile,
     TorqueDisturbance,
