@@ -5,7 +5,7 @@
 The centre line is ``examples/data/track.csv`` (2,400 points, ~260 m, a closed loop
 with 1 cm of survey noise; ``examples/data/make_track.py`` makes it).  It becomes a
 smoothing quintic spline (``SplinePath``, smoothing 1 m), the paper's controller and
-robot follow it at 3 m/s in the compiled rollout (continuous time, dt = 40 us),
+robot follow it at 3 m/s in the compiled rollout (continuous time, dt = 20 us),
 and the script prints max and RMS |d| after the transient and the wall time, and
 writes ``track_xy.png`` and ``track_d.png``.
 """
@@ -35,6 +35,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--laps", type=float, default=1.0)
     ap.add_argument("--out", type=Path, default=Path("out/examples/follow_track"))
+    # 20 us: 10 us gives the same |d| and torques after the transient to 3 digits; at
+    # 40 us the steering torque chatters at the tightest corner (R = 4.3 m, ~3 N m).
+    ap.add_argument("--dt", type=float, default=2e-5,
+                    help="RK4 step [s] (default 20 us; halve it to see the figures converge)")
     args = ap.parse_args()
 
     t0 = time.perf_counter()
@@ -50,7 +54,7 @@ def main() -> None:
     v = sc.speed.v
     t_lap = args.laps * track.length / v + 1.0
     t_lap = float(os.environ.get("NHTRACK_EXAMPLE_T", t_lap))  # the tests run it short
-    dt = 4e-5
+    dt = args.dt
     sc = sc.replace(path=track, integration=dict(t_final=round(t_lap / dt) * dt, dt=dt,
                                                  record_interval=None))
     case = RolloutCase.from_scenario(sc)
@@ -69,8 +73,10 @@ def main() -> None:
     print(f"{laps:.2f} laps in {t[-1]:.1f} s simulated, {len(t) - 1} steps of {dt:g} s, "
           f"wall {wall:.2f} s ({(len(t) - 1) / wall:.3g} steps/s)")
     print(f"after the transient (t >= {t_tr:.2f} s): max |d| = {1000 * d_max:.2f} mm, "
-          f"RMS |d| = {1000 * d_rms:.2f} mm; max |tau| = "
-          f"{np.max(np.abs(res['tau1'])):.3g}, {np.max(np.abs(res['tau2'])):.3g} N m")
+          f"RMS |d| = {1000 * d_rms:.2f} mm, max |tau| = "
+          f"{np.max(np.abs(res['tau1'][late[:-1]])):.3g}, "
+          f"{np.max(np.abs(res['tau2'][late[:-1]])):.3g} N m (whole run: "
+          f"{np.max(np.abs(res['tau1'])):.3g}, {np.max(np.abs(res['tau2'])):.3g} N m)")
 
     args.out.mkdir(parents=True, exist_ok=True)
     every = max(1, len(t) // 20000)
