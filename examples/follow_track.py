@@ -1,13 +1,14 @@
 """Follow your own track for a full lap: a CSV of x, y points, the compiled closed loop, a plot.
 
-    python examples/follow_track.py [--laps N] [--out DIR]
+    python examples/follow_track.py [--laps N] [--out DIR] [--rollout [--dt DT]]
 
 The centre line is ``examples/data/track.csv`` (2,400 points, ~260 m, a closed loop
 with 1 cm of survey noise; ``examples/data/make_track.py`` makes it).  It becomes a
 smoothing quintic spline (``SplinePath``, smoothing 1 m), the paper's controller and
-robot follow it at 3 m/s in the compiled rollout (continuous time, dt = 20 us),
-and the script prints max and RMS |d| after the transient and the wall time, and
-writes ``track_xy.png`` and ``track_d.png``.
+robot follow it at 3 m/s on the reference integrator (CVODES on the table's interval
+polynomials; ``--rollout``: the compiled fixed-step RK4 loop at ``--dt``, 20 us), and
+the script prints max and RMS |d| and the torques after the transient and the wall
+time, and writes ``track_xy.png`` and ``track_d.png``.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from runtime.sim import load_scenario, paths  # noqa: E402
+from runtime.sim import load_scenario, paths, simulate  # noqa: E402
 from runtime.sim.loop import world_pose  # noqa: E402
 from runtime.sim.loop._diagnostics import TRANSIENT_BALL  # noqa: E402
 from runtime.sim.rollout import CompiledRollout, RolloutCase  # noqa: E402
@@ -35,10 +36,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--laps", type=float, default=1.0)
     ap.add_argument("--out", type=Path, default=Path("out/examples/follow_track"))
+    ap.add_argument("--rollout", action="store_true",
+                    help="run the compiled fixed-step RK4 loop instead of the reference")
     # 20 us: 10 us gives the same |d| and torques after the transient to 3 digits; at
     # 40 us the steering torque chatters at the tightest corner (R = 4.3 m, ~3 N m).
     ap.add_argument("--dt", type=float, default=2e-5,
-                    help="RK4 step [s] (default 20 us; halve it to see the figures converge)")
+                    help="--rollout's step [s] (default 20 us; halve it to see the "
+                         "figures converge)")
     args = ap.parse_args()
 
     t0 = time.perf_counter()
@@ -54,29 +58,36 @@ def main() -> None:
     v = sc.speed.v
     t_lap = args.laps * track.length / v + 1.0
     t_lap = float(os.environ.get("NHTRACK_EXAMPLE_T", t_lap))  # the tests run it short
-    dt = args.dt
-    sc = sc.replace(path=track, integration=dict(t_final=round(t_lap / dt) * dt, dt=dt,
-                                                 record_interval=None))
-    case = RolloutCase.from_scenario(sc)
     t1 = time.perf_counter()
-    res = CompiledRollout().run(case)
+    if args.rollout:  # the compiled fixed-step RK4 loop (what a Monte Carlo batch runs)
+        dt = args.dt
+        sc = sc.replace(path=track, integration=dict(t_final=round(t_lap / dt) * dt, dt=dt,
+                                                     record_interval=None))
+        res = CompiledRollout().run(RolloutCase.from_scenario(sc))
+        if not res.completed:
+            raise SystemExit(f"the run stopped: {res.exit}")
+        how = f"{len(res.t) - 1} compiled RK4 steps of {dt:g} s"
+    else:  # the reference: CVODES on the table's interval polynomials (runtime.sim.engine)
+        sc = sc.replace(path=track, integration=dict(t_final=t_lap))
+        res = simulate(sc)
+        if not res.ok:
+            raise SystemExit(f"the run stopped: {res.reason}")
+        how = f"{res.metadata['integrator']['steps']} CVODES steps"
     wall = time.perf_counter() - t1
-    if not res.completed:
-        raise SystemExit(f"the run stopped: {res.exit}")
 
     t, s, d, th = res.t, res["s"], res["d"], res["theta"]
     e = np.maximum(np.abs(d), np.abs(th))
     t_tr = 1.5 * t[np.argmax(e <= TRANSIENT_BALL)] if np.any(e <= TRANSIENT_BALL) else t[-1]
     late = t >= t_tr
     d_max, d_rms = float(np.max(np.abs(d[late]))), float(np.sqrt(np.mean(d[late] ** 2)))
+    tau = [np.asarray(res[name]) for name in ("tau1", "tau2")]  # rollout: one fewer row
+    tau_late = [np.max(np.abs(x[late[:len(x)]])) for x in tau]
     laps = (s[-1] - s[0]) / track.length
-    print(f"{laps:.2f} laps in {t[-1]:.1f} s simulated, {len(t) - 1} steps of {dt:g} s, "
-          f"wall {wall:.2f} s ({(len(t) - 1) / wall:.3g} steps/s)")
+    print(f"{laps:.2f} laps in {t[-1]:.1f} s simulated, {how}, wall {wall:.2f} s")
     print(f"after the transient (t >= {t_tr:.2f} s): max |d| = {1000 * d_max:.2f} mm, "
-          f"RMS |d| = {1000 * d_rms:.2f} mm, max |tau| = "
-          f"{np.max(np.abs(res['tau1'][late[:-1]])):.3g}, "
-          f"{np.max(np.abs(res['tau2'][late[:-1]])):.3g} N m (whole run: "
-          f"{np.max(np.abs(res['tau1'])):.3g}, {np.max(np.abs(res['tau2'])):.3g} N m)")
+          f"RMS |d| = {1000 * d_rms:.2f} mm, max |tau| = {tau_late[0]:.3g}, "
+          f"{tau_late[1]:.3g} N m (whole run: {np.max(np.abs(tau[0])):.3g}, "
+          f"{np.max(np.abs(tau[1])):.3g} N m)")
 
     args.out.mkdir(parents=True, exist_ok=True)
     every = max(1, len(t) // 20000)

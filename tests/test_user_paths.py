@@ -196,7 +196,8 @@ def test_rollout_on_the_track_matches_the_python_loop(track):
     sc = Scenario.paper().replace(path=track)
     sc = sc.replace(initial=dataclasses.replace(sc.initial, q=(5.0, 0.5, 0.1, 0.0)),
                     integration=dict(t_final=1.0, dt=4e-5, frame=Frame.PATH,
-                                     mode=Mode.CONTINUOUS, record_interval=4e-5))
+                                     mode=Mode.CONTINUOUS, record_interval=4e-5,
+                                     solver="rk4"))
     py = simulate(sc)
     case = RolloutCase.from_scenario(sc)
     assert case.scheme is Scheme.CONTINUOUS
@@ -215,3 +216,66 @@ def test_monte_carlo_on_a_user_path(track):
                        dt=1e-4, t_final=2.0, scheme=Scheme.CONTINUOUS)
     batch = run_batch(sample_cases(4, seed=2, base=base), progress=False)
     assert len(batch.summaries) == 4 and all(s.completed for s in batch.summaries)
+
+
+# --- the reference integrator on a table path ------------------------------------------------
+
+
+def test_table_circle_on_the_reference_matches_the_closed_form():
+    """CVODES on a tabulated circle (the interval polynomials of runtime.sim.engine's
+    table_jet) reproduces CVODES on the closed-form circle; a second table of another
+    radius is not served the first one's cached model."""
+    for radius in (5.0, 6.0):
+        exact = Scenario.paper(t_final=3.0).replace(path=paths.Circle(radius))
+        table = exact.replace(path=paths.TabulatedPath.from_path(paths.Circle(radius)))
+        a, b = simulate(exact), simulate(table)
+        assert a.ok and b.ok, (a.reason, b.reason)
+        assert b.metadata["integrator"]["name"] == "cvodes"
+        # The table's curvature is exact (1/radius, derivatives 0); the two runs differ
+        # by CVODES' step sequences within rtol 1e-10: states by ~1e-9, the torques of
+        # the stiff transient (gain chi^2/delta2 ~ 1e5) by up to ~1e-3 N m of 47-74.
+        for name in ("d", "theta", "beta", "v1", "bhat", "chat"):
+            assert np.max(np.abs(a[name] - b[name])) < 1e-7, (radius, name)
+        late = a.t >= 1.0
+        for name in ("tau1", "tau2"):
+            assert np.max(np.abs(a[name] - b[name])) < 1e-2, (radius, name)
+            assert np.max(np.abs(a[name][late] - b[name][late])) < 1e-5, (radius, name)
+
+
+def test_track_on_the_reference_agrees_with_rk4_after_the_transient(track):
+    """The CSV track runs on CVODES by default; after the transient it agrees with the
+    compiled RK4 loop at 20 us (the figures of examples/follow_track.py); in the world
+    frame (no CasADi projection for a table) it falls back to RK4 and says why."""
+    sc = load_scenario(ROOT / "scenarios" / "csv_track.toml").replace(
+        path=track, integration=dict(t_final=4.0))
+    ref = simulate(sc)
+    assert ref.ok and ref.metadata["integrator"]["name"] == "cvodes", ref.reason
+    rk = CompiledRollout().run(RolloutCase.from_scenario(sc.replace(
+        integration=dict(dt=2e-5, record_interval=None))))
+    assert rk.completed
+    # RK4's chatter in the transient (torques up to ~250 N m, the reference's 51) leaves
+    # an offset in the states that decays: 1.4e-5 rad in beta at 2 s, ~2e-7 at 4 s.
+    late = ref.t >= 3.0
+    k = np.searchsorted(rk.t, ref.t[late] - 1e-12)
+    for name in ("d", "theta", "beta", "v1"):
+        assert np.max(np.abs(ref[name][late] - rk[name][k])) < 5e-6, name
+    world = simulate(sc.replace(integration=dict(frame=Frame.WORLD, t_final=0.05)))
+    assert world.metadata["integrator"]["name"] == "rk4"
+    assert "path frame" in world.metadata["integrator"]["why"]
+
+
+def test_open_table_path_ends_on_the_reference():
+    """An open path from x, y points: the reference stops at its end (status
+    end_of_path) as the RK4 loop does, at the same place."""
+    phi = np.linspace(0.0, 1.5, 200)
+    pts = np.column_stack([20.0 * np.cos(phi), 20.0 * np.sin(phi)])
+    arc = paths.SplinePath(pts, closed=False, smoothing=0.5)
+    sc = Scenario.paper(t_final=15.0).replace(path=arc)
+    sc = sc.replace(initial=dataclasses.replace(sc.initial, q=(1.0, 0.2, 0.0, 0.0)))
+    ref = simulate(sc)
+    assert ref.metadata["integrator"]["name"] == "cvodes"
+    assert ref.status.value == "end_of_path" and "end of the path" in ref.reason
+    assert arc.length - 0.05 < ref["s"][-1] <= arc.length
+    rk = simulate(sc.replace(integration=dict(solver="rk4", dt=2e-5)))
+    assert rk.status.value == "end_of_path"
+    assert abs(ref.t[-1] - rk.t[-1]) < 2e-3

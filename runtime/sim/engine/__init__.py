@@ -16,8 +16,11 @@ extrema below the grid (:mod:`._peaks`).
 ``runtime.sim.loop.simulate`` calls :func:`run` for continuous-time scenarios
 (``integration.solver`` = ``cvodes`` by default, ``idas``); the fixed-step RK4
 of the Python loop and the compiled rollout stay as cross-checks and for
-sampled data.  :func:`unsupported` says why a scenario is not covered (the
-waypoint path, a world-frame sinusoidal path, a Python disturbance callable).
+sampled data.  Paths: circle, line, sinusoidal curvature (closed forms) and table
+paths (CSV, ``SplinePath``, ``TabulatedPath``: their interval polynomials, path frame
+only).  :func:`unsupported` says why a scenario is not covered (the waypoint path,
+another ``Path`` subclass, a world-frame sinusoidal or table path, a Python
+disturbance callable, ``[noise]``, ``[saturation]``).
 
 Private modules: ``_model`` (the closed loop in CasADi), ``_solver`` (the
 integrators, failures), ``_peaks`` (torque extrema), ``_run`` (:func:`run`).

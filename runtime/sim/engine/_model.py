@@ -5,7 +5,8 @@ the controller for the scenario's ``h`` (``nhtrack_controller`` / ``_lin``), who
 ``est_dot`` output is the update laws (10), (14) in the sliding (Filippov) form of
 the projection, and ``plant_path`` / ``plant_world``.  Here they are composed with
 the parts of the scenario that have a closed form in CasADi: the curvature of the
-path and its three derivatives at ``s`` (circle, line, sinusoidal), the speed
+path and its three derivatives at ``s`` (circle, line, sinusoidal; a table path's
+interval polynomials, :func:`table_jet`), the speed
 reference ``v1*(t)``, the disturbance ``d(t)`` and the friction ``f(v)``.
 
 Path frame: the state is ``(s, d, theta, beta, v1, v2, bhat, chat)``, model (1)-(2).
@@ -29,6 +30,7 @@ import dataclasses
 import math
 
 import casadi as ca
+import numpy as np
 
 from runtime.control import artifacts
 from runtime.sim import paths
@@ -46,9 +48,13 @@ class Unsupported(ValueError):
 def unsupported(sc: Scenario) -> str | None:
     """Why the engine cannot run ``sc`` (None if it can)."""
     path = sc.path.path
-    if not isinstance(path, (paths.Circle, paths.StraightLine, paths.SinusoidalCurvature)):
+    if isinstance(path, paths.TabulatedPath):
+        if sc.integration.frame is Frame.WORLD:
+            return (f"a {type(path).__name__}'s projection (Newton on the table) has no "
+                    "CasADi form: run it in the path frame, the reference")
+    elif not isinstance(path, (paths.Circle, paths.StraightLine, paths.SinusoidalCurvature)):
         return (f"a {type(path).__name__} has no closed-form curvature in CasADi "
-                "(circle, line and sinusoidal paths only)")
+                "(circle, line, sinusoidal and table paths: CSV, SplinePath, TabulatedPath)")
     if sc.integration.frame is Frame.WORLD and isinstance(path, paths.SinusoidalCurvature):
         return ("the sinusoidal path has no closed-form projection (world frame): run it in "
                 "the path frame, the reference (docs/simulation.md)")
@@ -71,7 +77,39 @@ def curvature_jet(path: paths.Path, s: ca.SX) -> ca.SX:
         a, w = path.amplitude, 2 * math.pi / path.wavelength
         sn, cs = ca.sin(w * s), ca.cos(w * s)
         return ca.vertcat(a * sn, a * w * cs, -a * w**2 * sn, -a * w**3 * cs)
+    if isinstance(path, paths.TabulatedPath):
+        return table_jet(path, s)
     raise Unsupported(f"{type(path).__name__}: no closed-form curvature")
+
+
+def table_jet(path: paths.TabulatedPath, s: ca.SX) -> ca.SX:
+    """``(curv, curv', curv'', curv''')`` of a table path at ``s``: the interval
+    polynomial ``curv(i h + u) = sum_m c_m u^m`` of the interval that holds ``s``
+    (``TabulatedPath.curvature_table``, the same C^3 Hermite polynomials the Python loop
+    and the compiled rollout evaluate), ``s`` modulo the length on a closed path.
+
+    The row is looked up by a linear interpolant evaluated at the interval's index
+    (exactly a grid point, so the row itself; O(log n) per evaluation, one call node in
+    the SX graph); ``floor`` has a zero derivative, so the Jacobian is the polynomial's.
+    Beyond the ends of an open path the end intervals' polynomials extrapolate (the run
+    stops at the end: ``runtime.sim.engine._run``).
+    """
+    coef = path.curvature_table()
+    n, h = len(coef), path.spacing
+    if path.closed:
+        s = s - path.length * ca.floor(s / path.length)
+    i = ca.fmin(ca.fmax(ca.floor(s / h), 0), n - 1)
+    u = s - i * h
+    grid = np.arange(max(n, 2), dtype=float)
+    rows = coef if n > 1 else np.vstack([coef, coef])
+    c = ca.interpolant("curvature_table", "linear", [grid], rows.ravel())(i)
+    jet = []
+    for k in range(4):  # the k-th derivative of the polynomial, by Horner in u
+        acc = ca.SX(0)
+        for m in range(7, k - 1, -1):
+            acc = acc * u + math.perm(m, k) * c[m]
+        jet.append(acc)
+    return ca.vertcat(*jet)
 
 
 def project(path: paths.Path, x: ca.SX, y: ca.SX, psi: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:

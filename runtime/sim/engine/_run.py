@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import threading
@@ -26,10 +27,11 @@ import numpy as np
 
 from runtime.control import artifacts
 from runtime.control.controller import Controller
+from runtime.sim import paths
 from runtime.sim.engine._model import closed_loop
 from runtime.sim.engine._peaks import refine_extrema
 from runtime.sim.engine._solver import Integrators, SolverFailure, Tolerances, call_buffered
-from runtime.sim.loop._common import CHANNELS, world_pose
+from runtime.sim.loop._common import CHANNELS, END_MARGIN, world_pose
 from runtime.sim.result import BASE_CHANNELS, RunStatus, SimResult, _jsonable
 from runtime.sim.scenario import Frame, Scenario, Solver
 
@@ -73,6 +75,10 @@ def _prepared(sc: Scenario, solver: Solver, tol: Tolerances, controller: Control
     for key in ("name", "description", "initial"):
         d.pop(key, None)
     d["integration"] = {"frame": sc.integration.frame.value}
+    path = sc.path.path
+    if isinstance(path, paths.TabulatedPath):  # its dict names the class or file only
+        d["path_table"] = [hashlib.sha256(path.curvature_table().tobytes()).hexdigest(),
+                           path.spacing, path.closed]
     key = (json.dumps(_jsonable(d), sort_keys=True), solver.value, tol)
     entry = cache.get(key)
     if entry is None:
@@ -231,6 +237,12 @@ def run(sc: Scenario, *, controller: Controller | None = None,
             status = RunStatus.SOLVER_FAILURE
             reason = (f"{solver.value} failed after t = {t_end:.9g} s (the last accepted "
                       f"state, inside the domain): {what}; no result beyond it")
+    k_end = _past_the_end(sc, loop, X)
+    if k_end is not None:  # an open path ended before the horizon (or the event above)
+        t, X, Qs = t[:k_end], X[:, :k_end], Qs[:, :k_end]
+        status = RunStatus.END_OF_PATH
+        reason = (f"reached the end of the path (s > length - {END_MARGIN:g} m = "
+                  f"{sc.path.path.length - END_MARGIN:.6g} m) after t = {t[-1]:.9g} s")
     if len(t) and len(t) != n_checked:
         batch, inputs = guard(t, X)
     if status is RunStatus.SOLVER_FAILURE and len(t):
@@ -292,6 +304,16 @@ def _initial_s(sc: Scenario) -> float:
         return sc.initial.q[0]
     x, y, psi = sc.initial.pose
     return sc.path.path.project(x, y, psi, None)[0]
+
+
+def _past_the_end(sc: Scenario, loop, X: np.ndarray) -> int | None:
+    """Index of the first sample beyond the end of an open finite path (path frame: the
+    Python loop's ``END_MARGIN`` before the end), or None."""
+    path = sc.path.path
+    if path.closed or not math.isfinite(path.length) or loop.frame is not Frame.PATH:
+        return None
+    beyond = np.flatnonzero(X[0] > path.length - END_MARGIN)
+    return int(beyond[0]) if beyond.size and beyond[0] > 0 else None
 
 
 def _metadata(sc, solver, tol, ints, h, t, wall, sim_wall, peaks, controller, ch, law):

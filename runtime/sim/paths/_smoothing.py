@@ -56,6 +56,10 @@ class SmoothingFit:
         n_int = max(1 if not closed else k + 1, round(U / knot_spacing))
         dk = U / n_int
         knots = dk * np.arange(-k, n_int + k + 1)
+        # The base interval as the knots give it: dk * n_int may round below U, and the
+        # spline (extrapolate=False) and design_matrix refuse a site beyond it (an open
+        # path's last point was refused).
+        U = float(knots[k + n_int])
         # Design matrix on the extended knots; a closed path folds the last k
         # coefficients onto the first k (periodic basis).
         B = sp.interpolate.BSpline.design_matrix(np.clip(u_data, 0.0, U), knots, k).tocoo()
