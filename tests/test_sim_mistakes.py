@@ -54,6 +54,12 @@ MISTAKES = {
     "quoted number": (
         ('preset = "paper"       # k2', 'k2 = "1"\npreset = "paper"       # k2'),
         ["controller.k2 = '1': must be a real number"]),
+    "every bad controller field": (
+        ('preset = "paper"       # k2', 'k2 = "1"\nk3 = -1.0\ntau_max = [5.0, "x"]\n'
+         'preset = "paper"       # k2'),
+        ["controller.k2 = '1': must be a real number",
+         "controller.k3 = -1.0: must be > 0",
+         "controller.tau_max[1] = 'x': must be a real number"]),
     "several bad fields": (
         ("t_final = 20.0", "t_final = -1.0\n"), None),
 }

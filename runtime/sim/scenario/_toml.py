@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path as FilePath
@@ -49,6 +50,10 @@ def _table(data: Mapping[str, Any], key: str, allowed: tuple[str, ...]) -> dict[
     return dict(table)
 
 
+#: A field name as ControllerParams/RobotParams print it: ``k2``, ``tau_max[1]``.
+_FIELD = re.compile(r"[A-Za-z_]\w*(\[\d+\])?$")
+
+
 def _section(key: str, make):
     """Construct a section's dataclass; name the section in its ValueError."""
     try:
@@ -60,7 +65,7 @@ def _section(key: str, make):
                     or text.startswith(key + " ")):
                 # "k2=-1.0: must be > 0" from ControllerParams -> "controller.k2 = -1.0: ..."
                 name, sep, rest = text.partition("=")
-                if sep and name.isidentifier() and key in ("controller", "robot"):
+                if sep and _FIELD.match(name) and key in ("controller", "robot"):
                     text = f"{key}.{name} = {rest}"
                 else:
                     text = f"{key}: {text}"
@@ -97,34 +102,31 @@ def _controller(t: dict[str, Any], path: PathSpec) -> tuple[ControllerParams, HF
                             + ", ".join(repr(v.value) for v in LawVariant))
     if "lambda_form" in t:
         t["lambda_form"] = _choice("controller.lambda_form", t["lambda_form"], LambdaForm)
-    for k, v in t.items():
-        if k == "tau_max":
-            if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(
-                    x == "none" or (isinstance(x, (int, float)) and not isinstance(x, bool))
-                    for x in v)):
-                problems.append(f"controller.tau_max = {v!r}: must be two limits "
-                                "[tau1, tau2] in N m, each a number > 0, inf or \"none\"")
-            else:
-                t[k] = tuple(None if x == "none" else x for x in v)
-        elif k not in ("Kp", "lambda_form") and (isinstance(v, bool)
-                                                 or not isinstance(v, (int, float))):
-            problems.append(f"controller.{k} = {v!r}: must be a real number")
+    if isinstance(t.get("tau_max"), (list, tuple)):  # "none" is TOML's spelling of None
+        t["tau_max"] = tuple(None if x == "none" else x for x in t["tau_max"])
     if preset is not None and preset != "paper":
         problems.append(f"controller.preset = {preset!r}: must be 'paper'")
-    if problems:
-        raise ValueError("\n".join(problems))
     if "R" not in t:
         R = path.path.R
         t["R"] = R if math.isfinite(R) else LARGE_R
-    if preset == "paper":
-        return _section("controller",
-                        lambda: dataclasses.replace(ControllerParams.paper(), **t)), h
-    required = [f.name for f in dataclasses.fields(ControllerParams)
-                if f.default is dataclasses.MISSING and f.name not in t]
+    required = [] if preset == "paper" else [
+        f.name for f in dataclasses.fields(ControllerParams)
+        if f.default is dataclasses.MISSING and f.name not in t]
     if required:
-        raise ValueError(f"controller.{required[0]}: required (or set controller.preset = "
-                         "'paper'); required keys: " + ", ".join(required))
-    return _section("controller", lambda: ControllerParams(**t)), h
+        problems.append(f"controller.{required[0]}: required (or set controller.preset = "
+                        "'paper'); required keys: " + ", ".join(required))
+        raise ValueError("\n".join(problems))
+    # ControllerParams checks every field (types included: a quoted number is refused)
+    # and reports all of them; they join the problems found here.
+    try:
+        params = _section("controller", lambda: (
+            dataclasses.replace(ControllerParams.paper(), **t) if preset == "paper"
+            else ControllerParams(**t)))
+    except ValueError as exc:
+        problems.extend(str(exc).splitlines())
+    if problems:
+        raise ValueError("\n".join(problems))
+    return params, h
 
 
 def scenario_from_dict(data: Mapping[str, Any], *, name: str = "scenario",
