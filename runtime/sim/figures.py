@@ -168,12 +168,16 @@ def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
     ax.plot(x, y, color="C1", lw=3.0, alpha=0.55, solid_capstyle="round", zorder=2,
             label="robot (point $P$)")
     ax.plot(px, py, color="k", lw=1.0, zorder=3, label="reference path")
-    # Direction of the reference path: arrows at a few arc lengths.
-    # No shrink: matplotlib shortens an arrow by 2 points at each end by default, which
-    # turns a segment shorter than the head (one sample of the path) the wrong way round.
-    ahead = max(1, len(px) // 30)  # a segment longer than the arrow head
-    for i in np.linspace(0, len(px) - 1 - ahead, 7)[1:-1].astype(int):
-        ax.annotate("", xy=(px[i + ahead], py[i + ahead]), xytext=(px[i], py[i]), zorder=4,
+    # Direction of the reference path: arrows at a few arc lengths, tangent to it and
+    # 14 points long whatever the scale (equal aspect: data and display directions
+    # agree). No shrink: matplotlib shortens an arrow by 2 points at each end by default.
+    tx, ty = np.gradient(px), np.gradient(py)
+    for i in np.linspace(0, len(px) - 1, 7)[1:-1].astype(int):
+        norm = math.hypot(tx[i], ty[i])
+        if norm == 0.0:
+            continue
+        ax.annotate("", xy=(px[i], py[i]), xytext=(-14 * tx[i] / norm, -14 * ty[i] / norm),
+                    textcoords="offset points", zorder=4,
                     arrowprops=dict(arrowstyle="-|>", color="k", lw=1.0, mutation_scale=14,
                                     shrinkA=0, shrinkB=0))
     if len(t) > 1:

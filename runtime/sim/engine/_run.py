@@ -332,7 +332,8 @@ def _metadata(sc, solver, tol, ints, h, t, wall, sim_wall, peaks, controller, ch
         if len(t):
             ext[name] = [float(np.min(ch[name])), float(np.max(ch[name]))]
     return {
-        "scenario": sc.to_dict(), "dt": None, "Ts": integ.Ts, "mode": integ.mode.value,
+        "scenario": sc.to_dict(), "path": sc.path.describe(), "dt": None, "Ts": integ.Ts,
+        "mode": integ.mode.value,
         "frame": integ.frame.value, "steps": stats["steps"],
         "t_end": float(t[-1]) if len(t) else 0.0,
         "wall_time_s": wall, "simulation_wall_time_s": sim_wall,
