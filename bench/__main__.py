@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench import call_overhead, rollout_profile, sympy_baselines
+from bench import call_overhead, rollout_profile, sympy_baselines, user_path
 from runtime import ControllerParams
 from runtime.control import build
 
@@ -261,6 +261,12 @@ TARGETS = (
     ("derive_s <= 15", lambda r: r["derive_s"], "<=", 15.0),
     ("sim_section_v_s <= 0.5", lambda r: r["sim_section_v_s"], "<=", 0.5),
     ("sim_lap_1km_s <= 2", lambda r: r["sim_lap_1km_s"], "<=", 2.0),
+    ("path_csv_5000_cold_build_s <= 1", lambda r: r["path_csv_5000_cold_build_s"], "<=", 1.0),
+    ("path_csv_5000_peak_mb <= 100", lambda r: r["path_csv_5000_peak_mb"], "<=", 100.0),
+    ("path_7km_table_mb <= 200", lambda r: r["path_7km_table_mb"], "<=", 200.0),
+    # The world-frame projection on the CSV track against the built-in numerical paths.
+    ("path_csv_projection_vs_builtin >= 0.8", lambda r: r["path_csv_projection_vs_builtin"],
+     ">=", 0.8),
 )
 
 
@@ -302,6 +308,12 @@ def table(r: dict) -> str:
         ("sim_rk4_20us_s", "s", "  the same, compiled RK4 at 20 us"),
         ("sim_rk4_over_reference", "x", "  ratio RK4 / reference"),
         ("sim_lap_1km_s", "s", "1 km lap at 3 m/s (333 s simulated), reference"),
+        ("path_csv_5000_cold_build_s", "s", "SplinePath of 5,000 closed points, cold"),
+        ("path_csv_5000_build_s", "s", "  built again (imports done)"),
+        ("path_csv_5000_peak_mb", "MB", "  its peak memory (tracemalloc)"),
+        ("path_7km_table_mb", "MB", "table of a 7 km closed path"),
+        ("path_csv_projection_vs_builtin", "x", "world-frame RK4 rate, CSV / built-in paths"),
+        ("sim_csv_lap_s", "s", "CSV track lap (87.6 s simulated), reference"),
     ]
     prof = r.get("rollout_profile", {})
     lines = [f"{'key':<38} {'value':>12}  what", "-" * 90]
@@ -357,6 +369,7 @@ def main(argv=None) -> int:
     r.update(stage("simulation engine", lambda: bench_sim(args.slow_repeat)))
     r["rollout_profile"] = stage("rollout profile", lambda: rollout_profile.measure(
         repeat=args.repeat))
+    r.update(stage("user path", lambda: user_path.measure(args.slow_repeat)))
     r.update(stage("monte carlo", lambda: bench_monte_carlo(args.slow_repeat)))
     r["targets"] = evaluate_targets(r)
     r["bench_wall_s"] = time.perf_counter() - t_start
