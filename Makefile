@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit fuzz clean
+.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected fuzz clean
 
 all: test
 
@@ -76,6 +76,10 @@ sampled-campaign: $(STAMP)
 # out/audit/audit.json (see derive/audit_search.py; the short version is in make test).
 audit: $(STAMP)
 	$(PY) -m derive.audit_search --out out/audit
+
+# The corrected law (k_b = 1) against the paper's on Section V, reference integrator.
+corrected: $(STAMP)
+	$(PY) -m runtime.studies.corrected --out out/corrected --docs docs/corrected-law.md
 
 # The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each

@@ -170,13 +170,3 @@ def test_report_states_the_corrected_law_and_its_cost():
     for h in ("tan", "identity"):
         c = cost["instructions"][h]
         assert 0 < c["damping_costs"] == c["with_damping"] - c["without_damping"] < 50
-    sv = cost["section_v"]["laws"]
-    paper, corr = sv["paper"], sv["k_b = 1"]
-    assert paper["k_b"] == 0 and corr["k_b"] == 1
-    assert paper["max_abs_damping_b"] == 0 < corr["max_abs_damping_b"]
-    # Section V: the same final errors (to 1e-6 mm) and RMS torques (to 1e-3).
-    assert abs(paper["d_mm"] - corr["d_mm"]) < 1e-6 and abs(paper["d_mm"] + 5.356) < 1e-3
-    for k in ("rms_tau1_after_1s", "rms_tau2_after_1s"):
-        assert math.isclose(paper[k], corr[k], rel_tol=1e-3)
-    assert math.isclose(paper["peak_tau1_first_s_20us"], corr["peak_tau1_first_s_20us"],
-                        rel_tol=1e-4)

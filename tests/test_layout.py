@@ -149,6 +149,19 @@ def test_no_import_runs_back_up_or_uses_an_old_path():
     assert not bad, "\n".join(bad)
 
 
+def test_derive_never_imports_the_runtime():
+    """Data flows one way: derive/ writes generated/, and never runs the runtime (a
+    simulation a report needs is a study in runtime/studies instead)."""
+    bad = []
+    for path in sorted((ROOT / "derive").rglob("*.py")):
+        module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+        tree = ast.parse(path.read_text(), str(path))
+        bad += [f"{path.relative_to(ROOT)}:{line}: imports {name}"
+                for line, name in _imported(tree, module, path.name == "__init__.py")
+                if name.split(".")[0] == "runtime"]
+    assert not bad, "\n".join(bad)
+
+
 def test_nothing_in_the_repository_imports_an_old_module_path():
     bad = []
     for path in _python_files():

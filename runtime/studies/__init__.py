@@ -5,7 +5,9 @@
 - :mod:`.robustness` -- the robustness campaign of ``make robustness`` and its
   report (``python -m runtime.studies.robustness``);
 - :mod:`.reference_check` -- the robustness Monte Carlo's cases on the reference
-  integrator (``python -m runtime.studies.reference_check``).
+  integrator (``python -m runtime.studies.reference_check``);
+- :mod:`.corrected` -- the corrected law (k_b = 1) against the paper's on Section V
+  (``make corrected``, docs/corrected-law.md).
 
 The comparison with peer controllers and the sampled-data study belong here too.
 May import :mod:`runtime.sim` and :mod:`runtime.control`; nothing imports this
