@@ -53,6 +53,21 @@ def test_leaving_the_domain_stops_the_run(frame):
     assert res.t[-1] == pytest.approx(res.metadata["t_end"])
 
 
+@pytest.mark.parametrize("frame", [Frame.WORLD, Frame.PATH])
+def test_sampled_run_ends_at_the_last_sample_inside(frame):
+    """The paper's law at Ts = 5 ms leaves the domain at its 10th sample (t = 45 ms): the
+    run ends at the 9th (40 ms, off the 15 ms recording grid), which is recorded with
+    the torque it applied, and t_end is its time, not that of the rejected state."""
+    sc = Scenario.paper(t_final=1.0, dt=1e-4, frame=frame).replace(
+        controller=ControllerParams.paper().with_variant(LawVariant.PAPER),
+        integration=dict(mode=Mode.SAMPLED, Ts=5e-3, record_interval=1.5e-2))
+    res = simulate(sc)
+    assert res.status is RunStatus.DOMAIN_ERROR and "|beta| < pi/2" in res.reason
+    np.testing.assert_allclose(res.t, [0.0, 0.015, 0.03, 0.04], atol=1e-12)
+    assert res.metadata["t_end"] == pytest.approx(0.04)
+    assert abs(res["beta"][-1]) < math.pi / 2 and np.isfinite(res["tau2"][-1])
+
+
 def test_sampled_data_holds_torques_and_converges_to_continuous():
     """ZOH of the torques over Ts, estimates advanced by est_next: first order in Ts.
     With Ts = dt the sampled loop approaches the continuous one as Ts halves

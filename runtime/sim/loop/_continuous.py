@@ -104,9 +104,17 @@ class _Continuous:
         self._done = 0
         sum1 = sum2 = 0.0
         n_sum = 0
+        prev = None
         for n in range(n_steps + 1):
             t = n * dt
-            a0, a1, a2, a3, a4, a5, a6, a7 = f(t, x0, x1, x2, x3, x4, x5, x6, x7)
+            try:
+                a0, a1, a2, a3, a4, a5, a6, a7 = f(t, x0, x1, x2, x3, x4, x5, x6, x7)
+            except (_Stop, paths.PathProjectionError, NonFinitePose):
+                if prev is not None:  # x_n is the first state outside: the run ends at x_{n-1}
+                    self._done = n - 1
+                    if (n - 1) % every:
+                        self._record_state(rec, t - dt, prev, f, world)
+                raise
             tau1, tau2 = taum[0], taum[1]
             sum1 += tau1
             sum2 += tau2
@@ -147,6 +155,7 @@ class _Continuous:
                 if n % every:  # keep the last accepted state in the record
                     self._record_state(rec, t, (x0, x1, x2, x3, x4, x5, x6, x7), f, world)
                 raise
+            prev = (x0, x1, x2, x3, x4, x5, x6, x7)
             x0 += h6 * (a0 + 2 * (b0 + c0) + d0)
             x1 += h6 * (a1 + 2 * (b1 + c1) + d1)
             x2 += h6 * (a2 + 2 * (b2 + c2) + d2)

@@ -21,6 +21,24 @@ from runtime.sim.scenario import Frame
 class _Sampled:
     """Mixin of :class:`~runtime.sim.loop._run._Loop` (see :class:`._continuous._Continuous`)."""
 
+    def _record_sample(self, rec: _Recorder, prev, world: bool) -> None:
+        """Record an earlier sample off the recording grid (the last one inside the domain
+        before a stop): the controller evaluated again at it for the diagnostics."""
+        k, sc = self.kernel, self.sc
+        t, X, bh, ch, (s, d, th), applied = prev
+        k.q[:] = (s, d, th, X[3])
+        k.v[:] = X[4:6]
+        k.est[:] = (bh, ch)
+        k.path[:] = self.geometry.curvature(s) if self.const_curv is None else self.const_curv
+        k.ref[:] = sc.speed(t)
+        if k():  # it was inside when it was computed; keep the last sample if not now
+            return
+        forces = self.gen(t, X[3], X[4], X[5]) if self.gen is not None else (0.0, 0.0)
+        pose = X[:3] if world else (math.nan,) * 3
+        rec.add(t, (*pose, X[3], X[4], X[5], s, d, th, bh, ch, *applied, *applied,
+                    k.est_dot[0], k.est_dot[1], k.ref[0], k.ref[1], k.path[0], *forces),
+                k.diag)
+
     def _sampled(self, rec: _Recorder, bar):
         sc, k = self.sc, self.kernel
         integ = sc.integration
@@ -84,6 +102,7 @@ class _Sampled:
         g = plant_world if world else plant_path
         x0, x1, x2, x3, x4, x5, bh, ch = X
         self._done = 0
+        prev = None
         for j in range(n_samples + 1):
             t = j * Ts
             if world:
@@ -97,7 +116,12 @@ class _Sampled:
                 pm[0], pm[1], pm[2], pm[3] = curvature(s)
             rm[0], rm[1] = speed(t)
             if ctrl():
-                raise error()
+                stop = error()
+                if prev is not None:  # t_j's state is the first outside: the end is t_{j-1}
+                    self._done = (j - 1) * sub
+                    if (j - 1) % every:
+                        self._record_sample(rec, prev, world)
+                raise stop
             if delay:
                 pending.append((taum[0], taum[1]))
                 applied[0], applied[1] = pending.popleft()
@@ -117,6 +141,7 @@ class _Sampled:
                 yield j * sub
             if j == n_samples:
                 break
+            prev = (t, (x0, x1, x2, x3, x4, x5), bh, ch, (s, d, th), tuple(applied))
             if s > s_end:
                 raise _Stop(RunStatus.END_OF_PATH, f"reached the end of the path "
                             f"(s = {s:.6g} m of {self.path.length:.6g} m)")
