@@ -23,30 +23,16 @@ import time
 import tracemalloc
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 
 _COLD = """
 import time
-from bench.user_path import polar_track
 from runtime.sim import paths
-pts = polar_track(5000, 40.0)
+pts = paths.sample_track(5000, 40.0)
 t0 = time.perf_counter()
 paths.SplinePath(pts, closed=True)
 print(time.perf_counter() - t0)
 """
-
-
-def polar_track(n: int, R0: float, seed: int = 7) -> np.ndarray:
-    """The shape of examples/data/track.csv with n points and size R0 (as the tests)."""
-    rng = np.random.default_rng(seed)
-    phi = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
-    r = np.ones(n)
-    for k, a in zip(range(2, 6), (0.15, 0.08, 0.04, 0.02), strict=True):
-        r += a * np.cos(k * phi + rng.uniform(0.0, 2 * np.pi))
-    r -= 0.45 * np.exp(-(((phi - 1.0) / 0.45) ** 2))
-    return np.column_stack([R0 * r * np.cos(phi), R0 * r * np.sin(phi)])
 
 
 def measure(repeat: int) -> dict:
@@ -60,7 +46,7 @@ def measure(repeat: int) -> dict:
                                  capture_output=True, text=True).stdout)
             for _ in range(repeat)]
     res["path_csv_5000_cold_build_s"] = statistics.median(cold)
-    pts = polar_track(5000, 40.0)
+    pts = paths.sample_track(5000, 40.0)
     paths.SplinePath(pts, closed=True)  # imports done: the rest is the build itself
     walls, peaks = [], []
     for _ in range(repeat):
@@ -72,7 +58,7 @@ def measure(repeat: int) -> dict:
         tracemalloc.stop()
     res["path_csv_5000_build_s"] = statistics.median(walls)  # under tracemalloc
     res["path_csv_5000_peak_mb"] = max(peaks)
-    long = paths.SplinePath(polar_track(5000, 1080.0), closed=True, min_radius=0.5)
+    long = paths.SplinePath(paths.sample_track(5000, 1080.0), closed=True, min_radius=0.5)
     res["path_7km_length_m"] = long.length
     res["path_7km_table_mb"] = long.nbytes / 1e6
 

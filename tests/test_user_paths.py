@@ -27,17 +27,6 @@ def track():
     return paths.SplinePath.from_csv(TRACK, closed=True)
 
 
-def polar_track(n: int, R0: float, seed: int = 7) -> np.ndarray:
-    """The shape of examples/data/track.csv with n points and size R0."""
-    rng = np.random.default_rng(seed)
-    phi = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
-    r = np.ones(n)
-    for k, a in zip(range(2, 6), (0.15, 0.08, 0.04, 0.02), strict=True):
-        r += a * np.cos(k * phi + rng.uniform(0.0, 2 * np.pi))
-    r -= 0.45 * np.exp(-(((phi - 1.0) / 0.45) ** 2))
-    return np.column_stack([R0 * r * np.cos(phi), R0 * r * np.sin(phi)])
-
-
 def test_csv_track_is_a_smooth_closed_path(track):
     d = track.describe()
     assert track.closed and d["points"] == 2400 and 255 < track.length < 265
@@ -96,11 +85,11 @@ def test_projection_keeps_its_branch_where_the_path_crosses_itself():
 
 def test_5000_point_path_builds_small_and_7_km_table_stays_small():
     tracemalloc.start()
-    p = paths.SplinePath(polar_track(5000, 40.0), closed=True)
+    p = paths.SplinePath(paths.sample_track(5000, 40.0), closed=True)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak < 100e6 and p.closed
-    long = paths.SplinePath(polar_track(5000, 1080.0), closed=True, min_radius=0.5)
+    long = paths.SplinePath(paths.sample_track(5000, 1080.0), closed=True, min_radius=0.5)
     assert 6500 < long.length < 7500 and long.nbytes < 200e6
 
 

@@ -8,20 +8,13 @@ metres.  ``python examples/data/make_track.py`` rewrites it identically.
 
 from pathlib import Path
 
-import numpy as np
+from runtime.sim.paths import sample_track
 
 N, R0, NOISE = 2400, 40.0, 0.01
 
 
-def track(seed: int = 7) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    phi = np.linspace(0.0, 2 * np.pi, N, endpoint=False)
-    r = np.ones(N)
-    for k, a in zip(range(2, 6), (0.15, 0.08, 0.04, 0.02), strict=True):
-        r += a * np.cos(k * phi + rng.uniform(0.0, 2 * np.pi))
-    r -= 0.45 * np.exp(-(((phi - 1.0) / 0.45) ** 2))
-    xy = np.column_stack([R0 * r * np.cos(phi), R0 * r * np.sin(phi)])
-    return xy + rng.normal(0.0, NOISE, xy.shape)
+def track(seed: int = 7):
+    return sample_track(N, R0, seed=seed, noise=NOISE)
 
 
 if __name__ == "__main__":

@@ -13,10 +13,10 @@ same law (its ``kappa_ts`` acts only in sampled data).
 
 Reported per law: the final errors and estimates, the RMS torques over t in [1, 20] s
 (trapezoidal rule on the 1 ms output grid and on a grid of 0.2 ms: the torques
-after the transient are smooth), the torque extrema refined below the grid (``metadata["peaks"]``), and
-the largest |damping_b| over the run (the damping term itself, a diagnostic of the
-generated law).  Written to ``out/corrected/corrected.json`` and, with ``--docs``,
-as a Markdown page with the JSON block the tests read.
+after the transient are smooth), the torque extrema refined below the grid
+(``metadata["peaks"]``), and the largest |damping_b| over the run (the damping term
+itself, a diagnostic of the generated law).  Written to ``out/corrected/corrected.json``
+and, with ``--docs``, as a Markdown page with the JSON block the tests read.
 """
 
 from __future__ import annotations
@@ -124,9 +124,9 @@ closes the counterexample to (15) that the adversarial audit finds for the paper
 the paper's own scenario: Section V ({study['t_final']:g} s, continuous time) with the
 paper's law (k_b = 0) and with k_b = 1, both on the reference integrator (CVODES,
 `runtime.sim.engine`) at the default tolerances (rtol 1e-10, atol 1e-12) and ten
-times tighter. The RMS torques are over t in [{study['t_late']:g}, {study['t_final']:g}] s (trapezoidal
-rule) on the 1 ms output grid and on a 0.2 ms grid; the peaks are the extrema refined between
-the samples.
+times tighter. The RMS torques are over t in [{study['t_late']:g}, {study['t_final']:g}] s
+(trapezoidal rule) on the 1 ms output grid and on a 0.2 ms grid; the peaks are the
+extrema refined between the samples.
 
 {chr(10).join(lines)}
 

@@ -17,8 +17,9 @@ by Frenet jets at uniform arc length).  A path of one's own subclasses :class:`P
 (the interface is documented in ``_base``).  One private module per
 path kind (``_circle``, ``_line``, ``_sinusoidal``, ``_waypoints``), the interface
 in ``_base``, the projection in ``_projection``, the quintic spline in ``_spline``,
-the Taylor-series arithmetic in ``_jet`` and the quadrature and angle helpers in
-``_common``; the public names are all here.
+the Taylor-series arithmetic in ``_jet``, the quadrature and angle helpers in
+``_common`` and :func:`sample_track` (a closed test track as points) in ``_sample``;
+the public names are all here.
 
 May import: numpy and scipy (the spline fit) only (no other part of ``runtime``).
 """
@@ -28,6 +29,7 @@ from runtime.sim.paths._circle import Circle
 from runtime.sim.paths._common import wrap_angle
 from runtime.sim.paths._line import StraightLine
 from runtime.sim.paths._projection import PROJECTION_TOL, PathProjectionError
+from runtime.sim.paths._sample import sample_track
 from runtime.sim.paths._sinusoidal import SinusoidalCurvature
 from runtime.sim.paths._splinepath import SplinePath, read_points_csv
 from runtime.sim.paths._table import TabulatedPath
@@ -35,4 +37,4 @@ from runtime.sim.paths._waypoints import WaypointPath
 
 __all__ = ["PROJECTION_TOL", "Circle", "Path", "PathProjectionError", "SinusoidalCurvature",
            "SplinePath", "StraightLine", "TabulatedPath", "WaypointPath", "read_points_csv",
-           "wrap_angle"]
+           "sample_track", "wrap_angle"]
