@@ -78,22 +78,21 @@ class CompiledRollout:
                   path_in, np.array([case.v1_ref, 0.0])]
         if self._driver is None:
             status, done = _run_casadi(case, inputs, xs, tau, margins, dg)
-        elif table is None:
-            done_c = ctypes.c_long(0)
-            status = self._driver.run(
-                case.scheme.code, n, *[a.ctypes.data for a in inputs], case.dt,
-                _STRICT.ctypes.data, xs.ctypes.data, tau.ctypes.data, margins.ctypes.data,
-                None if dg is None else dg.ctypes.data, ctypes.byref(done_c))
-            done = done_c.value
         else:
             done_c = ctypes.c_long(0)
-            status = self._driver.run_table(
-                case.scheme.code, n, *[a.ctypes.data for a in inputs[:3]],
-                table.coef.ctypes.data, len(table.coef), table.spacing,
-                table.length if table.closed else 0.0, inputs[4].ctypes.data, case.dt,
-                _STRICT.ctypes.data, xs.ctypes.data, tau.ctypes.data, margins.ctypes.data,
-                None if dg is None else dg.ctypes.data, ctypes.byref(done_c))
+            common = (_STRICT.ctypes.data, xs.ctypes.data, tau.ctypes.data, margins.ctypes.data,
+                      None if dg is None else dg.ctypes.data, ctypes.byref(done_c))
+            if table is None:
+                status = self._driver.run(case.scheme.code, n,
+                                          *[a.ctypes.data for a in inputs], case.dt, *common)
+            else:
+                status = self._driver.run_table(
+                    case.scheme.code, n, *[a.ctypes.data for a in inputs[:3]],
+                    table.coef.ctypes.data, len(table.coef), table.spacing,
+                    table.length if table.closed else 0.0, inputs[4].ctypes.data, case.dt,
+                    *common)
             done = done_c.value
+            # Either loop: the step needs more work space than the driver has.
             if status < 0:
                 raise build.BuildError("rollout driver: the step needs more work space than "
                                        "the driver provides (NHT_MAX_WORK)")
