@@ -53,11 +53,36 @@ enum { NX = 8, NTAU = 2, NMARGIN = 9, N_IN = 6, N_OUT = 4, NPOLY = 9 };
 
 static long numel(const casadi_int* sp) { return (long)(sp[0] * sp[1]); }
 
-/* Sizes of inputs then outputs of the step of `scheme`, for the Python side to
- * check against the manifest; returns the number written (N_IN + N_OUT). */
 typedef const casadi_int* (*nht_sparsity_fn)(casadi_int i);
+typedef int (*nht_work_fn)(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw,
+                           casadi_int* sz_w);
+
+/* A tabulated path (the scheme + 2 steps): n_int interval polynomials h apart. */
+typedef struct {
+  const casadi_real* table;
+  long n_int;
+  casadi_real h, period;
+} nht_table;
 
 /* Scheme codes: 0 continuous, 1 sampled data; + 2 for the tabulated-path steps. */
+static nht_step_fn step_fn(int scheme) {
+  switch (scheme) {
+    case 0: return rollout_step;
+    case 1: return rollout_step_zoh;
+    case 2: return rollout_step_poly;
+    default: return rollout_step_poly_zoh;
+  }
+}
+
+static nht_work_fn work_fn(int scheme) {
+  switch (scheme) {
+    case 0: return rollout_step_work;
+    case 1: return rollout_step_zoh_work;
+    case 2: return rollout_step_poly_work;
+    default: return rollout_step_poly_zoh_work;
+  }
+}
+
 static nht_sparsity_fn sparsity_in(int scheme) {
   switch (scheme) {
     case 0: return rollout_step_sparsity_in;
@@ -76,6 +101,8 @@ static nht_sparsity_fn sparsity_out(int scheme) {
   }
 }
 
+/* Sizes of inputs then outputs of the step of `scheme`, for the Python side to
+ * check against the manifest; returns the number written (N_IN + N_OUT). */
 NHT_EXPORT int nht_rollout_sizes(int scheme, long* sizes) {
   int i;
   for (i = 0; i < N_IN; ++i) sizes[i] = numel(sparsity_in(scheme)(i));
@@ -98,47 +125,68 @@ static int failed_margin(const casadi_real* m, const int* strict) {
   return 0;
 }
 
-NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
-                               const casadi_real* p, const casadi_real* theta_plant,
-                               const casadi_real* path_coef, const casadi_real* ref,
-                               casadi_real dt, const int* strict, casadi_real* xs,
-                               casadi_real* tau, casadi_real* margins, casadi_real* diag,
-                               long* done) {
-  nht_step_fn step = scheme ? rollout_step_zoh : rollout_step;
-  const long ndiag = numel(sparsity_out(scheme ? 1 : 0)(3)); /* from the generated step */
+/* The interval polynomial of s (with its s_ref) into coef[0..8]; 0, or
+ * NHT_END_OF_PATH beyond the ends of an open path. */
+static int table_coef(casadi_real s, const nht_table* tab, casadi_real* coef) {
+  casadi_real lap = 0, local = s;
+  long i;
+  int m;
+  if (tab->period > 0) {
+    lap = floor(s / tab->period) * tab->period;
+    local = s - lap;
+  } else if (!(local >= -1e-9 && local <= tab->n_int * tab->h + 1e-9)) {
+    return NHT_END_OF_PATH;
+  }
+  i = (long)(local / tab->h);
+  if (i >= tab->n_int) i = tab->n_int - 1;
+  if (i < 0) i = 0;
+  coef[0] = lap + i * tab->h;
+  for (m = 0; m < 8; ++m) coef[1 + m] = tab->table[8 * i + m];
+  return 0;
+}
+
+/* The loop of both entry points: `scheme` 0-3 picks the step; the step's path input is
+ * `path_coef` (a closed-form family's coefficients) or, with `tab`, the interval
+ * polynomial of each step's starting s. */
+static int run(int scheme, long n_steps, const casadi_real* x0, const casadi_real* p,
+               const casadi_real* theta_plant, const casadi_real* path_coef,
+               const nht_table* tab, const casadi_real* ref, casadi_real dt,
+               const int* strict, casadi_real* xs,
+               casadi_real* tau, casadi_real* margins, casadi_real* diag, long* done) {
+  nht_step_fn step = step_fn(scheme);
+  const long ndiag = numel(sparsity_out(scheme)(3)); /* from the generated step */
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   const casadi_real* arg[64];
   casadi_real* res[64];
   casadi_int iw[64];
-  casadi_real w[NHT_MAX_WORK], scratch[NX + NTAU];
+  casadi_real w[NHT_MAX_WORK], scratch[NX + NTAU], coef[NPOLY];
   long k;
   int i, status;
-  if (scheme)
-    rollout_step_zoh_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  else
-    rollout_step_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  work_fn(scheme)(&sz_arg, &sz_res, &sz_iw, &sz_w);
   *done = 0;
   if (sz_arg > 64 || sz_res > 64 || sz_iw > 64 || sz_w > NHT_MAX_WORK) return -1;
   for (i = 0; i < NX; ++i) xs[i] = x0[i];
   arg[1] = p;
   arg[2] = theta_plant;
-  arg[3] = path_coef;
+  arg[3] = tab ? coef : path_coef;
   arg[4] = ref;
   arg[5] = &dt;
   for (k = 0; k < n_steps; ++k) {
+    *done = k;
+    if (tab && (status = table_coef(xs[k * NX], tab, coef))) return status;
     arg[0] = xs + k * NX;
     res[0] = xs + (k + 1) * NX;
     res[1] = tau + k * NTAU;
     res[2] = margins + k * NMARGIN;
     res[3] = diag ? diag + k * ndiag : 0;
     step(arg, res, iw, w, 0);
-    *done = k;
     if ((status = failed_margin(res[2], strict))) return status;
     if (!all_finite(res[0], NX) || !all_finite(res[1], NTAU)) return NHT_NONFINITE;
   }
   /* The final state's margins (one more step into scratch), so that every state
    * row has its margins and a final state outside the domain is reported too. */
   *done = n_steps;
+  if (tab && (status = table_coef(xs[n_steps * NX], tab, coef))) return status;
   arg[0] = xs + n_steps * NX;
   res[0] = scratch;
   res[1] = scratch + NX;
@@ -148,25 +196,14 @@ NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
   return failed_margin(res[2], strict);
 }
 
-/* The interval polynomial of s (with its s_ref) into coef[0..8]; 0, or
- * NHT_END_OF_PATH beyond the ends of an open path. */
-static int table_coef(casadi_real s, const casadi_real* table, long n_int, casadi_real h,
-                      casadi_real period, casadi_real* coef) {
-  casadi_real lap = 0, local = s;
-  long i;
-  int m;
-  if (period > 0) {
-    lap = floor(s / period) * period;
-    local = s - lap;
-  } else if (!(local >= -1e-9 && local <= n_int * h + 1e-9)) {
-    return NHT_END_OF_PATH;
-  }
-  i = (long)(local / h);
-  if (i >= n_int) i = n_int - 1;
-  if (i < 0) i = 0;
-  coef[0] = lap + i * h;
-  for (m = 0; m < 8; ++m) coef[1 + m] = table[8 * i + m];
-  return 0;
+NHT_EXPORT int nht_rollout_run(int scheme, long n_steps, const casadi_real* x0,
+                               const casadi_real* p, const casadi_real* theta_plant,
+                               const casadi_real* path_coef, const casadi_real* ref,
+                               casadi_real dt, const int* strict, casadi_real* xs,
+                               casadi_real* tau, casadi_real* margins, casadi_real* diag,
+                               long* done) {
+  return run(scheme ? 1 : 0, n_steps, x0, p, theta_plant, path_coef, 0, ref, dt, strict, xs,
+             tau, margins, diag, done);
 }
 
 NHT_EXPORT int nht_rollout_run_table(int scheme, long n_steps, const casadi_real* x0,
@@ -176,46 +213,11 @@ NHT_EXPORT int nht_rollout_run_table(int scheme, long n_steps, const casadi_real
                                      casadi_real dt, const int* strict, casadi_real* xs,
                                      casadi_real* tau, casadi_real* margins,
                                      casadi_real* diag, long* done) {
-  nht_step_fn step = scheme ? rollout_step_poly_zoh : rollout_step_poly;
-  const long ndiag = numel(sparsity_out(scheme ? 3 : 2)(3));
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  const casadi_real* arg[64];
-  casadi_real* res[64];
-  casadi_int iw[64];
-  casadi_real w[NHT_MAX_WORK], scratch[NX + NTAU], coef[NPOLY];
-  long k;
-  int i, status;
-  if (scheme)
-    rollout_step_poly_zoh_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  else
-    rollout_step_poly_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  *done = 0;
-  if (sz_arg > 64 || sz_res > 64 || sz_iw > 64 || sz_w > NHT_MAX_WORK) return -1;
-  for (i = 0; i < NX; ++i) xs[i] = x0[i];
-  arg[1] = p;
-  arg[2] = theta_plant;
-  arg[3] = coef;
-  arg[4] = ref;
-  arg[5] = &dt;
-  for (k = 0; k < n_steps; ++k) {
-    *done = k;
-    if ((status = table_coef(xs[k * NX], table, n_int, h, period, coef))) return status;
-    arg[0] = xs + k * NX;
-    res[0] = xs + (k + 1) * NX;
-    res[1] = tau + k * NTAU;
-    res[2] = margins + k * NMARGIN;
-    res[3] = diag ? diag + k * ndiag : 0;
-    step(arg, res, iw, w, 0);
-    if ((status = failed_margin(res[2], strict))) return status;
-    if (!all_finite(res[0], NX) || !all_finite(res[1], NTAU)) return NHT_NONFINITE;
-  }
-  *done = n_steps;
-  if ((status = table_coef(xs[n_steps * NX], table, n_int, h, period, coef))) return status;
-  arg[0] = xs + n_steps * NX;
-  res[0] = scratch;
-  res[1] = scratch + NX;
-  res[2] = margins + n_steps * NMARGIN;
-  res[3] = 0;
-  step(arg, res, iw, w, 0);
-  return failed_margin(res[2], strict);
+  nht_table tab;
+  tab.table = table;
+  tab.n_int = n_int;
+  tab.h = h;
+  tab.period = period;
+  return run(scheme ? 3 : 2, n_steps, x0, p, theta_plant, 0, &tab, ref, dt, strict, xs, tau,
+             margins, diag, done);
 }
