@@ -37,6 +37,7 @@ from collections.abc import Callable
 import numpy as np
 
 from runtime.sim import paths
+from runtime.sim.paths._jet import frenet_coefficients
 
 _TWO_PI = 2.0 * math.pi
 #: Node spacing [m] of the jet tables and nodes per lazily filled chunk.
@@ -167,14 +168,10 @@ class JetTable:
             se = np.clip(s_eval[inside], self._lo, self._hi)
             qx, qy = (np.asarray(a, dtype=float) for a in self.path.position(se))
             phi = np.asarray(self.path.heading(se), dtype=float)
-            k0, k1, k2, k3 = (np.asarray(a, dtype=float) for a in self.path.curvature(se))
-            # Q(s_i + e) - Q_i = T a(e) + N b(e), from Q' = T, T' = k N, N' = -k T.
-            aT3, aT4 = -k0**2 / 6, -k0 * k1 / 8
-            aT5 = -(4 * k0 * k2 + 3 * k1**2 - k0**4) / 120
-            bN2, bN3, bN4 = k0 / 2, k1 / 6, (k2 - k0**3) / 24
-            bN5 = (k3 - 6 * k0**2 * k1) / 120
-            table = np.column_stack([s[inside], qx, qy, np.cos(phi), np.sin(phi), phi,
-                                     k0, k1, k2, k3, aT3, aT4, aT5, bN2, bN3, bN4, bN5])
+            k = np.column_stack([np.asarray(a, dtype=float) for a in self.path.curvature(se)])
+            # The TabulatedPath's node layout: s, Q, T, heading, the jets, a3..a5, b2..b5.
+            table = np.column_stack([s[inside], qx, qy, np.cos(phi), np.sin(phi), phi, k,
+                                     frenet_coefficients(k)])
             rows = np.full((self.n, 17), np.nan)
             rows[inside] = table
         else:

@@ -27,6 +27,7 @@ import numpy as np
 
 from runtime.sim.paths._base import Path
 from runtime.sim.paths._common import _scalar
+from runtime.sim.paths._jet import frenet_coefficients
 from runtime.sim.paths._projection import PROJECTION_TOL, PathProjectionError
 
 #: Default node spacing [m].
@@ -47,13 +48,6 @@ def _hermite7(k_lo: np.ndarray, k_hi: np.ndarray, h: float) -> np.ndarray:
     a_hi = np.linalg.solve(falling[:, 4:], rhs.T).T
     a = np.hstack([g0, a_hi])
     return a / h ** np.arange(8)
-
-
-def _frenet_coefficients(k: np.ndarray) -> np.ndarray:
-    """Taylor coefficients of the point along T (a3, a4, a5) and N (b2..b5) from the jets."""
-    k0, k1, k2, k3 = k.T
-    return np.column_stack([-k0**2 / 6, -k0 * k1 / 8, -(4 * k0 * k2 + 3 * k1**2 - k0**4) / 120,
-                            k0 / 2, k1 / 6, (k2 - k0**3) / 24, (k3 - 6 * k0**2 * k1) / 120])
 
 
 class TabulatedPath(Path):
@@ -94,7 +88,7 @@ class TabulatedPath(Path):
         s = np.arange(n + 1) * self._h
         # Node rows: s, Qx, Qy, Tx, Ty, phi, k0..k3, a3, a4, a5, b2..b5 (17 columns).
         self._nodes = np.column_stack([s, q, np.cos(phi), np.sin(phi), phi, k,
-                                       _frenet_coefficients(k)])
+                                       frenet_coefficients(k)])
         self._coef = np.ascontiguousarray(_hermite7(k[:-1], k[1:], self._h))
         kmax = float(np.max(np.abs(self._sample_curvature())))
         self._R = math.inf if kmax == 0 else 1.0 / kmax
