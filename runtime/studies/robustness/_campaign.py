@@ -6,7 +6,6 @@ import argparse
 import concurrent.futures
 import dataclasses
 import json
-import math
 import multiprocessing
 import os
 import sys
@@ -14,11 +13,11 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import numpy as np
 import tqdm
 
 from runtime.control.params import ControllerParams, LawVariant
 from runtime.sim.plant import RobotParams
+from runtime.studies._json import clean
 from runtime.studies.robustness import report
 from runtime.studies.robustness._design import design_sweeps
 from runtime.studies.robustness._long_run import long_run
@@ -35,21 +34,6 @@ from runtime.studies.robustness._sweeps import (
     saturated_rerun,
     sweep_point,
 )
-
-
-def _clean(obj):
-    """JSON-safe: NaN and inf as None, numpy scalars as Python numbers."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 def _pool_task(kind: str, args: tuple, c: Campaign):
@@ -127,7 +111,7 @@ def run_campaign(c: Campaign, out: Path, *, log: Callable[[str], None] = print) 
         "sweeps": sweeps, "design": design, "long_run": lr, "figures": figures,
         "wall_s": time.perf_counter() - t_start,
     }
-    rep = _clean(rep)
+    rep = clean(rep)
     (out / "report.json").write_text(json.dumps(rep, indent=1) + "\n")
     rep["monte_carlo"]["runs"] = rep["runs"]
     (out / "summary.md").write_text(report.summary_markdown(rep) + "\n")

@@ -195,9 +195,9 @@ def _domain_figure(runs: list[dict], label: str, out: Path) -> str:
 
 def run_campaign(out: Path, *, jobs: int = 2, quick: bool = False) -> dict:
     """Every part; writes ``campaign.json``, ``campaign.md`` and figures into ``out/campaign``."""
+    from runtime.studies._json import clean
     from runtime.studies.robustness import report
     from runtime.studies.sampled._campaign_md import campaign_markdown
-    from runtime.studies.sampled._cli import clean
 
     t0 = time.perf_counter()
     c = _campaign(quick)
