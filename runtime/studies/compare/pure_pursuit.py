@@ -14,27 +14,18 @@ from __future__ import annotations
 import math
 
 from runtime.studies.compare.knowledge import BETA_MAX, Knowledge, Measurement
-from runtime.studies.compare.lowlevel import LowLevel, LowLevelGains
-from runtime.studies.compare.pathframe import PathFrame
-from runtime.studies.compare.tracker import Tracker
+from runtime.studies.compare.tracker import SteeringTracker
 
 #: Tuned look-ahead gain [s] and minimum look-ahead [m] (:mod:`.tuning`).
 K_LD, L0 = 0.2, 1.0
 
 
-class PurePursuit(Tracker):
+class PurePursuit(SteeringTracker):
     name = "pure_pursuit"
 
     def __init__(self, know: Knowledge, k_ld: float = K_LD, L0: float = L0):
         super().__init__(know)
         self.k_ld, self.L0 = float(k_ld), float(L0)
-        self.l = know.nominal.l
-        self.geo = PathFrame(know.path)
-        self.low = LowLevel(LowLevelGains.from_nominal(know.nominal), know.Ts, know.tau_max)
-        self._set = (math.nan, math.nan)
-
-    def reset(self, m: Measurement) -> None:
-        self.low.reset()
 
     def steering(self, m: Measurement) -> float:
         L_d = self.L0 + self.k_ld * max(m.v1, 0.0)
@@ -42,11 +33,3 @@ class PurePursuit(Tracker):
         alpha = math.atan2(gy - m.y, gx - m.x) - m.psi
         beta = math.atan2(2.0 * self.l * math.sin(alpha), L_d)
         return min(max(beta, -BETA_MAX), BETA_MAX)
-
-    def step(self, m: Measurement) -> tuple[float, float]:
-        beta_ref = self.steering(m)
-        self._set = (m.v_ref, beta_ref)
-        return self.low.torques(m.v_ref, beta_ref, m.v1, m.beta, m.v2)
-
-    def setpoints(self) -> tuple[float, float]:
-        return self._set

@@ -19,29 +19,23 @@ import math
 import numpy as np
 
 from runtime.studies.compare.knowledge import BETA_MAX, Knowledge, Measurement
-from runtime.studies.compare.lowlevel import LowLevel, LowLevelGains
-from runtime.studies.compare.pathframe import PathFrame
-from runtime.studies.compare.tracker import Tracker
+from runtime.studies.compare.tracker import SteeringTracker
 
 #: Tuned cross-track gain [1/s] and softening speed [m/s] (:mod:`.tuning`).
 K, K_SOFT = 4.0, 1.0
 
 
-class Stanley(Tracker):
+class Stanley(SteeringTracker):
     name = "stanley"
 
     def __init__(self, know: Knowledge, k: float = K, k_soft: float = K_SOFT):
         super().__init__(know)
         self.k, self.k_soft = float(k), float(k_soft)
-        self.l = know.nominal.l
-        self.geo = PathFrame(know.path)
-        self.low = LowLevel(LowLevelGains.from_nominal(know.nominal), know.Ts, know.tau_max)
-        self._set = (math.nan, math.nan)
         self._s_f = None
         self._e_f: list[float] = []
 
     def reset(self, m: Measurement) -> None:
-        self.low.reset()
+        super().reset(m)
         self._s_f = m.s + self.l
         self._e_f = []
 
@@ -53,14 +47,6 @@ class Stanley(Tracker):
         self._e_f.append(d_f)
         beta = -theta_f - math.atan(self.k * d_f / (self.k_soft + max(m.v1, 0.0)))
         return min(max(beta, -BETA_MAX), BETA_MAX)
-
-    def step(self, m: Measurement) -> tuple[float, float]:
-        beta_ref = self.steering(m)
-        self._set = (m.v_ref, beta_ref)
-        return self.low.torques(m.v_ref, beta_ref, m.v1, m.beta, m.v2)
-
-    def setpoints(self) -> tuple[float, float]:
-        return self._set
 
     def stats(self) -> dict:
         """``front_axle_d``: the (measured) cross-track error of F, the point Stanley

@@ -14,6 +14,8 @@ from __future__ import annotations
 import abc
 
 from runtime.studies.compare.knowledge import Knowledge, Measurement
+from runtime.studies.compare.lowlevel import LowLevel, LowLevelGains
+from runtime.studies.compare.pathframe import PathFrame
 
 
 class Tracker(abc.ABC):
@@ -46,3 +48,32 @@ class Tracker(abc.ABC):
     def setpoints(self) -> tuple[float, float]:
         """The last ``(v_ref, beta_ref)`` handed to the low-level loops (NaN if none)."""
         return float("nan"), float("nan")
+
+
+class SteeringTracker(Tracker):
+    """A geometric steering law followed by the low-level loops (pure pursuit, Stanley):
+    the speed set point is ``v1*(t)``, the steering set point :meth:`steering`'s, and
+    :class:`~.lowlevel.LowLevel` turns both into torques.  Built from the nominal robot
+    (``l`` the midpoint wheelbase) and the path's own frame."""
+
+    def __init__(self, know: Knowledge):
+        super().__init__(know)
+        self.l = know.nominal.l
+        self.geo = PathFrame(know.path)
+        self.low = LowLevel(LowLevelGains.from_nominal(know.nominal), know.Ts, know.tau_max)
+        self._set = (float("nan"), float("nan"))
+
+    @abc.abstractmethod
+    def steering(self, m: Measurement) -> float:
+        """The steering set point ``beta_ref`` [rad] for this measurement."""
+
+    def reset(self, m: Measurement) -> None:
+        self.low.reset()
+
+    def step(self, m: Measurement) -> tuple[float, float]:
+        beta_ref = self.steering(m)
+        self._set = (m.v_ref, beta_ref)
+        return self.low.torques(m.v_ref, beta_ref, m.v1, m.beta, m.v2)
+
+    def setpoints(self) -> tuple[float, float]:
+        return self._set
