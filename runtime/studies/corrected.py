@@ -12,8 +12,8 @@ figure which moves is visible.  At Ts = 0 the variant ``LawVariant.CORRECTED`` i
 same law (its ``kappa_ts`` acts only in sampled data).
 
 Reported per law: the final errors and estimates, the RMS torques over t in [1, 20] s
-(trapezoidal rule on the 1 ms output grid and on a grid of 0.2 ms: the torques
-after the transient are smooth), the torque extrema refined below the grid
+(trapezoidal rule on a 0.2 ms output grid and on every 5th of its samples, a 1 ms
+grid: the torques after the transient are smooth), the torque extrema refined below the grid
 (``metadata["peaks"]``), and the largest |damping_b| over the run (the damping term
 itself, a diagnostic of the generated law).  Written to ``out/corrected/corrected.json``
 and, with ``--docs``, as a Markdown page with the JSON block the tests read.
@@ -43,29 +43,33 @@ T_FINAL = 20.0
 T_LATE = 1.0  #: [s] the RMS torques are taken after this
 
 
-def _run(k_b: float, rtol: float, atol: float, record: float,
-         t_final: float = T_FINAL) -> SimResult:
+#: The output grid [s], and every how many of its samples the 1 ms grid takes.
+FINE_GRID, COARSE_EVERY = 2e-4, 5
+
+
+def _run(k_b: float, rtol: float, atol: float, t_final: float = T_FINAL) -> SimResult:
     sc = Scenario.paper(t_final=t_final)
     ctrl = dataclasses.replace(ControllerParams.paper(), k_b=k_b)
     res = simulate(sc.replace(controller=ctrl, integration=dict(rtol=rtol, atol=atol,
-                                                                record_interval=record)))
+                                                                record_interval=FINE_GRID)))
     if not res.ok:
         raise RuntimeError(f"Section V with k_b = {k_b}, rtol {rtol:g}: {res.reason}")
     return res
 
 
-def _figures(res: SimResult, fine: SimResult) -> dict:
+def _figures(res: SimResult) -> dict:
     f = res.final()
     peaks = res.metadata["peaks"]
     out = {"d_mm": 1e3 * f["d"], "theta": f["theta"], "beta": f["beta"],
            "v1_minus_ref_mm_s": 1e3 * f["v1_error"], "bhat": f["bhat"], "chat": f["chat"]}
-    for r, grid in ((res, "1ms"), (fine, "0.2ms")):
-        late = r.t >= T_LATE
-        t = r.t[late]
+    # One solution on the 0.2 ms grid; the 1 ms grid is every 5th of its samples.
+    for every, grid in ((COARSE_EVERY, "1ms"), (1, "0.2ms")):
+        t = res.t[::every]
+        late = t >= T_LATE
         for name in ("tau1", "tau2"):
             # The trapezoidal rule: the mean of the samples would be a rectangle rule, whose
             # O(h) end term (tau ~ 0.07 N m at 1 s) moved the 1 ms figure by 0.3 %.
-            ms = np.trapezoid(r[name][late] ** 2, t) / (t[-1] - t[0])
+            ms = np.trapezoid(res[name][::every][late] ** 2, t[late]) / np.ptp(t[late])
             out[f"rms_{name}_after_1s_{grid}"] = float(np.sqrt(ms))
     for name in ("tau1", "tau2"):
         pk = peaks[name]
@@ -83,10 +87,7 @@ def run_study(t_final: float = T_FINAL) -> dict:
     for label, k_b in LAWS.items():
         laws[label] = {"k_b": k_b}
         for rtol, atol in TOLERANCES:
-            res = _run(k_b, rtol, atol, 1e-3, t_final)
-            # The RMS on a 5x finer output grid: the same solution sampled more densely.
-            fine = _run(k_b, rtol, atol, 2e-4, t_final)
-            laws[label][f"rtol={rtol:g}"] = _figures(res, fine)
+            laws[label][f"rtol={rtol:g}"] = _figures(_run(k_b, rtol, atol, t_final))
     return {"scenario": "Scenario.paper()", "t_final": t_final, "t_late": T_LATE,
             "integrator": "cvodes (runtime.sim.engine)",
             "tolerances": [list(t) for t in TOLERANCES], "laws": laws}
@@ -125,15 +126,16 @@ the paper's own scenario: Section V ({study['t_final']:g} s, continuous time) wi
 paper's law (k_b = 0) and with k_b = 1, both on the reference integrator (CVODES,
 `runtime.sim.engine`) at the default tolerances (rtol 1e-10, atol 1e-12) and ten
 times tighter. The RMS torques are over t in [{study['t_late']:g}, {study['t_final']:g}] s
-(trapezoidal rule) on the 1 ms output grid and on a 0.2 ms grid; the peaks are the
-extrema refined between the samples.
+(trapezoidal rule) on a 0.2 ms output grid and on every 5th of its samples (1 ms); the
+peaks are the extrema refined between the samples.
 
 {chr(10).join(lines)}
 
 Every figure is the same at both tolerances to the digits shown (the steps differ),
-except the final theta, a number of 6.6e-10 rad that moves by 5e-13 rad, at the
-absolute tolerance; the RMS torques (trapezoidal rule) agree between the two output
-grids to about 1e-5 relative.
+except the final theta, a number of 6.6e-10 rad that moves by 3e-13 rad, at the
+absolute tolerance, and the times of the peaks, which move by up to 2e-9 s (the
+extrema are located to about a nanosecond); the RMS torques (trapezoidal rule) agree
+between the two output grids to about 1e-5 relative.
 Along Section V the damping term stays tiny (|damping_b| <= {c['max_abs_damping_b']:.3g}
 at k_b = 1: L_g3 V4 and u~1 are not large together there), so the two laws end at
 the same errors (final d {p['d_mm']:.7g} vs {c['d_mm']:.7g} mm) and their RMS torques
