@@ -73,9 +73,11 @@ sampled-campaign: $(STAMP)
 	$(PY) -m runtime.studies.sampled campaign --out out/sampled
 
 # Adversarial search for states where dV5/dt exceeds each law's bound (15):
-# out/audit/audit.json (see derive/audit_search.py; the short version is in make test).
+# out/audit/audit.json (see derive/audit_search.py; the short version is in make test);
+# the offset-free law's rows then go into docs/offset-free-law.md's marked block.
 audit: $(STAMP)
 	$(PY) -m derive.audit_search --out out/audit
+	$(PY) -m derive.offset_free_report --audit out/audit/audit.json --docs docs/offset-free-law.md
 
 # The corrected law (k_b = 1) against the paper's on Section V, reference integrator.
 corrected: $(STAMP)

@@ -1,7 +1,9 @@
 """Lyapunov audit of Step 4: dV5/dt along the true closed loop against the bound (15).
 
 V5 = [z2^2 + z3^2 + z4^2 + u~' M1 u~ + (bhat - b)^2/gamma1 + (chat - c)^2/gamma2] / 2
-with the TRUE M (plant), b = 1/l, c = 1/r. Its time derivative is taken by
+with the TRUE M (plant), b = 1/l, c = 1/r; for the offset-free law also
+sum_i (what_i - w0_i)^2 / (2 gamma_w,i), with w0 any constant of the box
+|w0_i| <= w_max_i (an input: the searches take it as a variable). Its time derivative is taken by
 automatic differentiation along the closed loop: the path-frame model (1) of the
 true robot, its dynamics (2) with the torque law (13), and the update laws (10),
 (14) as the generated controller computes them. The right-hand side of (15) is
@@ -61,6 +63,7 @@ def paper_params(lambda_paper: float) -> dict[str, float]:
 INERT_EXTENSIONS: dict[str, float] = {
     "kappa_ts": 0.0, "m_min": 0.5, "Is_min": 0.01, "k_b": 0.0,
     "tau_max1": math.inf, "tau_max2": math.inf, "tau_plausible": math.inf,
+    "gamma_w1": 0.0, "gamma_w2": 0.0, "w_max1": 0.0, "w_max2": 0.0,
 }
 
 
@@ -80,30 +83,47 @@ def audit_parameters(build: ControllerBuild, lambda_paper: float,
 
 #: Outputs of :func:`closed_loop_function`, in order.
 #: ``damping`` is u~1 times the controller's ``damping_b`` (its contribution to dV5/dt;
-#: zero at k_b = 0).
+#: zero at k_b = 0). ``proj_w`` is what the projection of the offset estimates adds
+#: to dV5/dt, sum_i (what_i - w0_i)(what_dot_i - unprojected rate_i) / gamma_w,i
+#: (<= 0 for w0 in the box; zero without offset compensation).
 CLOSED_LOOP_OUTPUTS: tuple[str, ...] = ("V5", "dV5", "bound15", "R_b", "R_lambda", "Lg3V4",
-                                        "chi", "damping")
+                                        "chi", "damping", "proj_w")
+#: Inputs of :func:`closed_loop_function`, in order.
+CLOSED_LOOP_INPUTS: tuple[str, ...] = ("q", "v", "est", "ref", "path", "p", "truth", "force",
+                                       "w0")
 
 
-def closed_loop_function(build: ControllerBuild) -> ca.Function:
+def closed_loop_function(build: ControllerBuild, *, offset: bool = False,
+                         offset_sign: float = 1.0) -> ca.Function:
     """SX graph of V5, dV5/dt along the true closed loop, the bound (15) and named terms.
 
-    Inputs ``q[4], v[2], est[2], ref[2] = (v1*, dv1*/dt), path[4]`` (curv and its first
-    three derivatives at s), ``p`` and ``truth[6] = (m, I, I_s, l, r, slope)``; outputs
-    :data:`CLOSED_LOOP_OUTPUTS`. The time derivative runs along the true plant, the
-    update laws, v1*(t) and the path: d(curv^(k))/dt = curv^(k+1) ds/dt (V5 does not
-    depend on the third derivative or on dv1*/dt, checked).
+    Inputs ``q[4], v[2], est[4] = (bhat, chat, what1, what2), ref[2] = (v1*, dv1*/dt),
+    path[4]`` (curv and its first three derivatives at s), ``p``, ``truth[6] = (m, I,
+    I_s, l, r, slope)``, ``force[2]`` (a constant generalized force on (v1, v2) of the
+    true robot, M v_dot + C v + G = B tau + force: friction or a push; the bound (15)
+    covers it where ||force|| <= f_G) and ``w0[2]`` (the constant of the offset
+    estimates' Lyapunov term); outputs :data:`CLOSED_LOOP_OUTPUTS`. The time
+    derivative runs along the true plant, the update laws, v1*(t) and the path:
+    d(curv^(k))/dt = curv^(k+1) ds/dt (V5 does not depend on the third derivative or
+    on dv1*/dt, checked).
+
+    ``offset``: V5 holds the offset estimates' term sum_i (what_i - w0_i)^2 / (2
+    gamma_w,i) (the offset-free law; gamma_w must then be > 0). ``offset_sign`` = -1
+    flips the sign of the offset estimates' update law along the closed loop (a
+    negative control: the cross term then doubles instead of cancelling).
     """
     plants = {f.name(): f for f in plant_functions()}
-    q, v, est = ca.SX.sym("q", 4), ca.SX.sym("v", 2), ca.SX.sym("est", 2)
+    q, v, est = ca.SX.sym("q", 4), ca.SX.sym("v", 2), ca.SX.sym("est", 4)
     ref, path = ca.SX.sym("ref", 2), ca.SX.sym("path", 4)
     p = ca.SX.sym("p", len(build.params))
     truth = ca.SX.sym("truth", 6)  # m, I, I_s, l, r, slope
+    force, w0 = ca.SX.sym("force", 2), ca.SX.sym("w0", 2)
     v1r = ref[0]
     out = build.controller(q=q, v=v, est=est, ref=ref, path=path, p=p, Ts=0)
     tau, est_dot, diag = out["tau"], out["est_dot"], out["diag"]
+    est_dot = ca.vertcat(est_dot[0:2], offset_sign * est_dot[2:4])
     dg = {n: diag[i] for i, n in enumerate(DIAG_NAMES)}
-    qdot, vdot = plants["plant_path"](q, v, tau, ca.DM.zeros(2), path[0], truth)
+    qdot, vdot = plants["plant_path"](q, v, tau, force, path[0], truth)
     M = ca.reshape(plants["plant_matrices"](ca.vertcat(0, 0, 0, q[3]), v, truth)[0], 2, 2)
 
     pn = {n: p[i] for i, n in enumerate(build.params)}
@@ -114,6 +134,14 @@ def closed_loop_function(build: ControllerBuild) -> ca.Function:
     ut = ca.vertcat(dg["u_tilde1"], dg["u_tilde2"])
     V5 = (dg["V_known"] + 0.5 * ut.T @ M1 @ ut + 0.5 * (est[0] - b) ** 2 / pn["gamma1"]
           + 0.5 * (est[1] - c) ** 2 / pn["gamma2"])
+    gw = ca.vertcat(pn["gamma_w1"], pn["gamma_w2"])
+    w_tilde = est[2:4] - w0
+    proj_w = ca.SX(0)
+    if offset:
+        V5 += 0.5 * ca.sum1(w_tilde**2 / gw)
+        # The unprojected rate of the update law is -gamma_w u~ (derive.step4), so the
+        # projection's part of dV5/dt is w_tilde' (what_dot + gamma_w u~) / gamma_w.
+        proj_w = ca.sum1(w_tilde * (est_dot[2:4] - offset_sign * -gw * ut) / gw)
     if ca.depends_on(V5, path[3]) or ca.depends_on(V5, ref[1]):
         raise ValueError("V5 depends on the third curvature derivative or on dv1*/dt, "
                          "whose rates the audit does not model")
@@ -143,11 +171,10 @@ def closed_loop_function(build: ControllerBuild) -> ca.Function:
     # The R_b damping of the corrected law enters dV5/dt as u~1 damping_b (the part
     # (c - chat) of B1 B1_hat^-1 is cancelled by (14), which uses the applied torque).
     damping = ut[0] * dg["damping_b"] if "damping_b" in dg else ca.SX(0)
-    return ca.Function("closed_loop_audit", [q, v, est, ref, path, p, truth],
+    return ca.Function("closed_loop_audit", [q, v, est, ref, path, p, truth, force, w0],
                        [V5, dV5, bound, residual_b, residual_lambda, Lg3V4, dg["chi"],
-                        damping],
-                       ["q", "v", "est", "ref", "path", "p", "truth"],
-                       list(CLOSED_LOOP_OUTPUTS))
+                        damping, proj_w],
+                       list(CLOSED_LOOP_INPUTS), list(CLOSED_LOOP_OUTPUTS))
 
 
 def _closed_loop(build: ControllerBuild) -> ca.Function:
@@ -156,7 +183,9 @@ def _closed_loop(build: ControllerBuild) -> ca.Function:
     q, v, est = ca.SX.sym("q", 4), ca.SX.sym("v", 2), ca.SX.sym("est", 2)
     p, truth = ca.SX.sym("p", len(build.params)), ca.SX.sym("truth", 6)
     kappa, v1r = ca.SX.sym("kappa"), ca.SX.sym("v1r")
-    outs = f(q, v, est, ca.vertcat(v1r, 0), ca.vertcat(kappa, 0, 0, 0), p, truth)
+    # The paper's law and its variants without offset compensation: what = 0, no force.
+    outs = f(q, v, ca.vertcat(est, 0, 0), ca.vertcat(v1r, 0), ca.vertcat(kappa, 0, 0, 0), p,
+             truth, ca.DM.zeros(2), ca.DM.zeros(2))
     return ca.Function("audit", [q, v, est, p, truth, kappa, v1r], list(outs[:5]))
 
 
@@ -175,8 +204,8 @@ def lyapunov_audit(n: int = 2000, seed: int = 15, lambda_paper: float = 0.0,
     a5 = DIAG_NAMES.index("alpha5")
 
     def alpha5_of(q, est, pvec):
-        out = build.controller(q=q, v=[0, 0], est=est, ref=[3.0, 0], path=[0.2, 0, 0, 0],
-                               p=pvec, Ts=0)
+        out = build.controller(q=q, v=[0, 0], est=[*est, 0, 0], ref=[3.0, 0],
+                               path=[0.2, 0, 0, 0], p=pvec, Ts=0)
         return out["diag"][a5]
     rng = np.random.default_rng(seed)
     params = paper_params(lambda_paper)

@@ -34,6 +34,7 @@ import mpmath
 import numpy as np
 
 from derive.audit import (
+    CLOSED_LOOP_INPUTS,
     CLOSED_LOOP_OUTPUTS,
     audit_parameters,
     closed_loop_function,
@@ -71,6 +72,17 @@ class Law:
     attribution : bool
         Also search the same law with R_b + R_lambda added to its bound: if that
         finds nothing, the violations are these terms and nothing else.
+    offset : bool
+        The law compensates a constant part w0 of the unknown dynamics (the
+        offset-free law): V5 holds sum_i (what_i - w0_i)^2 / (2 gamma_w,i), and the
+        search also runs over what, w0 (both in the box |.| <= w_max) and a constant
+        force on the true robot within the bound f_G.
+    offset_sign : float
+        +1, or -1 to flip the sign of the offset estimates' update law along the
+        closed loop (a negative control).
+
+    A searched gain that the law sets in ``overrides`` (and not in ``free``) keeps
+    that value in every family (the offset-free law's delta1 = 0).
     """
 
     name: str
@@ -80,6 +92,8 @@ class Law:
     lambda_forms: tuple[float, ...] = (0.0, 1.0)
     attribution: bool = False
     description: str = ""
+    offset: bool = False
+    offset_sign: float = 1.0
 
     def __post_init__(self) -> None:
         for lp in self.lambda_forms:
@@ -89,6 +103,11 @@ class Law:
             if not (0 < lo <= hi):
                 raise ValueError(f"Law {self.name}: free range of {name} ({lo}, {hi}) must "
                                  "satisfy 0 < lo <= hi (searched on a log scale)")
+        if self.offset_sign not in (1.0, -1.0):
+            raise ValueError(f"Law {self.name}: offset_sign {self.offset_sign!r}; allowed 1 "
+                             "or -1")
+        if self.offset_sign != 1.0 and not self.offset:
+            raise ValueError(f"Law {self.name}: offset_sign = -1 needs offset = True")
 
 
 def paper_law() -> Law:
@@ -132,12 +151,53 @@ def negative_control_law(k_b: float = 0.1, mode: str = "halved") -> Law:
     raise ValueError(f"negative_control_law: mode={mode!r}; allowed 'halved', 'removed'")
 
 
+#: Ranges of the offset-free law's own parameters in the free-gain families (log10).
+OFFSET_FREE_RANGES: dict[str, tuple[float, float]] = {
+    "k_b": (0.1, 10.0), "gamma_w1": (0.1, 1e4), "gamma_w2": (0.1, 1e4),
+    "w_max1": (0.05, 20.0), "w_max2": (0.05, 20.0), "g_slope_max": (0.01, 2.0),
+}
+#: The bound f_G = m_max g_slope_max [N] the offset-free law's paper-gain families
+#: give the true robot's constant force (g_slope_max = 0.5 m/s^2 with m_max = 2: 1 N).
+OFFSET_FREE_G_SLOPE_MAX = 0.5
+
+
+def offset_free_law(offset_sign: float = 1.0) -> Law:
+    """The offset-free law: delta1 = 0, the R_b damping, offset estimates what.
+
+    Its values are the variant's (:data:`derive.config.LAW_VARIANTS`, ``offset_free``),
+    with a constant force on the true robot of up to f_G = m_max g_slope_max (the
+    bound chi covers). Its bound is the corrected law's, (15) + 1/(4 k_b) at delta1 = 0:
+    the offset estimates' cross term cancels (up to the projection, <= 0) and the
+    robust term, with chi raised by sup ||w0||, dominates the rest of the unknown
+    dynamics. ``offset_sign = -1``: its negative control (the update law of what
+    sign-flipped, so the cross term doubles).
+    """
+    from derive.config import LAW_VARIANTS
+
+    values = dict(LAW_VARIANTS["offset_free"])
+    values.pop("kappa_ts")  # Ts = 0 in this search: the sampled layer is inert
+    values["g_slope_max"] = OFFSET_FREE_G_SLOPE_MAX
+    control = offset_sign != 1.0
+    return Law(
+        "offset_free_negative_control" if control else "offset_free", overrides=values,
+        free={} if control else dict(OFFSET_FREE_RANGES),
+        extra_bound=lambda n: 1 / (4 * n["k_b"]), lambda_forms=(0.0,), offset=True,
+        offset_sign=offset_sign,
+        description=("offset-free law with the update law of what sign-flipped; bound "
+                     "(15) + 1/(4 k_b)" if control else
+                     "offset-free law (delta1 = 0, R_b damping, offset estimates what); "
+                     "bound (15) + 1/(4 k_b)"))
+
+
 def default_laws(build: ControllerBuild) -> list[Law]:
-    """The laws ``make audit`` searches: the paper's, and the corrected law with its
-    negative control once the controller has the damping gain ``k_b``."""
+    """The laws ``make audit`` searches: the paper's, the corrected law with its
+    negative control once the controller has the damping gain ``k_b``, and the
+    offset-free law with its negative control once it has the offset estimates."""
     laws = [paper_law()]
     if "k_b" in build.params:
         laws += [corrected_law(), negative_control_law()]
+    if "gamma_w1" in build.params:
+        laws += [offset_free_law(), offset_free_law(offset_sign=-1.0)]
     return laws
 
 
@@ -211,6 +271,9 @@ def families(law: Law, margins: Margins = Margins()) -> list[Family]:
     Circle: curv constant in |curv| <= (1 - margin)/R, v1* constant. Varying:
     curv', curv'', curv''' in [-0.2, 0.2] (per m^2, m^3, m^4; the sinusoidal
     scenario reaches 0.063, 0.026, 0.011) and dv1*/dt in [-1, 1] m/s^2.
+    Offset-free laws also search what and w0 over their box |.| <= w_max and a
+    constant force on the true robot, ||force|| <= f_G = m_max g_slope_max (the bound
+    the robust term covers).
     Free gains: k2, k3, k4, Kp = diag(kp11, kp22), gamma1, gamma2 in [0.2, 5],
     delta1, delta2 in [0.01, 1] (log), b0, c0 inside their intervals (5 % margin),
     plus the law's own ``free`` ranges. Two narrowed circle families with the
@@ -237,7 +300,11 @@ def families(law: Law, margins: Margins = Margins()) -> list[Family]:
                Var("v1_ref_dot", -1.0, 1.0))
     law_fixed = tuple(_fixed(n, v, log=n in law.free) for n, v in law.overrides.items()
                       if n in law.free)
-    paper_gains = tuple(_fixed(n, pp[n], log=n not in ("b0", "c0"))
+    # A searched gain the law sets (the offset-free law's delta1 = 0) keeps its value.
+    pinned = {n: v for n, v in law.overrides.items() if n in SEARCHED_GAINS
+              and n not in law.free}
+    paper_gains = tuple(_fixed(n, pinned.get(n, pp[n]),
+                               log=n not in ("b0", "c0") and n not in pinned)
                         for n in SEARCHED_GAINS) + law_fixed
     db, dc = 0.05 * (bu - bl), 0.05 * (cu - cl)
     free_gains = tuple(
@@ -246,6 +313,15 @@ def families(law: Law, margins: Margins = Margins()) -> list[Family]:
     ) + (Var("delta1", 0.01, 1.0, log=True), Var("delta2", 0.01, 1.0, log=True),
          Var("b0", bl + db, bu - db), Var("c0", cl + dc, cu - dc)) + tuple(
         Var(n, lo, hi, log=True) for n, (lo, hi) in law.free.items())
+    free_gains = tuple(_fixed(v.name, pinned[v.name]) if v.name in pinned else v
+                       for v in free_gains)
+    if law.offset:
+        # what and w0 as fractions of the box |.| <= w_max, the force as a fraction of
+        # f_G = m_max g_slope_max and an angle.
+        offset_vars = (Var("what1_frac", -1.0, 1.0), Var("what2_frac", -1.0, 1.0),
+                       Var("w01_frac", -1.0, 1.0), Var("w02_frac", -1.0, 1.0),
+                       Var("force_frac", 0.0, 1.0), Var("force_angle", -math.pi, math.pi))
+        state = state + offset_vars
     circle_paper = state + circle + paper_gains
     return [
         Family("circle_paper_gains", circle_paper),
@@ -284,13 +360,13 @@ def base_parameters(build: ControllerBuild, lambda_paper: float, law: Law) -> li
 
 #: Names of the physical inputs that the search reports as the state.
 STATE_NAMES: tuple[str, ...] = (
-    "s", "d", "theta", "beta", "v1", "v2", "bhat", "chat", "v1_ref", "v1_ref_dot",
-    "curv0", "curv1", "curv2", "curv3", "m", "I", "I_s", "l", "r", "slope",
-    "u_tilde1",
+    "s", "d", "theta", "beta", "v1", "v2", "bhat", "chat", "what1", "what2", "v1_ref",
+    "v1_ref_dot", "curv0", "curv1", "curv2", "curv3", "m", "I", "I_s", "l", "r", "slope",
+    "force1", "force2", "w0_1", "w0_2", "u_tilde1",
 )
 #: Outputs of the excess function, in order.
 TERMS: tuple[str, ...] = ("excess", "dV5", "bound15", "extra_bound", "R_b", "R_lambda",
-                          "Lg3V4", "chi", "damping")
+                          "Lg3V4", "chi", "damping", "proj_w")
 #: The objective is -asinh(excess / EXCESS_SCALE): same maximisers, but excesses from
 #: 1e-3 to 1e12 stay on one scale for the optimiser.
 EXCESS_SCALE = 1e-3
@@ -303,8 +379,8 @@ class SearchProblem:
     law: Law
     var_names: tuple[str, ...]
     var_log: np.ndarray
-    to_inputs: ca.Function  # (t, lo, hi, pbase) -> (q, v, est, ref, path, p, truth)
-    terms: ca.Function  # (q, v, est, ref, path, p, truth) -> TERMS
+    to_inputs: ca.Function  # (t, lo, hi, pbase) -> CLOSED_LOOP_INPUTS
+    terms: ca.Function  # CLOSED_LOOP_INPUTS -> TERMS
     excess_of_t: ca.Function  # (t, lo, hi, pbase) -> excess
     solver: ca.Function
     params: tuple[str, ...]
@@ -312,7 +388,7 @@ class SearchProblem:
 
 def excess_function(build: ControllerBuild, law: Law) -> ca.Function:
     """(q, v, est, ref, path, p, truth) -> TERMS, for ``law``'s bound."""
-    cl = closed_loop_function(build)
+    cl = closed_loop_function(build, offset=law.offset, offset_sign=law.offset_sign)
     args = [ca.SX.sym(cl.name_in(i), cl.numel_in(i)) for i in range(cl.n_in())]
     outs = dict(zip(CLOSED_LOOP_OUTPUTS, cl(*args), strict=True))
     p, truth = args[5], args[6]
@@ -321,7 +397,7 @@ def excess_function(build: ControllerBuild, law: Law) -> ca.Function:
     extra = ca.SX(law.extra_bound(named)) if law.extra_bound else ca.SX(0)
     excess = outs["dV5"] - outs["bound15"] - extra
     vals = [excess, outs["dV5"], outs["bound15"], extra, outs["R_b"], outs["R_lambda"],
-            outs["Lg3V4"], outs["chi"], outs["damping"]]
+            outs["Lg3V4"], outs["chi"], outs["damping"], outs["proj_w"]]
     return ca.Function(f"excess_{law.name}", args, vals, cl.name_in(), list(TERMS))
 
 
@@ -354,7 +430,15 @@ def build_problem(build: ControllerBuild, law: Law, max_iter: int = 150) -> Sear
     p = ca.vertcat(*[pn[nm] for nm in build.params])
     R = pn["R"]
     q = ca.vertcat(0, x["d_over_R"] * R, x["theta"], x["beta"])
-    est = ca.vertcat(x["bhat"], x["chat"])
+    if law.offset:
+        wm = ca.vertcat(pn["w_max1"], pn["w_max2"])
+        what = ca.vertcat(x["what1_frac"], x["what2_frac"]) * wm
+        w0 = ca.vertcat(x["w01_frac"], x["w02_frac"]) * wm
+        f_G = x["force_frac"] * pn["m_max"] * pn["g_slope_max"]
+        force = f_G * ca.vertcat(ca.cos(x["force_angle"]), ca.sin(x["force_angle"]))
+    else:
+        what = w0 = force = ca.DM.zeros(2)
+    est = ca.vertcat(x["bhat"], x["chat"], what)
     ref = ca.vertcat(x["v1_ref"], x["v1_ref_dot"])
     path = ca.vertcat(x["curv0"], x["curv1"], x["curv2"], x["curv3"])
     truth = ca.vertcat(x["m"], x["I"], x["I_s"], x["l"], x["r"], 0)
@@ -364,11 +448,11 @@ def build_problem(build: ControllerBuild, law: Law, max_iter: int = 150) -> Sear
     ut = ca.vertcat(rad * ca.cos(x["ut_angle"]), rad * ca.sin(x["ut_angle"]))
     psi11 = (1 - path[0] * q[1]) / ca.cos(q[2])
     v = ca.vertcat((ref[0] + ut[0]) * psi11, a5 + ut[1])
-    to_inputs = ca.Function("to_inputs", [t, lo, hi, pbase], [q, v, est, ref, path, p, truth],
-                            ["t", "lo", "hi", "pbase"],
-                            ["q", "v", "est", "ref", "path", "p", "truth"])
+    to_inputs = ca.Function("to_inputs", [t, lo, hi, pbase],
+                            [q, v, est, ref, path, p, truth, force, w0],
+                            ["t", "lo", "hi", "pbase"], list(CLOSED_LOOP_INPUTS))
     terms = excess_function(build, law)
-    tv = dict(zip(TERMS, terms(q, v, est, ref, path, p, truth), strict=True))
+    tv = dict(zip(TERMS, terms(q, v, est, ref, path, p, truth, force, w0), strict=True))
     excess = tv["excess"]
     # Where the suspect term can win: |b - bhat| |L_g3 V4| against the robust gain chi.
     rb_ratio = ca.fabs(1 / truth[3] - est[0]) * ca.fabs(tv["Lg3V4"]) / tv["chi"]
@@ -437,10 +521,10 @@ def _terms(prob: SearchProblem, inputs: Sequence[Sequence[float]], dps: int | No
 
 def state_of(inputs: Sequence[Sequence[float]], params: Sequence[str]) -> dict[str, float]:
     """Named physical state (and the parameters) of one evaluation point."""
-    q, v, est, ref, path, p, truth = (list(map(float, a)) for a in inputs)
+    q, v, est, ref, path, p, truth, force, w0 = (list(map(float, a)) for a in inputs)
     psi11 = (1 - path[0] * q[1]) / math.cos(q[2])
     u1 = v[0] / psi11
-    vals = q + v + est + ref + path + truth + [u1 - ref[0]]
+    vals = q + v + est + ref + path + truth + force + w0 + [u1 - ref[0]]
     state = dict(zip(STATE_NAMES, vals, strict=True))
     state.update({f"p_{n}": x for n, x in zip(params, p, strict=True)})
     return state
@@ -594,22 +678,24 @@ def search_family(prob: SearchProblem, family: Family, lambda_paper: float,
 def _decomposition(c: Candidate) -> dict[str, float]:
     """The worst excess split into the named terms of dV5/dt.
 
-    dV5/dt = (what the paper's argument bounds by (15)) + R_b + R_lambda + damping,
-    with damping = u~1 damping_b (the corrected law's -k_b x^2, zero for the paper).
-    ``slack15`` is what (15) leaves once the three are taken out (>= 0 if they are
-    all it misses); ``slack`` adds the law's extra bound; so
-    excess = R_b + R_lambda + damping - slack. ``young_gap`` = R_b + damping -
-    extra_bound is the part Young's inequality bounds (<= 0 for the corrected law).
+    dV5/dt = (what the paper's argument bounds by (15)) + R_b + R_lambda + damping
+    + proj_w, with damping = u~1 damping_b (the corrected law's -k_b x^2, zero for the
+    paper) and proj_w the projection's part of the offset estimates' terms (<= 0;
+    zero without them). ``slack15`` is what (15) leaves once these are taken out
+    (>= 0 if they are all it misses); ``slack`` adds the law's extra bound; so
+    excess = R_b + R_lambda + damping + proj_w - slack. ``young_gap`` = R_b + damping
+    - extra_bound is the part Young's inequality bounds (<= 0 for the corrected law).
     """
     e = c.exact
-    rest = e["dV5"] - e["R_b"] - e["R_lambda"] - e["damping"]
+    rest = e["dV5"] - e["R_b"] - e["R_lambda"] - e["damping"] - e["proj_w"]
     slack15 = e["bound15"] - rest
     return {
         **{k: e[k] for k in TERMS}, "slack15": slack15, "slack": slack15 + e["extra_bound"],
         "R_b_plus_damping": e["R_b"] + e["damping"],
         "young_gap": e["R_b"] + e["damping"] - e["extra_bound"],
         "excess_minus_R_b": e["excess"] - e["R_b"],
-        "excess_minus_residuals": e["excess"] - e["R_b"] - e["R_lambda"] - e["damping"],
+        "excess_minus_residuals": (e["excess"] - e["R_b"] - e["R_lambda"] - e["damping"]
+                                   - e["proj_w"]),
         "excess_double": c.double["excess"],
     }
 
@@ -673,7 +759,7 @@ def _worst(cands: list[Candidate]) -> Candidate | None:
 
 
 def _ut2(build: ControllerBuild, c: Candidate) -> float:
-    q, v, est, ref, path, p, _ = c.inputs
+    q, v, est, ref, path, p = c.inputs[:6]
     diag = build.controller(q=q, v=v, est=est, ref=ref, path=path, p=p, Ts=0)["diag"]
     return float(diag[DIAG_NAMES.index("u_tilde2")])
 

@@ -39,14 +39,23 @@ from derive.config import (
     v2,
 )
 from derive.model import beta, curv_syms, d, s, substitute_curvature, theta
-from derive.step4 import chat, chat_rate_full, eta_dot_bound, psi_dot_bound, v1r_dot
+from derive.step4 import (
+    chat,
+    chat_rate_full,
+    eta_dot_bound,
+    psi_dot_bound,
+    v1r_dot,
+    what1,
+    what2,
+)
 
 DPS = 50
 u2_free = sp.Symbol("u2", real=True)
 
 #: Every symbol a derived expression may contain, in a fixed order.
 ALL_SYMBOLS: tuple[sp.Symbol, ...] = (
-    s, d, theta, beta, *curv_syms, bhat, chat, b_true, v1r, v1r_dot, bhat_dot, u2_free, v1, v2,
+    s, d, theta, beta, *curv_syms, bhat, chat, what1, what2, b_true, v1r, v1r_dot, bhat_dot,
+    u2_free, v1, v2,
     k2, k3, k4, kp11, kp12, kp22, gamma1, gamma2, delta1, delta2, b0, c0,
     l_min, l_max, r_min, r_max, R, eps_v, lambda_paper, eta_dot_bound, psi_dot_bound,
     *EXTENSION_PARAMS, Ts, chat_rate_full,
@@ -71,8 +80,10 @@ def mp_function(expr: sp.Expr, extra: Sequence[sp.Symbol] = ()) -> Callable[[dic
 
 
 #: Values of EXTENSION_PARAMS at which the law is the paper's: kappa_ts = 0, m_min,
-#: Is_min (unused then), k_b = 0, no torque limit, no plausibility limit.
-EXTENSION_INERT: tuple[float, ...] = (0.0, 0.5, 0.025, 0.0, 1e30, 1e30, 1e30)
+#: Is_min (unused then), k_b = 0, no torque limit, no plausibility limit, no offset
+#: compensation (gamma_w = w_max = 0).
+EXTENSION_INERT: tuple[float, ...] = (0.0, 0.5, 0.025, 0.0, 1e30, 1e30, 1e30,
+                                      0.0, 0.0, 0.0, 0.0)
 
 
 def random_points(seed: int, n: int, *, equal_k: bool = False, margin: float = 0.9
@@ -96,6 +107,7 @@ def random_points(seed: int, n: int, *, equal_k: bool = False, margin: float = 0
             curv_syms[1]: rng.normal(0, 0.05), curv_syms[2]: rng.normal(0, 0.05),
             curv_syms[3]: rng.normal(0, 0.05),
             bhat: rng.uniform(1 / lmax, 1 / lmin), chat: rng.uniform(1 / rmax, 1 / rmin),
+            what1: 0.0, what2: 0.0,  # inside the box |what_i| <= w_max_i = 0 (inert)
             b_true: rng.uniform(1 / lmax, 1 / lmin), v1r: rng.uniform(0.5, 5.0),
             v1r_dot: rng.normal(0, 0.5), bhat_dot: rng.normal(0, 1.0), u2_free: rng.normal(0, 2),
             v1: rng.normal(0, 3), v2: rng.normal(0, 1),

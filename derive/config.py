@@ -19,6 +19,11 @@ from derive.model import beta, d, q
 k2, k3, k4 = sp.symbols("k2 k3 k4", positive=True)
 kp11, kp12, kp22 = sp.symbols("kp11 kp12 kp22", real=True)
 gamma1, gamma2 = sp.symbols("gamma1 gamma2", positive=True)
+#: delta1 is the leakage of (10) and (14). The paper asks delta1 > 0; the offset-free
+#: law runs at delta1 = 0 (adaptation by projection alone, docs/offset-free-law.md).
+#: The symbol keeps its positive assumption (the expressions are continuous in
+#: delta1 and none divides by it, tests/test_offset_free.py), so the generated
+#: law of the other variants is the one derived before.
 delta1, delta2 = sp.symbols("delta1 delta2", positive=True)
 b0, c0 = sp.symbols("b0 c0", positive=True)
 l_min, l_max, r_min, r_max = sp.symbols("l_min l_max r_min r_max", positive=True)
@@ -28,7 +33,8 @@ eps_v = sp.symbols("eps_v", positive=True)
 lambda_paper = sp.symbols("lambda_paper", real=True)
 
 # Beyond the paper (Step 4 variants, all inert at their "paper" values: kappa_ts = 0
-# or Ts = 0, k_b = 0, tau_max = +inf). See derive/step4.py and docs/sampled-data.md.
+# or Ts = 0, k_b = 0, tau_max = +inf, gamma_w = w_max = 0). See derive/step4.py,
+# docs/sampled-data.md and docs/offset-free-law.md.
 #: Sampled-data boundary layer: delta2_eff,i = max(delta2, kappa_ts chi^2 Ts / J_lo,i).
 kappa_ts = sp.symbols("kappa_ts", nonnegative=True)
 #: Known lower bounds of the inertia: body mass (drive channel) and steering inertia.
@@ -40,13 +46,40 @@ k_b = sp.symbols("k_b", nonnegative=True)
 tau_max1, tau_max2 = sp.symbols("tau_max1 tau_max2", positive=True)
 #: Plausibility threshold: a demanded |tau_i| above it raises the ``implausible`` flag.
 tau_plausible = sp.symbols("tau_plausible", positive=True)
+#: Offset compensation (the offset-free law): the estimates what1, what2 of a constant
+#: part w0 of the unknown dynamics per velocity channel (u-coordinates), adapted with
+#: the gains gamma_w1, gamma_w2 and projected onto |what_i| <= w_max_i, the known
+#: bound of w0. gamma_w = 0 and w_max = 0: no compensation (the other laws).
+gamma_w1, gamma_w2 = sp.symbols("gamma_w1 gamma_w2", nonnegative=True)
+w_max1, w_max2 = sp.symbols("w_max1 w_max2", nonnegative=True)
 #: Sample period of a sampled-data controller (0: continuous time), a run-time input.
 Ts = sp.Symbol("Ts", nonnegative=True)
 
 #: The Step 4 extensions beyond the paper, in the order of the generated ``p``.
 EXTENSION_PARAMS: tuple[sp.Symbol, ...] = (
     kappa_ts, m_min, Is_min, k_b, tau_max1, tau_max2, tau_plausible,
+    gamma_w1, gamma_w2, w_max1, w_max2,
 )
+
+#: Named points of the one generated law (run-time parameter values by name; the
+#: runtime's ``LawVariant`` reads them from the manifest). Each variant sets every
+#: extension it is defined by; delta1 only the offset-free law does (0: adaptation by
+#: projection alone), the others keep the caller's.
+LAW_VARIANTS: dict[str, dict[str, float]] = {
+    "paper": {"kappa_ts": 0.0, "k_b": 0.0, "gamma_w1": 0.0, "gamma_w2": 0.0,
+              "w_max1": 0.0, "w_max2": 0.0},
+    "sampled": {"kappa_ts": 2.0, "k_b": 0.0, "gamma_w1": 0.0, "gamma_w2": 0.0,
+                "w_max1": 0.0, "w_max2": 0.0},
+    "corrected": {"kappa_ts": 2.0, "k_b": 1.0, "gamma_w1": 0.0, "gamma_w2": 0.0,
+                  "w_max1": 0.0, "w_max2": 0.0},
+    # gamma_w: the integrator's time constant is about g/gamma_w with g the channel's
+    # gain on u~ (~5e3 at Section V's steady state in continuous time, where
+    # chi^2/delta2 dominates); w_max: 2 N (drive, u-coordinates) and 0.5 N m
+    # (steering) of constant force, which must hold the equilibrium what_1 =
+    # (chat/c) w0_1 (docs/offset-free-law.md).
+    "offset_free": {"kappa_ts": 2.0, "k_b": 1.0, "delta1": 0.0, "gamma_w1": 5000.0,
+                    "gamma_w2": 5000.0, "w_max1": 2.0, "w_max2": 0.5},
+}
 
 CONTROLLER_PARAMS: tuple[sp.Symbol, ...] = (
     k2, k3, k4, kp11, kp12, kp22, gamma1, gamma2, delta1, delta2, b0, c0,

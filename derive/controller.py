@@ -42,6 +42,8 @@ from derive.step4 import (
     eta_dot_bound,
     psi_dot_bound,
     v1r_dot,
+    w_max,
+    what,
 )
 from derive.sym2casadi import SympyToCasADi
 
@@ -49,7 +51,7 @@ from derive.sym2casadi import SympyToCasADi
 INPUTS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("q", ("s", "d", "theta", "beta")),
     ("v", ("v1", "v2")),
-    ("est", ("bhat", "chat")),
+    ("est", ("bhat", "chat", "what1", "what2")),
     ("ref", ("v1_ref", "v1_ref_dot")),
     ("path", tuple(f"curv{k}" for k in range(CURV_ORDER + 1))),
     ("p", ()),  # filled from the parameter list
@@ -59,7 +61,7 @@ DIAG_NAMES: tuple[str, ...] = (
     "z2", "z3", "z4", "alpha5", "u1", "u_tilde1", "u_tilde2", "chi", "V_known", "Pi",
     "zeta2", "Lambda1", "Lambda2", "Delta1", "Delta2", "eta_dot_bound", "psi_dot_bound",
     "bhat_cut", "chat_cut", "tau_raw1", "tau_raw2", "limited1", "limited2", "implausible",
-    "delta2_eff1", "delta2_eff2", "damping_b",
+    "delta2_eff1", "delta2_eff2", "damping_b", "what_cut1", "what_cut2",
 )
 #: Domain margins; a margin must be > 0 (strict) or >= 0 for the state to be valid.
 DOMAIN_MARGINS: tuple[tuple[str, bool, str], ...] = (
@@ -72,6 +74,8 @@ DOMAIN_MARGINS: tuple[tuple[str, bool, str], ...] = (
     ("bhat_below_b_u", False, "bhat <= 1/l_min"),
     ("chat_above_c_l", False, "chat >= 1/r_max"),
     ("chat_below_c_u", False, "chat <= 1/r_min"),
+    ("what1_within_w_max1", False, "|what1| <= w_max1"),
+    ("what2_within_w_max2", False, "|what2| <= w_max2"),
 )
 
 
@@ -97,7 +101,8 @@ def _symbol_table(cfg: DeriveConfig, xs: dict[str, ca.SX]) -> dict[sp.Basic, ca.
     q, v, est, ref, path, p = (xs[k] for k in ("q", "v", "est", "ref", "path", "p"))
     table: dict[sp.Basic, ca.SX] = {
         s: q[0], d: q[1], theta: q[2], beta: q[3], v1: v[0], v2: v[1],
-        bhat: est[0], chat: est[1], v1r: ref[0], v1r_dot: ref[1], Ts: xs["Ts"],
+        bhat: est[0], chat: est[1], what[0]: est[2], what[1]: est[3],
+        v1r: ref[0], v1r_dot: ref[1], Ts: xs["Ts"],
         curv: path[0],
     }
     for k in range(1, CURV_ORDER + 1):
@@ -146,9 +151,11 @@ def law_expressions(tl: TorqueLaw) -> dict[str, sp.Matrix]:
     """The controller's outputs tau, est_dot and est_next as SymPy matrices."""
     return {
         "tau": tl.tau,
-        "est_dot": sp.Matrix([tl.bhat_dot, tl.chat_dot]),
+        "est_dot": sp.Matrix([tl.bhat_dot, tl.chat_dot, *tl.what_dot]),
         "est_next": sp.Matrix([sampled_update(bhat, tl.bhat_dot, b_l, b_u),
-                               sampled_update(chat, tl.chat_dot, c_l, c_u)]),
+                               sampled_update(chat, tl.chat_dot, c_l, c_u),
+                               *[sampled_update(what[i], tl.what_dot[i], -w_max[i], w_max[i])
+                                 for i in range(2)]]),
     }
 
 
@@ -165,7 +172,7 @@ def diag_expressions(bs: Backstepping, tl: TorqueLaw) -> dict[str, sp.Expr]:
         "tau_raw1": tl.tau_raw[0], "tau_raw2": tl.tau_raw[1],
         "limited1": tl.limited[0], "limited2": tl.limited[1], "implausible": tl.implausible,
         "delta2_eff1": tl.delta2_eff[0], "delta2_eff2": tl.delta2_eff[1],
-        "damping_b": tl.damping_b,
+        "damping_b": tl.damping_b, "what_cut1": tl.what_cut[0], "what_cut2": tl.what_cut[1],
     }
     if tuple(diag) != DIAG_NAMES:
         raise ValueError("diag expressions out of step with DIAG_NAMES")
@@ -185,14 +192,16 @@ def _joint_cse(outputs: list[ca.SX]) -> list[ca.SX]:
     return [ca.reshape(p, o.size1(), o.size2()) for p, o in zip(parts, outputs, strict=True)]
 
 
-def build_controller(cfg: DeriveConfig, *, damping: bool = True) -> ControllerBuild:
+def build_controller(cfg: DeriveConfig, *, damping: bool = True, offset: bool = True
+                     ) -> ControllerBuild:
     """Derive the controller of the paper and return it as CasADi functions.
 
-    ``damping=False``: without the R_b damping of Step 4 (see
-    :func:`derive.step4.derive_torque_law`; for measuring its cost only).
+    ``damping=False``, ``offset=False``: without the R_b damping, without the offset
+    compensation of Step 4 (see :func:`derive.step4.derive_torque_law`; for measuring
+    their cost only: the inputs and outputs stay the same).
     """
     bs = derive_backstepping(cfg.h)
-    tl = derive_torque_law(bs, cfg.bounds, damping=damping)
+    tl = derive_torque_law(bs, cfg.bounds, damping=damping, offset=offset)
     params = tuple(str(p) for p in CONTROLLER_PARAMS + cfg.bounds.params)
     sizes = {name: len(entries) for name, entries in INPUTS}
     sizes["p"] = len(params)
@@ -221,6 +230,7 @@ def build_controller(cfg: DeriveConfig, *, damping: bool = True) -> ControllerBu
     margins = [
         R - sp.Abs(d), sp.pi / 2 - sp.Abs(theta), sp.pi / 2 - sp.Abs(beta), 1 - curv * d,
         v1r - eps_v, bhat - b_l, b_u - bhat, chat - c_l, c_u - chat,
+        w_max[0] - sp.Abs(what[0]), w_max[1] - sp.Abs(what[1]),
     ]
     conv.check_free_symbols(margins, "the domain margins")
     dom_in = ["q", "est", "ref", "path", "p"]

@@ -22,7 +22,7 @@ import casadi as ca
 import sympy as sp
 
 from derive.c_postprocess import postprocess_c, postprocess_h
-from derive.config import DeriveConfig, HFunction
+from derive.config import LAW_VARIANTS, DeriveConfig, HFunction
 from derive.controller import DIAG_NAMES, DOMAIN_MARGINS, INPUTS, ControllerBuild, build_controller
 from derive.plant import plant_functions
 from derive.reciprocals import share_reciprocals as shared_reciprocals
@@ -75,8 +75,8 @@ def manifest(builds: dict[HFunction, ControllerBuild], c_files: Sequence[CFile],
     names_of["p"] = first.params
     names_of["diag"] = DIAG_NAMES
     names_of["margins"] = [m[0] for m in DOMAIN_MARGINS]
-    names_of["est_dot"] = ("bhat_dot", "chat_dot")
-    names_of["est_next"] = ("bhat_next", "chat_next")
+    names_of["est_dot"] = ("bhat_dot", "chat_dot", "what1_dot", "what2_dot")
+    names_of["est_next"] = ("bhat_next", "chat_next", "what1_next", "what2_next")
     names_of["tau"] = ("tau1", "tau2")
     functions = {}
     for cf in c_files:
@@ -99,6 +99,9 @@ def manifest(builds: dict[HFunction, ControllerBuild], c_files: Sequence[CFile],
         "bounds_description": cfg.bounds.description,
         "R_default": cfg.R_default,
         "diag": list(DIAG_NAMES),
+        # The named points of the law (run-time parameter values by name; the
+        # runtime's LawVariant reads them here).
+        "law_variants": LAW_VARIANTS,
         "domain_margins": [{"name": n, "strict": st, "condition": c}
                            for n, st, c in DOMAIN_MARGINS],
         "functions": functions,

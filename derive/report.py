@@ -401,7 +401,8 @@ h = identity: {cost['identity']['with_damping']} vs {cost['identity']['without_d
 L_g3 V4 is already computed for Lambda_1, so the damping is a square, three
 products and an addition (plus its diagnostic). All Step 4 variants together
 (sampled-data boundary layer, damping, torque limits with held adaptation,
-plausibility flag, sliding projection) took the controller from
+plausibility flag, sliding projection, the offset-free law's offset estimates,
+docs/offset-free-law.md) took the controller from
 {OPS_BEFORE_VARIANTS} to {ct['with_damping']} instructions.
 
 What the damping changes along Section V is a simulation, so it is not computed here

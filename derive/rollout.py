@@ -15,9 +15,10 @@ the next interval extrapolates its polynomial over < dt v1 ~ 0.1 mm).
 The schemes are those of ``runtime.simulate`` in the path frame, operation for
 operation (the compiled rollout must reproduce its trajectories to rounding):
 
-* continuous: state X = (s, d, theta, beta, v1, v2, bhat, chat), the controller
-  evaluated at every RK4 stage with Ts = 0 on the stage's estimates clamped onto
-  [1/l_max, 1/l_min] x [1/r_max, 1/r_min] (the RK4 state itself is not clamped
+* continuous: state X = (s, d, theta, beta, v1, v2, bhat, chat, what1, what2), the
+  controller evaluated at every RK4 stage with Ts = 0 on the stage's estimates clamped
+  onto [1/l_max, 1/l_min] x [1/r_max, 1/r_min] x [-w_max1, w_max1] x [-w_max2, w_max2]
+  (the RK4 state itself is not clamped
   within the step), the estimates integrated with est_dot and clamped after it;
 * sampled data: the controller once per step with Ts = dt, the torques held over
   the step, the estimates advanced by est_next (the controller runs once per
@@ -36,7 +37,9 @@ import casadi as ca
 
 from derive.controller import ControllerBuild
 
-STATE = ("s", "d", "theta", "beta", "v1", "v2", "bhat", "chat")
+STATE = ("s", "d", "theta", "beta", "v1", "v2", "bhat", "chat", "what1", "what2")
+#: The slice of STATE that holds the estimates (the controller's ``est``).
+EST = slice(6, 10)
 PATH_COEFS = ("k0", "a", "lam")
 #: The tabulated form: curv(s) = sum_m c_m (s - s_ref)^m, the degree-7 Hermite polynomial
 #: of one interval of a path's table (runtime.sim.paths.TabulatedPath); the hand-written
@@ -84,10 +87,11 @@ def _rollout_pair(build: ControllerBuild, plant_path: ca.Function, curvature, co
     ref = ca.MX.sym("ref", 2)
     dt = ca.MX.sym("dt")
     zero2 = ca.MX.zeros(2)
+    n_est = EST.stop - EST.start
     h2, h6 = dt / 2, dt / 6
     pn = {name: p[i] for i, name in enumerate(build.params)}
-    lo = ca.vertcat(1 / pn["l_max"], 1 / pn["r_max"])
-    hi = ca.vertcat(1 / pn["l_min"], 1 / pn["r_min"])
+    lo = ca.vertcat(1 / pn["l_max"], 1 / pn["r_max"], -pn["w_max1"], -pn["w_max2"])
+    hi = ca.vertcat(1 / pn["l_min"], 1 / pn["r_min"], pn["w_max1"], pn["w_max2"])
 
     def control(x, Ts, est):
         path = curvature(x[0], coef)
@@ -105,17 +109,17 @@ def _rollout_pair(build: ControllerBuild, plant_path: ca.Function, curvature, co
 
     # Continuous: the controller at each RK4 stage, on clamped stage estimates.
     def f(x):
-        out, path = control(x, 0, clamp(x[6:8]))
+        out, path = control(x, 0, clamp(x[EST]))
         return rhs(x, out["tau"], out["est_dot"], path)
 
-    out0, path0 = control(X, 0, clamp(X[6:8]))
+    out0, path0 = control(X, 0, clamp(X[EST]))
     k1 = rhs(X, out0["tau"], out0["est_dot"], path0)
     k2 = f(X + h2 * k1)
     k3 = f(X + h2 * k2)
     k4 = f(X + dt * k3)
     xn = X + h6 * rk4(k1, k2, k3, k4)
-    xn = ca.vertcat(xn[0:6], clamp(xn[6:8]))
-    margins = build.domain(q=X[0:4], est=X[6:8], ref=ref, path=path0, p=p)["margins"]
+    xn = ca.vertcat(xn[0:6], clamp(xn[EST]))
+    margins = build.domain(q=X[0:4], est=X[EST], ref=ref, path=path0, p=p)["margins"]
     ins = [X, p, theta_plant, coef, ref, dt]
     names_in = ["x", "p", "theta_plant", "path_coef", "ref", "dt"]
     names_out = ["x_next", "tau", "margins", "diag"]
@@ -123,20 +127,20 @@ def _rollout_pair(build: ControllerBuild, plant_path: ca.Function, curvature, co
                        names_in, names_out)
 
     # Sampled-data: torques held over the step, estimates advanced by est_next.
-    outs, path_s = control(X, dt, X[6:8])
+    outs, path_s = control(X, dt, X[EST])
     tau_h = outs["tau"]
 
     def g(x):
         path = curvature(x[0], coef)
-        return rhs(x, tau_h, zero2, path)[0:6]
+        return rhs(x, tau_h, ca.MX.zeros(n_est), path)[0:6]
 
     y = X[0:6]
-    j1 = rhs(X, tau_h, zero2, path_s)[0:6]
-    j2 = g(ca.vertcat(y + h2 * j1, X[6:8]))
-    j3 = g(ca.vertcat(y + h2 * j2, X[6:8]))
-    j4 = g(ca.vertcat(y + dt * j3, X[6:8]))
+    j1 = rhs(X, tau_h, ca.MX.zeros(n_est), path_s)[0:6]
+    j2 = g(ca.vertcat(y + h2 * j1, X[EST]))
+    j3 = g(ca.vertcat(y + h2 * j2, X[EST]))
+    j4 = g(ca.vertcat(y + dt * j3, X[EST]))
     yn = y + h6 * rk4(j1, j2, j3, j4)
-    margins_s = build.domain(q=X[0:4], est=X[6:8], ref=ref, path=path_s, p=p)["margins"]
+    margins_s = build.domain(q=X[0:4], est=X[EST], ref=ref, path=path_s, p=p)["margins"]
     step_zoh = ca.Function("rollout_step" + suffix + "_zoh", ins,
                            [ca.vertcat(yn, outs["est_next"]), tau_h, margins_s, outs["diag"]],
                            names_in, names_out)

@@ -1,6 +1,6 @@
 """Step 4 of the design (Section III): the torque law (13) and update laws (10), (14).
 
-One torque law with three run-time extensions beyond the paper, each inert at its
+One torque law with four run-time extensions beyond the paper, each inert at its
 "paper" value, so the paper's law is one point of the same generated function:
 
 * sampled-data boundary layer (``kappa_ts``, ``Ts``, ``m_min``, ``Is_min``): the
@@ -11,7 +11,15 @@ One torque law with three run-time extensions beyond the paper, each inert at it
   channel dominates R_b = (b - bhat) u~1 L_g3 V4, the term (15) leaves uncovered
   (k_b = 0: the paper's law);
 * per-channel torque limits (``tau_max1``, ``tau_max2``; 1e30: none) with the
-  update laws held while a channel is limited (conditional adaptation).
+  update laws held while a channel is limited (conditional adaptation);
+* offset compensation (``gamma_w1``, ``gamma_w2``, ``w_max1``, ``w_max2``): estimates
+  what = (what1, what2) of a constant part w0 of the unknown dynamics
+  M1 eta_dot + C1 eta + G1 in each velocity channel, added inside B1_hat^-1 [...] of
+  (13), adapted by the update law that cancels their cross term in dV5/dt, projected
+  onto |what_i| <= w_max_i, and the robust gain chi raised by sup ||w0|| over that box
+  so that Delta dominates (M1 eta_dot + C1 eta + G1) - w0 (gamma_w = w_max = 0: the
+  paper's law; docs/offset-free-law.md); at Ts > 0 their gains are capped so that
+  one sample resolves the integrator (``sampled_offset_rate``).
 
 The update laws are emitted in the sliding (Filippov) form of the projection:
 the estimate stays on a bound while the unprojected rate points outward.
@@ -24,11 +32,12 @@ here through the placeholder symbols ``eta_dot_bound`` and ``psi_dot_bound``.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import sympy as sp
 
-from derive.backstepping import Backstepping, bhat, v1r
+from derive.backstepping import Backstepping, bhat, solve_linear, v1r
 from derive.config import (
     BoundFunctions,
     Is_min,
@@ -38,6 +47,8 @@ from derive.config import (
     delta1,
     delta2,
     gamma2,
+    gamma_w1,
+    gamma_w2,
     k2,
     k3,
     k4,
@@ -57,6 +68,8 @@ from derive.config import (
     tau_plausible,
     v1,
     v2,
+    w_max1,
+    w_max2,
 )
 from derive.model import beta, curv, d, lie_derivative, theta
 
@@ -76,6 +89,17 @@ chat_rate_full = sp.Symbol("chat_rate_full", real=True)
 b_l, b_u = 1 / l_max, 1 / l_min
 c_l, c_u = 1 / r_max, 1 / r_min
 
+#: Estimates of the constant part w0 of the unknown dynamics, per velocity channel
+#: (u-coordinates, the units of M1 u~_dot: channel 1 a force scaled by Psi11, channel 2
+#: a steering torque), and their adaptation gains and known bounds |w0_i| <= w_max_i.
+what1, what2 = sp.symbols("what1 what2", real=True)
+what = sp.Matrix([what1, what2])
+gamma_w = sp.Matrix([gamma_w1, gamma_w2])
+w_max = sp.Matrix([w_max1, w_max2])
+#: What the design of the offset update law solves for (free symbols while it is derived).
+_w_tilde = sp.symbols("w_tilde1 w_tilde2", real=True)
+_what_dot = sp.symbols("what_dot1 what_dot2", real=True)
+
 
 @dataclass(frozen=True)
 class TorqueLaw:
@@ -91,7 +115,12 @@ class TorqueLaw:
     Lambda_paper: sp.Matrix
     Lambda: sp.Matrix
     eta_norm: sp.Expr
+    #: The robust gain of Delta: the paper's chi plus ``offset_bound``.
     chi: sp.Expr
+    #: The paper's chi: the bound of ||M1 eta_dot + C1 eta + G1|| (assumption 2).
+    chi_paper: sp.Expr
+    #: sup ||w0|| over the box |w0_i| <= w_max_i (zero without offset compensation).
+    offset_bound: sp.Expr
     #: Inertia lower bounds of the two channels in u-coordinates (M1 = Psi' M Psi).
     J_lo: sp.Matrix
     #: Boundary-layer widths of the robust term per channel (delta2 at Ts = 0).
@@ -118,6 +147,10 @@ class TorqueLaw:
     #: The expression that ``chat_rate_full`` in ``chat_dot`` and ``chat_cut`` stands for.
     chat_rate_full_expr: sp.Expr
     V4_known: sp.Expr
+    #: The offset estimates' update law: unprojected (derived), projected, and cut flags.
+    what_rate_full: sp.Matrix
+    what_dot: sp.Matrix
+    what_cut: sp.Matrix
 
     @property
     def placeholders(self) -> dict[sp.Symbol, sp.Expr]:
@@ -246,6 +279,74 @@ def damping_R_b(Lg3V4: sp.Expr, ut1: sp.Expr) -> sp.Expr:
     return -k_b * (b_u - b_l) ** 2 * Lg3V4**2 * ut1
 
 
+def offset_norm_bound(lo: sp.Matrix, hi: sp.Matrix) -> sp.Expr:
+    """sup ||w0|| over the box lo <= w0 <= hi: what the robust term must add to chi.
+
+    The norm is convex, so its maximum over a box is attained at a vertex; the
+    vertices are enumerated (for the symmetric box |w0_i| <= w_max_i every vertex
+    gives sqrt(w_max1^2 + w_max2^2)).
+    """
+    norms = [sp.sqrt(sum(x**2 for x in vertex))
+             for vertex in itertools.product(*zip(lo, hi, strict=True))]
+    return sp.Max(*norms)
+
+
+def offset_cross_term(u_tilde: sp.Matrix, bracket: sp.Matrix) -> sp.Expr:
+    """The (what - w0) terms of dV5/dt, with the update rates still free.
+
+    (13) gives M1 du~/dt = bracket + (B1 - B1_hat) tau - C1 u~ - (M1 eta_dot + C1 eta
+    + G1), bracket = B1_hat tau; (B1 - B1_hat) tau is (14)'s. Writing the unknown
+    dynamics as w0 + ((M1 eta_dot + C1 eta + G1) - w0) and what = w0 + w_tilde, the
+    what-part of u~' bracket is u~' (d bracket / d what) what, whose w_tilde terms are
+    u~' (d bracket / d what) w_tilde; V5's added sum_i w_tilde_i^2 / (2 gamma_w,i)
+    contributes sum_i w_tilde_i what_dot_i / gamma_w,i. Returned: the sum of the
+    terms in w_tilde (only the derivative of the bracket in what is formed: the
+    rest of (13) is thousands of operations and takes no part).
+    """
+    force = (u_tilde.T * bracket)[0]
+    in_w = sum(sp.diff(force, w) * t for w, t in zip(what, _w_tilde, strict=True))
+    return in_w + sum(t * r / g for t, r, g in zip(_w_tilde, _what_dot, gamma_w, strict=True))
+
+
+def update_law_offset(u_tilde: sp.Matrix, bracket: sp.Matrix) -> sp.Matrix:
+    """Unprojected update law of what, Step 4: zero every (what_i - w0_i) term of dV5/dt.
+
+    Solved, not typed: the coefficient of w_tilde_i in :func:`offset_cross_term` is
+    linear in what_dot_i; its root is what_dot_i = -gamma_w,i u~_i (checked in
+    tests/test_offset_free.py). The bracket must be affine in what with the identity
+    as coefficient (what enters (13) as B1_hat^-1 what).
+    """
+    cross = offset_cross_term(u_tilde, bracket)
+    rates = []
+    for t, r in zip(_w_tilde, _what_dot, strict=True):
+        coeff = sp.diff(cross, t)
+        if any(x in coeff.free_symbols for x in _w_tilde):
+            raise ValueError("the offset cross term is not linear in the estimation error")
+        rates.append(solve_linear(coeff, r))
+    return sp.Matrix(rates)
+
+
+def sampled_offset_rate(rate: sp.Expr, gamma: sp.Expr, gain: sp.Expr) -> sp.Expr:
+    """The offset estimate's rate at a sample period Ts: the integrator kept resolvable.
+
+    Per channel, near the path (12) and the update law with the torque held over Ts
+    and the slow terms frozen are u~_{k+1} = u~_k + (Ts/J)(-g u~_k + e_k),
+    e_{k+1} = e_k - Ts gamma u~_k (e = what - w0, g the channel's gain on u~: kp_ii
+    plus the robust term's chi^2/(chi ||u~|| + delta2_eff,i), J its inertia). With
+    a = g Ts/J and c = gamma Ts^2/J the characteristic polynomial is
+    z^2 - (2 - a) z + 1 - a + c, inside the unit circle (Jury) for 0 < c < a <= 1:
+    gamma Ts < g, independent of J. The gain actually used is
+
+        gamma_eff = gamma / (1 + kappa_ts gamma Ts / g)  <  g / (kappa_ts Ts),
+
+    so c < a / kappa_ts; Ts = 0 or kappa_ts = 0 give gamma exactly (the continuous
+    law and its proof). Without it, at Ts = 10 ms with gamma_w = 5000 the drive
+    channel limit-cycles with |u~1| ~ 50 mm/s (docs/offset-free-law.md). ``rate`` is
+    the derived rate -gamma u~_i; returned: rate gamma_eff/gamma.
+    """
+    return rate / (1 + kappa_ts * gamma * Ts / gain)
+
+
 def torque_limit(tau_raw: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix]:
     """Per-channel limits |tau_i| <= tau_max_i; returns (applied torque, limited flags).
 
@@ -269,12 +370,14 @@ def _exceeds(x: sp.Expr, limit: sp.Expr) -> sp.Basic:
     return sp.Gt(sp.Abs(x, evaluate=False), limit, evaluate=False)
 
 
-def derive_torque_law(bs: Backstepping, bounds: BoundFunctions, *, damping: bool = True
-                      ) -> TorqueLaw:
-    """Torque law (13), Lambda, chi, Delta and the update law (14) of chat.
+def derive_torque_law(bs: Backstepping, bounds: BoundFunctions, *, damping: bool = True,
+                      offset: bool = True) -> TorqueLaw:
+    """Torque law (13), Lambda, chi, Delta, the update law (14) of chat and that of what.
 
     ``damping=False`` leaves the R_b damping out of the derivation altogether (k_b
-    then has no effect): only to measure what the correction costs in operations.
+    then has no effect), ``offset=False`` the offset compensation (what, its update
+    law and the growth of chi; gamma_w, w_max then have no effect and what stays at
+    its input): only to measure what each costs in operations.
     """
     one_minus = 1 - curv * d
     u1 = v1 * sp.cos(theta) / one_minus
@@ -304,13 +407,20 @@ def derive_torque_law(bs: Backstepping, bounds: BoundFunctions, *, damping: bool
     ])
 
     eta_norm = sp.sqrt(v1r**2 + bs.alpha5**2)
-    chi = (bounds.f_M * Psi_norm**2 * eta_dot_bound + bounds.f_G * Psi_norm
-           + (bounds.f_C + bounds.f_M * psi_dot_bound) * Psi_norm**2 * eta_norm)
+    chi_paper = (bounds.f_M * Psi_norm**2 * eta_dot_bound + bounds.f_G * Psi_norm
+                 + (bounds.f_C + bounds.f_M * psi_dot_bound) * Psi_norm**2 * eta_norm)
+    # With what in (13) the robust term must dominate (M1 eta_dot + C1 eta + G1) - w0,
+    # whose norm is at most chi_paper + sup ||w0|| over the projection box.
+    offset_bound = offset_norm_bound(-w_max, w_max) if offset else sp.Integer(0)
+    chi = chi_paper + offset_bound
     J_lo = inertia_lower_bounds(Psi11, chat)
     Delta, delta2_eff = robust_term(chi, u_tilde, J_lo)
     damping_b = damping_R_b(Lg3V4, u_tilde[0]) if damping else sp.Integer(0)
     Kp = sp.Matrix([[kp11, kp12], [kp12, kp22]])
-    tau_raw = B1_hat.inv() * (-Kp * u_tilde + Delta + Lambda + sp.Matrix([damping_b, 0]))
+    bracket = -Kp * u_tilde + Delta + Lambda + sp.Matrix([damping_b, 0])
+    if offset:
+        bracket = bracket + what
+    tau_raw = B1_hat.inv() * bracket
     tau, limited = torque_limit(tau_raw)
     implausible = sp.Piecewise(
         (1, sp.Or(_exceeds(tau_raw[0], tau_plausible), _exceeds(tau_raw[1], tau_plausible),
@@ -328,12 +438,28 @@ def derive_torque_law(bs: Backstepping, bounds: BoundFunctions, *, damping: bool
     xi_c = u_tilde[0] * tau[0] * one_minus / (sp.cos(theta) * sp.cos(beta))
     chat_full = gamma2 * xi_c - delta1 * (chat - c0)
     chat_dot, chat_cut = sliding_projection_update(chat, chat_rate_full, c_l, c_u, hold)
+    # The offset estimates: the derived rate, projected onto |what_i| <= w_max_i and
+    # held with the others while a torque is limited (no integrator wind-up).
+    if offset:
+        # The derived rate, and the gain it holds at Ts > 0 (sampled_offset_rate).
+        ut_norm = sp.sqrt(u_tilde[0] ** 2 + u_tilde[1] ** 2)
+        gains = [Kp[i, i] + chi**2 / (chi * ut_norm + delta2_eff[i]) for i in range(2)]
+        what_full = sp.Matrix([sampled_offset_rate(r, gamma_w[i], gains[i])
+                               for i, r in enumerate(update_law_offset(u_tilde, bracket))])
+        proj = [sliding_projection_update(what[i], what_full[i], -w_max[i], w_max[i], hold)
+                for i in range(2)]
+        what_dot = sp.Matrix([r for r, _ in proj])
+        what_cut = sp.Matrix([c for _, c in proj])
+    else:
+        what_full = what_dot = what_cut = sp.zeros(2, 1)
     return TorqueLaw(
         u1=u1, u_tilde=u_tilde, Psi11=Psi11, Psi_norm=Psi_norm, B1=B1, B1_hat=B1_hat,
         Lambda_derived=Lambda_derived, Lambda_paper=Lambda_paper, Lambda=Lambda,
-        eta_norm=eta_norm, chi=chi, J_lo=J_lo, delta2_eff=delta2_eff, Delta=Delta,
+        eta_norm=eta_norm, chi=chi, chi_paper=chi_paper, offset_bound=offset_bound,
+        J_lo=J_lo, delta2_eff=delta2_eff, Delta=Delta,
         Lg3V4=Lg3V4, damping_b=damping_b, tau_raw=tau_raw, tau=tau, limited=limited,
         implausible=implausible, hold=hold, bhat_dot_printed=bhat_dot_printed,
         bhat_dot=bhat_dot, bhat_cut=bhat_cut, chat_dot=chat_dot, chat_cut=chat_cut,
         xi_c=xi_c, chat_rate_full_expr=chat_full, V4_known=V4,
+        what_rate_full=what_full, what_dot=what_dot, what_cut=what_cut,
     )

@@ -47,8 +47,9 @@ def test_mp_replay_agrees_with_double_at_ordinary_states(build_tan):
     rng = np.random.default_rng(3)
     for _ in range(3):
         q = [0.0, rng.uniform(-2, 2), rng.uniform(-0.8, 0.8), rng.uniform(-0.8, 0.8)]
-        args = [q, [rng.uniform(1, 4), rng.uniform(-1, 1)], [0.9, 2.1], [3.0, 0.2],
-                [0.2, 0.01, -0.01, 0.003], p, [1.0, 1.0, 0.05, 1.3, 0.4, 0.0]]
+        args = [q, [rng.uniform(1, 4), rng.uniform(-1, 1)], [0.9, 2.1, 0.0, 0.0], [3.0, 0.2],
+                [0.2, 0.01, -0.01, 0.003], p, [1.0, 1.0, 0.05, 1.3, 0.4, 0.0], [0.0, 0.0],
+                [0.0, 0.0]]
         double = [float(x) for x in f(*args)]
         exact = [float(x[0]) for x in mp_evaluate(f, args)]
         np.testing.assert_allclose(double, exact, rtol=1e-9, atol=1e-12)
@@ -95,9 +96,8 @@ def test_law_configuration_errors_name_the_problem(build_tan):
     with pytest.raises(ValueError, match="lambda_forms"):
         A.Law("x", lambda_forms=(0.5,))
     names = [law.name for law in A.default_laws(build_tan)]
-    assert names[0] == "paper"
-    assert names == (["paper", "corrected", "negative_control"] if "k_b" in build_tan.params
-                     else ["paper"])
+    assert names == ["paper", "corrected", "negative_control", "offset_free",
+                     "offset_free_negative_control"]
 
 
 def test_report_states_the_adversarial_audit():

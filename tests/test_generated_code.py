@@ -25,6 +25,8 @@ from derive.config import (
     Ts,
     car_bounds,
     delta2,
+    gamma_w1,
+    gamma_w2,
     k_b,
     kappa_ts,
     l_max,
@@ -35,6 +37,8 @@ from derive.config import (
     tau_plausible,
     v1,
     v2,
+    w_max1,
+    w_max2,
 )
 from derive.model import beta, curv_syms, d, s, theta
 from derive.step4 import (
@@ -44,6 +48,8 @@ from derive.step4 import (
     eta_dot_bound,
     psi_dot_bound,
     v1r_dot,
+    what1,
+    what2,
 )
 
 GEN = files("generated")
@@ -78,7 +84,8 @@ def _inputs(pt):
 
     table = {str(x): x for x in CONTROLLER_PARAMS + BOUNDS.params}
     return dict(
-        q=[pt[s], pt[d], pt[theta], pt[beta]], v=[pt[v1], pt[v2]], est=[pt[bhat], pt[chat]],
+        q=[pt[s], pt[d], pt[theta], pt[beta]], v=[pt[v1], pt[v2]],
+        est=[pt[bhat], pt[chat], pt[what1], pt[what2]],
         ref=[pt[v1r], pt[v1r_dot]], path=[pt[c] for c in curv_syms],
         p=[pt[table[n]] for n in names], Ts=pt[Ts],
     )
@@ -86,9 +93,11 @@ def _inputs(pt):
 
 #: The Step 4 extensions away from their paper values: the sampled-data layer at
 #: Ts = 5 ms (a small Is_min so that it is active), the R_b damping, torque limits
-#: low enough to bind at some points (which then hold the update laws).
+#: low enough to bind at some points (which then hold the update laws), the offset
+#: compensation with its estimates inside the box (and the sampled gain cap at Ts).
 EXTENDED = {kappa_ts: 2.0, Ts: 0.005, m_min: 0.3, Is_min: 0.002, k_b: 0.7,
-            tau_max1: 3.0, tau_max2: 2.0, tau_plausible: 5.0}
+            tau_max1: 3.0, tau_max2: 2.0, tau_plausible: 5.0, gamma_w1: 300.0,
+            gamma_w2: 40.0, w_max1: 1.5, w_max2: 0.4, what1: 0.7, what2: -0.3}
 DIAG_CHECKED = ("alpha5", "chi", "z4", "Pi", "Lambda1", "eta_dot_bound", "limited1",
                 "limited2", "implausible", "delta2_eff1", "delta2_eff2", "damping_b")
 
@@ -105,6 +114,7 @@ def test_generated_controller_matches_sympy(bs_tan, compiled, extensions):
         "limited1": tl.limited[0], "limited2": tl.limited[1], "implausible": tl.implausible,
         "delta2_eff1": tl.delta2_eff[0], "delta2_eff2": tl.delta2_eff[1],
         "damping_b": tl.damping_b, "chat_rate_full": tl.chat_rate_full_expr,
+        "what1_dot": tl.what_dot[0], "what2_dot": tl.what_dot[1],
     }.items()}
     diag = MANIFEST["diag"]
     rng = np.random.default_rng(12)
@@ -152,11 +162,13 @@ def test_generated_controller_matches_sympy(bs_tan, compiled, extensions):
                 "chi": fn["chi"](pt), "z4": fn["z4"](pt), "Pi": fn["Pi"](pt),
                 "Lambda1": fn["Lambda1"](pt), "eta_dot_bound": pt[eta_dot_bound],
                 **{k: fn[k](pt) for k in ("limited1", "limited2", "implausible",
-                                          "delta2_eff1", "delta2_eff2", "damping_b")},
+                                          "delta2_eff1", "delta2_eff2", "damping_b",
+                                          "what1_dot", "what2_dot")},
             }
         got = {
             "tau1": out["tau"][0], "tau2": out["tau"][1], "bhat_dot": out["est_dot"][0],
-            "chat_dot": out["est_dot"][1],
+            "chat_dot": out["est_dot"][1], "what1_dot": out["est_dot"][2],
+            "what2_dot": out["est_dot"][3],
             **{k: out["diag"][diag.index(k)] for k in DIAG_CHECKED},
         }
         seen["limited"] += int(float(ref["limited1"]) + float(ref["limited2"]) > 0)
