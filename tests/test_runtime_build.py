@@ -17,7 +17,7 @@ from runtime import Backend, Controller, ControllerParams
 from runtime.control import build, load_compiled
 from runtime.control._loading import _open
 
-POINT = {"q": (0.0, 1.0, -0.7328, -0.041), "v": (0.5, 0.1), "est": (0.91, 2.0),
+POINT = {"q": (0.0, 1.0, -0.7328, -0.041), "v": (0.5, 0.1), "est": (0.91, 2.0, 0.0, 0.0),
          "ref": (3.0, 0.0), "path": (0.2, 0.0, 0.0, 0.0)}
 
 

@@ -34,7 +34,7 @@ LAYOUT = artifacts.layout()
 PAPER = ControllerParams.paper()
 CALL = ("q", "v", "est", "ref", "path")
 # A valid point: the paper's initial state with the robot moving, on the circle R = 5.
-POINT = {"q": (0.0, 1.0, -0.7328, -0.041), "v": (0.5, 0.1), "est": (0.91, 2.0),
+POINT = {"q": (0.0, 1.0, -0.7328, -0.041), "v": (0.5, 0.1), "est": (0.91, 2.0, 0.0, 0.0),
          "ref": (3.0, 0.0), "path": (0.2, 0.0, 0.0, 0.0)}
 
 
@@ -111,7 +111,7 @@ def test_evaluate_matches_kernel_and_names_fields(ctrl):
         getattr(k, name)[:] = POINT[name]
     assert k() == Status.OK
     np.testing.assert_array_equal(out.tau, k.tau)
-    assert (out.bhat_dot, out.chat_dot) == tuple(k.est_dot)
+    assert (out.bhat_dot, out.chat_dot, out.what1_dot, out.what2_dot) == tuple(k.est_dot)
     diag = LAYOUT.output("diag").entries
     assert list(out.diag) == list(diag)
     for i, name in enumerate(diag):
@@ -120,7 +120,7 @@ def test_evaluate_matches_kernel_and_names_fields(ctrl):
 
 
 def test_step_advances_estimates_with_projection(ctrl, cache):
-    (b_l, b_u), (c_l, c_u) = PAPER.estimate_bounds
+    lo, hi = PAPER.estimate_box
     paper_law = Controller(PAPER.with_variant(LawVariant.PAPER), backend=Backend.COMPILED,
                            cache_dir=cache)
     cont = ctrl.evaluate(**POINT)
@@ -129,8 +129,7 @@ def test_step_advances_estimates_with_projection(ctrl, cache):
     for Ts in (1e-3, 0.1, 10.0, 1e6):
         for c in (ctrl, paper_law):
             out = c.step(**POINT, Ts=Ts)
-            expected = np.clip(np.array(POINT["est"]) + Ts * out.est_dot, [b_l, c_l],
-                               [b_u, c_u])
+            expected = np.clip(np.array(POINT["est"]) + Ts * out.est_dot, lo, hi)
             np.testing.assert_allclose(out.est_next, expected, rtol=1e-15)
         # The paper's law ignores Ts; the default (sampled) widens its boundary layer.
         np.testing.assert_array_equal(paper_law.step(**POINT, Ts=Ts).tau, cont.tau)
@@ -147,6 +146,25 @@ def test_lambda_form_and_h_change_the_law(cache):
     assert base.z2 != identity.z2 and identity.z2 == POINT["q"][1]  # z2 = h(d) = d
 
 
+def test_offset_free_variant_adapts_what_inside_its_box(cache):
+    # The offset estimates move by -gamma_w u~ (Ts = 0) and stay in their box at a step.
+    params = PAPER.with_variant(LawVariant.OFFSET_FREE)
+    c = Controller(params, backend=Backend.COMPILED, cache_dir=cache)
+    est = params.initial_estimates()
+    out = c.evaluate(**{**POINT, "est": est})
+    np.testing.assert_array_equal(out.est_dot[2:], -np.array(params.gamma_w)
+                                  * np.array([out.u_tilde1, out.u_tilde2]))
+    lo, hi = params.estimate_box
+    for Ts in (1e-3, 0.01, 10.0):
+        nxt = c.step(**{**POINT, "est": est}, Ts=Ts).est_next
+        assert np.all((lo <= nxt) & (nxt <= hi))
+    # At the box's edge with the rate pointing out, the sliding projection holds it.
+    edge = est.copy()
+    edge[2] = np.sign(out.est_dot[2]) * params.w_max[0]
+    held = c.evaluate(**{**POINT, "est": edge})
+    assert held.what_cut1 == 1 and held.est_dot[2] == 0
+
+
 # Each condition, pushed over its boundary alone: (input, index, value, margin name).
 VIOLATIONS = [
     ("q", 1, 5.0, "d_within_R"),
@@ -161,6 +179,8 @@ VIOLATIONS = [
     ("est", 0, 1.26, "bhat_below_b_u"),
     ("est", 1, 1.6, "chat_above_c_l"),
     ("est", 1, 5.01, "chat_below_c_u"),
+    ("est", 2, 1e-9, "what1_within_w_max1"),  # w_max = 0 unless the offset-free law
+    ("est", 3, -0.5, "what2_within_w_max2"),
 ]
 
 
@@ -276,7 +296,8 @@ _number = st.one_of(st.sampled_from(_SPECIAL),
 
 # Ranges inside the domain of PAPER (R = 5, |curv| < 0.19 so 1 - curv*d > 0.05).
 _INSIDE = {"q": [(-100, 100), (-4.99, 4.99), (-1.57, 1.57), (-1.57, 1.57)],
-           "v": [(-10, 10), (-10, 10)], "est": [(1 / 1.4, 1.25), (1 / 0.6, 5.0)],
+           "v": [(-10, 10), (-10, 10)],
+           "est": [(1 / 1.4, 1.25), (1 / 0.6, 5.0), (0.0, 0.0), (0.0, 0.0)],
            "ref": [(0.1, 10), (-10, 10)], "path": [(-0.19, 0.19), (-1, 1), (-1, 1), (-1, 1)],
            "Ts": [(0.0, 1.0)]}
 _ENTRIES = [(name, i) for name, ranges in _INSIDE.items() for i in range(len(ranges))]

@@ -24,7 +24,7 @@ _CHILD = textwrap.dedent("""
     from runtime import Backend, Controller, ControllerParams, random_inputs
 
     ctrl = Controller(ControllerParams.paper(), backend=Backend[sys.argv[1]])
-    out = ctrl.evaluate(q=(0, 1, -0.7328, -0.041), v=(0, 0), est=(0.91, 2), ref=(3, 0),
+    out = ctrl.evaluate(q=(0, 1, -0.7328, -0.041), v=(0, 0), est=(0.91, 2, 0, 0), ref=(3, 0),
                         path=(0.2, 0, 0, 0))
     assert np.isfinite(out.tau).all()
     batch = ctrl.batch(**random_inputs(ctrl.params, 100, np.random.default_rng(0)))

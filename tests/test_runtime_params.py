@@ -16,11 +16,11 @@ PAPER = ControllerParams.paper()
 # (field, bad value, regex the message must match): every field at least once.
 BAD_VALUES = [
     *[(f, v, rf"^{f}={v!r}: must be > 0$") for f in
-      ("k2", "k3", "k4", "gamma1", "gamma2", "delta1", "delta2", "R", "eps_v", "m_max",
+      ("k2", "k3", "k4", "gamma1", "gamma2", "delta2", "R", "eps_v", "m_max",
        "m_min", "Is_min", "tau_plausible")
       for v in (0.0, -1.0)],
-    *[(f, -0.5, rf"^{f}=-0.5: must be >= 0$") for f in ("I_max", "Is_max", "g_slope_max",
-                                                         "kappa_ts", "k_b")],
+    *[(f, -0.5, rf"^{f}=-0.5: must be >= 0$") for f in ("delta1", "I_max", "Is_max",
+                                                         "g_slope_max", "kappa_ts", "k_b")],
     ("m_min", 3.0, r"^m_min=3.0: must be <= m_max=2.0$"),
     ("Is_min", 0.2, r"^Is_min=0.2: must be <= Is_max=0.1$"),
     ("tau_max", (0.0, None),
@@ -63,6 +63,12 @@ BAD_VALUES = [
     ("tau_max", (100.0, 0.0), r"^tau_max\[1\]=0.0: must be None \(no limit\) or in"),
     ("tau_max", (math.nan, 1.0), r"^tau_max\[0\]=nan: must be finite$"),
     ("tau_plausible", -math.inf, r"^tau_plausible=-inf: must be finite$"),
+    # The offset-free law's offset estimates.
+    ("gamma_w", (1.0, -2.0), r"^gamma_w\[1\]=-2.0: must be >= 0 \[gain\]$"),
+    ("gamma_w", 5.0, r"^gamma_w=5.0: must be two numbers \(channel 1, channel 2\) >= 0"),
+    ("w_max", (math.inf, 0.0), r"^w_max\[0\]=inf: must be finite$"),
+    ("w_max", (1.0, 2.0, 3.0), r"^w_max=\(1.0, 2.0, 3.0\): must be two numbers"),
+    ("w_max", ("1", 0.0), r"^w_max\[0\]='1': must be a real number$"),
 ]
 
 
@@ -83,7 +89,8 @@ def test_required_fields_have_no_default():
     # The paper is silent on the Lambda variant and on the bound parameters; the Step 4
     # extensions beyond the paper default to the sampled-data law, no damping, no limit.
     assert defaults == {"lambda_form", *artifacts.layout().bound_param_defaults,
-                        "kappa_ts", "m_min", "Is_min", "k_b", "tau_max", "tau_plausible"}
+                        "kappa_ts", "m_min", "Is_min", "k_b", "tau_max", "tau_plausible",
+                        "gamma_w", "w_max"}
 
 
 def test_every_bad_field_is_reported_at_once():
@@ -128,3 +135,38 @@ def test_params_are_frozen_and_keyword_only():
         PAPER.k2 = 2.0  # type: ignore[misc]
     with pytest.raises(TypeError):
         ControllerParams(1.0)  # type: ignore[misc]
+
+
+def test_delta1_zero_is_admitted():
+    # Adaptation by projection alone (the offset-free law); the paper asks delta1 > 0.
+    assert dataclasses.replace(PAPER, delta1=0.0).delta1 == 0.0
+
+
+def test_variants_set_their_fields_from_the_manifest():
+    from runtime import LawVariant
+
+    assert {v.value for v in LawVariant} == set(artifacts.layout().law_variants)
+    free = PAPER.with_variant("offset_free")
+    assert free == PAPER.with_variant(LawVariant.OFFSET_FREE)
+    man = artifacts.layout().law_variants["offset_free"]
+    assert free.delta1 == man["delta1"] == 0.0
+    assert free.gamma_w == (man["gamma_w1"], man["gamma_w2"]) and min(free.gamma_w) > 0
+    assert free.w_max == (man["w_max1"], man["w_max2"]) and min(free.w_max) > 0
+    assert (free.k_b, free.kappa_ts) == (1.0, 2.0)
+    # The other variants switch the compensation off and keep delta1.
+    back = free.with_variant("corrected")
+    assert back.gamma_w == back.w_max == (0.0, 0.0) and back.delta1 == 0.0
+    assert PAPER.with_variant("corrected").delta1 == PAPER.delta1
+    by_name = dict(zip(artifacts.layout().params, free.to_vector().tolist(), strict=True))
+    assert (by_name["gamma_w1"], by_name["w_max2"]) == (free.gamma_w[0], free.w_max[1])
+
+
+def test_initial_estimates_and_box():
+    est = PAPER.initial_estimates()
+    assert est.tolist() == [PAPER.b0, PAPER.c0, 0.0, 0.0]
+    assert artifacts.layout().input("est").entries == ("bhat", "chat", "what1", "what2")
+    lo, hi = PAPER.with_variant("offset_free").estimate_box
+    w1, w2 = PAPER.with_variant("offset_free").w_max
+    assert lo.tolist() == [1 / 1.4, 1 / 0.6, -w1, -w2]
+    assert hi.tolist() == [1 / 0.8, 1 / 0.2, w1, w2]
+    assert np.all((lo <= est) & (est <= hi))

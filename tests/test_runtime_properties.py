@@ -33,12 +33,15 @@ from runtime.control import artifacts, errors
 from runtime.control.controller import Controller
 
 LAYOUT = artifacts.layout()
-PAPER = ControllerParams.paper()
+# The paper's preset with the offset estimates' box open (w_max > 0), so that the
+# guard's what margins have an inside (at w_max = 0 the box is the point 0).
+PAPER = dataclasses.replace(ControllerParams.paper(), gamma_w=(50.0, 5.0), w_max=(2.0, 0.5))
+W1, W2 = PAPER.w_max
 CALL = ("q", "v", "est", "ref", "path")
 SIZE = {g.name: g.size for g in LAYOUT.inputs}
 ENTRIES = {g.name: g.entries for g in LAYOUT.inputs}
 (B_L, B_U), (C_L, C_U) = PAPER.estimate_bounds
-POINT = {"q": [0.0, 1.0, -0.7328, -0.041], "v": [0.5, 0.1], "est": [0.91, 2.0],
+POINT = {"q": [0.0, 1.0, -0.7328, -0.041], "v": [0.5, 0.1], "est": [0.91, 2.0, 0.0, 0.0],
          "ref": [3.0, 0.0], "path": [0.2, 0.0, 0.0, 0.0]}
 
 
@@ -54,12 +57,13 @@ def ctrl(request, tmp_path_factory) -> Controller:
 
 def margins(point: dict) -> list[float]:
     """The manifest's domain conditions as margins (R - |d| > 0, ...), in double."""
-    (_, d, theta, beta), (bhat, chat) = point["q"], point["est"]
+    (_, d, theta, beta), (bhat, chat, what1, what2) = point["q"], point["est"]
     p = PAPER
     with np.errstate(all="ignore"):
         return [p.R - abs(d), 1.5707963267948966 - abs(theta), 1.5707963267948966 - abs(beta),
                 1.0 - d * point["path"][0], point["ref"][0] - p.eps_v, bhat - 1.0 / p.l_max,
-                1.0 / p.l_min - bhat, chat - 1.0 / p.r_max, 1.0 / p.r_min - chat]
+                1.0 / p.l_min - bhat, chat - 1.0 / p.r_max, 1.0 / p.r_min - chat,
+                p.w_max[0] - abs(what1), p.w_max[1] - abs(what2)]
 
 
 def expected_error(point: dict, Ts: float) -> type[Exception] | None:
@@ -102,6 +106,7 @@ def check_call(ctrl: Controller, point: dict, Ts: float, method: str) -> str:
     values = np.array(out)
     assert np.isfinite(values).all(), dict(zip(out._fields, values, strict=True))
     assert B_L <= out.bhat_next <= B_U and C_L <= out.chat_next <= C_U
+    assert abs(out.what1_next) <= W1 and abs(out.what2_next) <= W2
     return "ok"
 
 
@@ -114,7 +119,7 @@ _wild = st.one_of(st.sampled_from(_SPECIAL), st.floats(allow_nan=True, allow_inf
 
 # Inside the domain of PAPER: R = 5, |curv| <= 0.19 so 1 - curv d >= 0.05.
 _INSIDE = {"q": [(-100, 100), (-4.99, 4.99), (-1.57, 1.57), (-1.57, 1.57)],
-           "v": [(-10, 10), (-10, 10)], "est": [(B_L, B_U), (C_L, C_U)],
+           "v": [(-10, 10), (-10, 10)], "est": [(B_L, B_U), (C_L, C_U), (-W1, W1), (-W2, W2)],
            "ref": [(0.1, 10), (-10, 10)], "path": [(-0.19, 0.19), (-1, 1), (-1, 1), (-1, 1)]}
 _POSITIONS = [(g, i) for g in CALL for i in range(SIZE[g])]
 
@@ -155,6 +160,8 @@ BOUNDARIES = {
     "bhat_below_b_u": lambda p, s, u, k: p["est"].__setitem__(0, _ulps(B_U, -u)),
     "chat_above_c_l": lambda p, s, u, k: p["est"].__setitem__(1, _ulps(C_L, u)),
     "chat_below_c_u": lambda p, s, u, k: p["est"].__setitem__(1, _ulps(C_U, -u)),
+    "what1_within_w_max1": lambda p, s, u, k: p["est"].__setitem__(2, s * _ulps(W1, -u)),
+    "what2_within_w_max2": lambda p, s, u, k: p["est"].__setitem__(3, s * _ulps(W2, -u)),
 }
 
 _settings = settings(max_examples=150, deadline=None,
@@ -400,7 +407,7 @@ def test_batch_of_zero_points(ctrl):
     ({"v": [np.zeros(2), np.zeros(3)]}, r"^v: must be real numbers"),
     ({"q": np.zeros((2, 2, 4))}, r"^q: shape \(2, 2, 4\), expected \(N, 4\) or \(4,\)"),
     ({"path": np.zeros((3, 3))}, r"^path: shape \(3, 3\), expected \(N, 4\)"),
-    ({"est": np.zeros(0)}, r"^est: shape \(0,\), expected \(N, 2\) or \(2,\)"),
+    ({"est": np.zeros(0)}, r"^est: shape \(0,\), expected \(N, 4\) or \(4,\)"),
     ({"q": np.zeros((2, 4)), "v": np.zeros((3, 2))}, r"^v: 3 rows, other inputs have 2"),
     ({"q": np.zeros((2, 4)), "Ts": np.zeros(3)}, r"^Ts: 3 rows, other inputs have 2"),
     ({"Ts": np.zeros((2, 2))}, r"^Ts: shape \(2, 2\), expected \(N, 1\) or \(1,\)"),

@@ -23,8 +23,8 @@ class BatchOutput:
     """
 
     tau: np.ndarray  #: (N, 2)
-    est_dot: np.ndarray  #: (N, 2)
-    est_next: np.ndarray  #: (N, 2)
+    est_dot: np.ndarray  #: (N, 4)
+    est_next: np.ndarray  #: (N, 4)
     diag: np.ndarray  #: (N, n_diag), columns in manifest order (see :meth:`column`)
     margins: np.ndarray  #: (N, n_margins)
     status: np.ndarray  #: (N,) int32

@@ -29,8 +29,9 @@ class Backend(enum.Enum):
 class ControlOutput(collections.namedtuple("ControlOutput", _LAYOUT.output_entries)):
     """Result of one controller call: every output entry of the manifest as a field.
 
-    Fields (manifest order): the torques, ``bhat_dot``, ``chat_dot`` (the update
-    laws (10), (14)), the estimates advanced over ``Ts`` with the projection
+    Fields (manifest order): the torques, ``bhat_dot``, ``chat_dot``, ``what1_dot``,
+    ``what2_dot`` (the update laws (10), (14) and of the offset estimates), the
+    estimates advanced over ``Ts`` with the projection
     (equal to the clamped inputs for ``Ts = 0``) and every diagnostic by name.
     The properties group them as arrays.
     """
@@ -44,12 +45,12 @@ class ControlOutput(collections.namedtuple("ControlOutput", _LAYOUT.output_entri
 
     @property
     def est_dot(self) -> np.ndarray:
-        """(bhat_dot, chat_dot)."""
+        """(bhat_dot, chat_dot, what1_dot, what2_dot)."""
         return np.array(self[_LAYOUT.output("est_dot").slice])
 
     @property
     def est_next(self) -> np.ndarray:
-        """(bhat, chat) advanced over Ts and projected onto the bounds."""
+        """(bhat, chat, what1, what2) advanced over Ts and projected onto their box."""
         return np.array(self[_LAYOUT.output("est_next").slice])
 
     @property
@@ -102,13 +103,13 @@ class Kernel:
 
     q = property(lambda self: self._views["q"], doc="Input q = (s, d, theta, beta).")
     v = property(lambda self: self._views["v"], doc="Input v = (v1, v2).")
-    est = property(lambda self: self._views["est"], doc="Input (bhat, chat).")
+    est = property(lambda self: self._views["est"], doc="Input (bhat, chat, what1, what2).")
     ref = property(lambda self: self._views["ref"], doc="Input (v1*, dv1*/dt).")
     path = property(lambda self: self._views["path"], doc="Input curvature and 3 s-derivatives.")
     p = property(lambda self: self._views["p"], doc="Parameters (read-only).")
     Ts = property(lambda self: self._views["Ts"], doc="Input sample period (0: continuous).")
     tau = property(lambda self: self._views["tau"], doc="Output torques.")
-    est_dot = property(lambda self: self._views["est_dot"], doc="Output (bhat_dot, chat_dot).")
+    est_dot = property(lambda self: self._views["est_dot"], doc="Output est_dot (manifest order).")
     est_next = property(lambda self: self._views["est_next"], doc="Output advanced estimates.")
     diag = property(lambda self: self._views["diag"], doc="Output diagnostics (manifest order).")
     margins = property(lambda self: self._views["margins"], doc="Domain margins of the call.")

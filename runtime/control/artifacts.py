@@ -84,6 +84,8 @@ class Layout:
     params: tuple[str, ...]
     margins: tuple[Margin, ...]
     bound_param_defaults: dict[str, float]
+    #: Named points of the law: variant name -> run-time parameter values by name.
+    law_variants: dict[str, dict[str, float]]
     stamp: str
 
     def input(self, name: str) -> Group:
@@ -148,6 +150,8 @@ def layout() -> Layout:
                      params=tuple(m["params"]), margins=margins,
                      bound_param_defaults={k: float(v)
                                            for k, v in m["bound_param_defaults"].items()},
+                     law_variants={k: {n: float(x) for n, x in v.items()}
+                                   for k, v in m["law_variants"].items()},
                      stamp=m.get("_stamp", ""))
     except (KeyError, TypeError, ValueError, StopIteration) as exc:
         raise ManifestError(f"generated/{MANIFEST} is not usable ({exc!r}): "
@@ -162,6 +166,10 @@ def layout() -> Layout:
         raise ManifestError("domain function outputs and domain_margins disagree")
     if lay.input("p").entries != lay.params:
         raise ManifestError("input p entries and params disagree")
+    for variant, values in lay.law_variants.items():
+        unknown = sorted(set(values) - set(lay.params))
+        if unknown:
+            raise ManifestError(f"law variant {variant!r} sets {unknown}, which are not params")
     for g in lay.domain_inputs:
         if g.name not in names or lay.input(g.name).size != g.size:
             raise ManifestError(f"domain input {g.name!r} is not a controller input")

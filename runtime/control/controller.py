@@ -115,7 +115,7 @@ class Controller:
         kernel = self._casadi_kernel()
         k = self.params
         kernel.v[:] = (1.0, 0.0)
-        kernel.est[:] = (k.b0, k.c0)
+        kernel.est[:] = k.initial_estimates()
         kernel.ref[:] = (max(1.0, k.eps_v), 0.0)
         kernel.run()
         n = 50
@@ -172,8 +172,11 @@ class Controller:
             Path coordinates of the robot and the steering angle.
         v : (v1, v2)
             Measured velocities.
-        est : (bhat, chat)
-            Current estimates of b = 1/l and c = 1/r.
+        est : (bhat, chat, what1, what2)
+            Current estimates of b = 1/l, c = 1/r and of the constant part of the
+            unknown dynamics per velocity channel (zero and inert unless the law's
+            ``gamma_w``, ``w_max`` are set); start from
+            :meth:`ControllerParams.initial_estimates`.
         ref : (v1*, dv1*/dt)
             Speed reference and its time derivative.
         path : (curv, curv', curv'', curv''')
@@ -182,7 +185,8 @@ class Controller:
         Returns
         -------
         ControlOutput
-            Named fields; ``.tau``, ``.bhat_dot``, ``.chat_dot``, each diagnostic.
+            Named fields; ``.tau``, ``.bhat_dot``, ``.chat_dot``, ``.what1_dot``,
+            ``.what2_dot``, each diagnostic.
 
         Raises
         ------
@@ -199,7 +203,8 @@ class Controller:
         """Like :meth:`evaluate`, with the estimates advanced over a sample period.
 
         ``result.est_next`` is ``clamp(est + Ts * est_dot)`` onto
-        ``[1/l_max, 1/l_min] x [1/r_max, 1/r_min]`` (sampled-data use: apply
+        ``[1/l_max, 1/l_min] x [1/r_max, 1/r_min] x [-w_max1, w_max1] x [-w_max2, w_max2]``
+        (:attr:`ControllerParams.estimate_box`; sampled-data use: apply
         ``result.tau`` for ``Ts`` seconds, then call again with ``est_next``).
         ``Ts`` must be finite and >= 0 (``SamplePeriodError``).
         """
@@ -267,12 +272,12 @@ def random_inputs(params: ControllerParams, n: int, rng: np.random.Generator,
     """
     R, u = params.R, rng.uniform
     lim = (1.0 - margin)
-    (b_l, b_u), (c_l, c_u) = params.estimate_bounds
+    lo, hi = params.estimate_box
     half_pi = lim * np.pi / 2
     q = np.column_stack([u(0, 30, n), u(-lim * R, lim * R, n),
                          u(-half_pi, half_pi, n), u(-half_pi, half_pi, n)])
     v = np.column_stack([u(-1, 5, n), u(-2, 2, n)])
-    est = np.column_stack([u(b_l, b_u, n), u(c_l, c_u, n)])
+    est = np.column_stack([u(a, b, n) for a, b in zip(lo, hi, strict=True)])
     ref = np.column_stack([u(params.eps_v, params.eps_v + 5, n), u(-2, 2, n)])
     path = np.column_stack([u(-lim / R, lim / R, n)] +
                            [u(-0.1, 0.1, n) / R ** (k + 1) for k in range(1, 4)])

@@ -116,6 +116,20 @@ class ChatAboveBoundError(EstimateOutOfBoundsError):
     """``chat > 1/r_min``."""
 
 
+class OffsetEstimateOutOfBoundsError(EstimateOutOfBoundsError):
+    """An offset estimate is outside its box ``|what_i| <= w_max_i``."""
+
+    hint = "the offset estimates must lie in their projection box |what_i| <= w_max_i"
+
+
+class What1OutOfBoundsError(OffsetEstimateOutOfBoundsError):
+    """``|what1| > w_max1``."""
+
+
+class What2OutOfBoundsError(OffsetEstimateOutOfBoundsError):
+    """``|what2| > w_max2``."""
+
+
 class NonFiniteOutputError(ControllerError, FloatingPointError):
     """The law returned NaN or inf at finite, in-domain inputs (overflow)."""
 
@@ -131,6 +145,8 @@ MARGIN_ERRORS: dict[str, type[MarginError]] = {
     "bhat_below_b_u": BhatAboveBoundError,
     "chat_above_c_l": ChatBelowBoundError,
     "chat_below_c_u": ChatAboveBoundError,
+    "what1_within_w_max1": What1OutOfBoundsError,
+    "what2_within_w_max2": What2OutOfBoundsError,
 }
 
 

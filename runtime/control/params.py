@@ -38,24 +38,37 @@ class LambdaForm(enum.Enum):
 class LawVariant(enum.Enum):
     """Named points of the one generated Step 4 law (see ``derive/step4.py``).
 
-    A variant only sets ``kappa_ts`` and ``k_b``; every other field is kept.
+    A variant sets ``kappa_ts``, ``k_b``, ``gamma_w`` and ``w_max`` (the offset-free law
+    also ``delta1``); every other field is kept. The values come from the manifest
+    (``derive.config.LAW_VARIANTS``), see :attr:`fields`.
     """
 
-    #: The paper's law at every sample period: kappa_ts = 0, k_b = 0.
+    #: The paper's law at every sample period: kappa_ts = 0, k_b = 0, no offset estimates.
     PAPER = "paper"
     #: Sampled-data robust term (kappa_ts = 2), the paper's law at Ts = 0: the default.
     SAMPLED = "sampled"
     #: Sampled-data robust term plus the damping k_b = 1 that dominates R_b.
     CORRECTED = "corrected"
+    #: The corrected law with delta1 = 0 (adaptation by projection alone) and offset
+    #: estimates what of the constant part of the unknown dynamics (gamma_w, w_max):
+    #: exact at steady state (docs/offset-free-law.md).
+    OFFSET_FREE = "offset_free"
 
     @property
-    def fields(self) -> dict[str, float]:
-        return {LawVariant.PAPER: dict(kappa_ts=0.0, k_b=0.0),
-                LawVariant.SAMPLED: dict(kappa_ts=2.0, k_b=0.0),
-                LawVariant.CORRECTED: dict(kappa_ts=2.0, k_b=1.0)}[self]
+    def fields(self) -> dict[str, float | tuple[float, float]]:
+        """The ControllerParams fields this variant sets, e.g. ``{"kappa_ts": 2.0, ...}``."""
+        values = dict(artifacts.layout().law_variants[self.value])
+        out: dict[str, float | tuple[float, float]] = {}
+        for name in ("gamma_w", "w_max"):
+            pair = (values.pop(f"{name}1"), values.pop(f"{name}2"))
+            out[name] = (float(pair[0]), float(pair[1]))
+        out.update({k: float(v) for k, v in values.items()})
+        return out
 
 
 _BOUND_DEFAULTS = artifacts.layout().bound_param_defaults
+#: Fields that are a pair (channel 1, channel 2) of numbers >= 0, with their units.
+_PAIRS = {"gamma_w": "gain", "w_max": "N, N m (u-coordinates)"}
 
 
 def _real(name: str, value) -> float:
@@ -70,6 +83,23 @@ def _real(name: str, value) -> float:
     if not math.isfinite(x):
         raise ValueError(f"{name}={value!r}: must be finite")
     return x
+
+
+def _nonnegative_pair(name: str, value, unit: str) -> tuple[float, float]:
+    allowed = f"two numbers (channel 1, channel 2) >= 0 [{unit}]"
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise ValueError(f"{name}={value!r}: must be {allowed}") from None
+    if len(items) != 2:
+        raise ValueError(f"{name}={value!r}: must be {allowed}")
+    out = []
+    for i, x in enumerate(items):
+        x = _real(f"{name}[{i}]", x)
+        if not x >= 0:
+            raise ValueError(f"{name}[{i}]={x!r}: must be >= 0 [{unit}]")
+        out.append(x)
+    return (out[0], out[1])
 
 
 def _torque_limits(value) -> tuple[float | None, float | None]:
@@ -141,8 +171,11 @@ class ControllerParams:
         Velocity-error gain of (13).  Stored as a tuple of tuples.
     gamma1, gamma2 : float
         Adaptation gains of (10) and (14), > 0.
-    delta1, delta2 : float
-        Leakage of the update laws and the robust-term width, > 0.
+    delta1 : float
+        Leakage of the update laws (10) and (14), >= 0 (the paper asks > 0; 0 is
+        adaptation by projection alone, as in the offset-free law).
+    delta2 : float
+        Width of the robust terms, > 0.
     b0 : float
         Leakage centre of (10), in (1/l_max, 1/l_min).
     c0 : float
@@ -176,6 +209,17 @@ class ControllerParams:
     tau_plausible : float
         A demanded |tau_i| above it sets the ``implausible`` flag in ``diag``, > 0
         (+inf: none, stored as :data:`NO_LIMIT`).
+    gamma_w : (float, float)
+        Adaptation gains of the offset estimates what = (what1, what2), >= 0 (the
+        integrator's time constant is about g/gamma_w with g the channel's gain on u~;
+        at Ts > 0 the law caps it, docs/offset-free-law.md). (0, 0): none (default).
+    w_max : (float, float)
+        Known bounds |w0_i| <= w_max_i of the constant part of the unknown dynamics per
+        velocity channel, >= 0, in u-coordinates (channel 1 a force [N] times
+        (1 - curv d)/cos(theta), channel 2 a steering torque [N m]); the projection box
+        of what, and chi grows by sqrt(w_max1^2 + w_max2^2). At a steady state what1
+        settles at (chat/c) times the drive channel's constant force: w_max1 must hold
+        that. (0, 0): no offset compensation (default).
     m_max, I_max, Is_max, g_slope_max : float
         Parameters of the known bound functions f_M, f_C, f_G (assumption 2):
         m_max > 0, the others >= 0.
@@ -208,6 +252,8 @@ class ControllerParams:
     k_b: float = 0.0
     tau_max: tuple[float | None, float | None] = (None, None)
     tau_plausible: float = 1e6
+    gamma_w: tuple[float, float] = (0.0, 0.0)
+    w_max: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         # Every field is checked and every problem reported in one ValueError (joined
@@ -221,11 +267,11 @@ class ControllerParams:
                 problems.append(str(exc))
                 return None
 
-        positive = ("k2", "k3", "k4", "gamma1", "gamma2", "delta1", "delta2", "l_min", "l_max",
+        positive = ("k2", "k3", "k4", "gamma1", "gamma2", "delta2", "l_min", "l_max",
                     "r_min", "r_max", "R", "eps_v", "m_max", "m_min", "Is_min", "tau_plausible")
-        nonnegative = ("I_max", "Is_max", "g_slope_max", "kappa_ts", "k_b")
+        nonnegative = ("delta1", "I_max", "Is_max", "g_slope_max", "kappa_ts", "k_b")
         for f in dataclasses.fields(self):
-            if f.name in ("Kp", "lambda_form", "tau_max"):
+            if f.name in ("Kp", "lambda_form", "tau_max", *_PAIRS):
                 continue
             value = getattr(self, f.name)
             if f.name == "tau_plausible" and value == math.inf:
@@ -241,6 +287,10 @@ class ControllerParams:
         limits = check(_torque_limits, self.tau_max)
         if limits is not None:
             object.__setattr__(self, "tau_max", limits)
+        for name, unit in _PAIRS.items():
+            pair = check(_nonnegative_pair, name, getattr(self, name), unit)
+            if pair is not None:
+                object.__setattr__(self, name, pair)
         kp = check(_kp_matrix, self.Kp)
         if kp is not None:
             object.__setattr__(self, "Kp", kp)
@@ -295,7 +345,7 @@ class ControllerParams:
                    l_min=0.8, l_max=1.4, r_min=0.2, r_max=0.6, R=5.0, eps_v=0.1)
 
     def with_variant(self, variant: LawVariant | str) -> ControllerParams:
-        """The same parameters with the law variant's ``kappa_ts`` and ``k_b``."""
+        """The same parameters with the law variant's fields (:attr:`LawVariant.fields`)."""
         try:
             variant = LawVariant(variant)
         except ValueError:
@@ -308,14 +358,36 @@ class ControllerParams:
         """``((b_l, b_u), (c_l, c_u))``: the projection sets of (10) and (14)."""
         return ((1 / self.l_max, 1 / self.l_min), (1 / self.r_max, 1 / self.r_min))
 
+    @property
+    def estimate_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)``: the projection box of the whole estimate vector ``est`` =
+        (bhat, chat, what1, what2), in the order of :meth:`initial_estimates`."""
+        (b_l, b_u), (c_l, c_u) = self.estimate_bounds
+        w1, w2 = self.w_max
+        return (np.array([b_l, c_l, -w1, -w2]), np.array([b_u, c_u, w1, w2]))
+
+    def initial_estimates(self) -> np.ndarray:
+        """The estimates a run starts from: ``est(0) = (b0, c0, 0, 0)``.
+
+        (bhat, chat) start at the leakage centres (Section V: bhat(0) = b0, chat(0) =
+        c0) and the offset estimates at zero, inside their box for any ``w_max``. The
+        order is the generated law's ``est`` input (the manifest's entries); call this
+        instead of writing (b0, c0) out, the vector grows with the law.
+        """
+        est = np.zeros(len(artifacts.layout().input("est").entries))
+        est[0], est[1] = self.b0, self.c0
+        return est
+
     def to_vector(self) -> np.ndarray:
         """The generated functions' ``p`` input, in the manifest's ``params`` order."""
         values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                  if f.name not in ("Kp", "lambda_form", "tau_max")}
+                  if f.name not in ("Kp", "lambda_form", "tau_max", *_PAIRS)}
         values.update(kp11=self.Kp[0][0], kp12=self.Kp[0][1], kp22=self.Kp[1][1],
                       lambda_paper=float(self.lambda_form.value),
                       **{f"tau_max{i + 1}": NO_LIMIT if t is None else t
-                         for i, t in enumerate(self.tau_max)})
+                         for i, t in enumerate(self.tau_max)},
+                      **{f"{name}{i + 1}": x for name in _PAIRS
+                         for i, x in enumerate(getattr(self, name))})
         order: Sequence[str] = artifacts.layout().params
         missing = [n for n in order if n not in values]
         unused = [n for n in values if n not in order]
