@@ -12,14 +12,14 @@
  * build reproduces it to rounding (tests/test_embedded.py):
  *
  * zoh (default), the sampled-data scheme (runtime.simulate mode = sampled, Ts = dt):
- *   at t_k, nhtrack_step(Ts = dt) gives tau_k from (q_k, v_k, bhat_k, chat_k) and
- *   the next estimates (bhat, chat)_{k+1} = clamp(est_k + dt est_dot_k); tau_k is
+ *   at t_k, nhtrack_step(Ts = dt) gives tau_k from (q_k, v_k, est_k) and the next
+ *   estimates est_{k+1} = clamp(est_k + dt est_dot_k); tau_k is
  *   held over [t_k, t_k + dt] while one RK4 step integrates the plant alone. This
  *   is the firmware use: one nhtrack_step per control period.
  * rk4, the continuous-time scheme (mode = continuous): state x = (s, d, theta,
- *   beta, v1, v2, bhat, chat); one RK4 step of length dt per k, with the law
- *   evaluated by nhtrack_evaluate() (Ts = 0) at every stage on the stage's
- *   estimates clamped to [1/l_max, 1/l_min] x [1/r_max, 1/r_min] (the RK4 state
+ *   beta, v1, v2, bhat, chat, what1, what2); one RK4 step of length dt per k, with
+ *   the law evaluated by nhtrack_evaluate() (Ts = 0) at every stage on the stage's
+ *   estimates clamped to their box (ControllerParams.estimate_box; the RK4 state
  *   itself is not clamped within the step); the estimates are integrated with
  *   est_dot and clamped after each step. The robust term is stiff: this scheme
  *   needs dt < ~41 us on the paper's scenario (RK4's 2.785 over the boundary-layer
@@ -34,7 +34,8 @@
  *   s d theta beta v1 v2. Unlike the closed loop, it does not amplify rounding.
  * Printed every `every` steps and at the last, with %.17g:
  *   k tau1 tau2 bhat chat s d theta beta v1 v2
- * where everything is at t_k = k dt (tau_k from the state printed on that line).
+ * where everything is at t_k = k dt (tau_k from the state printed on that line). The
+ * preset has no offset compensation (w_max = 0): what1 = what2 = 0 throughout.
  * A status other than NHTRACK_OK ends the run with "# stopped at step k: ..." and
  * exit code 3.
  */
@@ -58,7 +59,7 @@
 #define NHTRACK_EXAMPLE_MODE "zoh"
 #endif
 
-#define NX 8 /* s d theta beta v1 v2 bhat chat */
+#define NX 10 /* s d theta beta v1 v2 bhat chat what1 what2 */
 
 typedef struct scenario {
     nhtrack_params prm;
@@ -67,6 +68,7 @@ typedef struct scenario {
     double theta_plant[6]; /* m, I, I_s, l, r, slope */
     double curv;
     double b_l, b_u, c_l, c_u; /* estimate intervals, 1.0 / l_max etc. in double */
+    double w_max1, w_max2;     /* boxes of the offset estimates */
 } scenario;
 
 static void section_v(scenario *sc)
@@ -91,6 +93,8 @@ static void section_v(scenario *sc)
     sc->b_u = 1.0 / (double)p->l_min;
     sc->c_l = 1.0 / (double)p->r_max;
     sc->c_u = 1.0 / (double)p->r_min;
+    sc->w_max1 = (double)p->w_max1;
+    sc->w_max2 = (double)p->w_max2;
 }
 
 static double clamp(double x, double lo, double hi)
@@ -139,12 +143,16 @@ static nhtrack_status closed_loop(const scenario *sc, const double x[NX], double
     to_measurement(x, &m);
     est.bhat = (nhtrack_real)clamp(x[6], sc->b_l, sc->b_u);
     est.chat = (nhtrack_real)clamp(x[7], sc->c_l, sc->c_u);
+    est.what1 = (nhtrack_real)clamp(x[8], -sc->w_max1, sc->w_max1);
+    est.what2 = (nhtrack_real)clamp(x[9], -sc->w_max2, sc->w_max2);
     st = nhtrack_evaluate(&est, &sc->prm, &m, &sc->ref, &sc->path, &out);
     tau[0] = (double)out.tau1;
     tau[1] = (double)out.tau2;
     plant(sc, x, tau, xdot);
     xdot[6] = (double)out.bhat_dot;
     xdot[7] = (double)out.chat_dot;
+    xdot[8] = (double)out.what1_dot;
+    xdot[9] = (double)out.what2_dot;
     return st;
 }
 
@@ -157,7 +165,7 @@ static void print_line(long k, const double tau[2], double bhat, double chat, co
 static int run_rk4(const scenario *sc, long steps, long every, double h)
 {
     const double h2 = h / 2.0, h6 = h / 6.0;
-    double x[NX] = {0.0, 1.0, -0.7328, -0.041, 0.0, 0.0, 0.0, 0.0};
+    double x[NX] = {0.0, 1.0, -0.7328, -0.041, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     double k1[NX], k2[NX], k3[NX], k4[NX], xs[NX], tau[2], tau_s[2];
     nhtrack_state st0;
     nhtrack_status st;
@@ -169,6 +177,8 @@ static int run_rk4(const scenario *sc, long steps, long every, double h)
     }
     x[6] = (double)st0.bhat;
     x[7] = (double)st0.chat;
+    x[8] = (double)st0.what1;
+    x[9] = (double)st0.what2;
     for (k = 0;; ++k) {
         st = closed_loop(sc, x, k1, tau);
         if (st == NHTRACK_OK && (k % every == 0 || k == steps)) {
@@ -198,6 +208,8 @@ static int run_rk4(const scenario *sc, long steps, long every, double h)
         }
         x[6] = clamp(x[6], sc->b_l, sc->b_u);
         x[7] = clamp(x[7], sc->c_l, sc->c_u);
+        x[8] = clamp(x[8], -sc->w_max1, sc->w_max1);
+        x[9] = clamp(x[9], -sc->w_max2, sc->w_max2);
     }
 }
 
@@ -260,6 +272,7 @@ static int replay_one(const scenario *sc, long k, const double y[8], double Ts)
     to_measurement(y + 2, &m);
     est.bhat = (nhtrack_real)y[0];
     est.chat = (nhtrack_real)y[1];
+    est.what1 = est.what2 = (nhtrack_real)0; /* the preset: no offset compensation */
     st = Ts > 0 ? nhtrack_step(&est, &sc->prm, &m, &sc->ref, &sc->path, (nhtrack_real)Ts, &out)
                 : nhtrack_evaluate(&est, &sc->prm, &m, &sc->ref, &sc->path, &out);
     if (st != NHTRACK_OK) {

@@ -79,10 +79,11 @@ NHTRACK_STATIC_ASSERT((0 NHTRACK_PARAM_LIST(NHTRACK_COUNT_FIELD)) == NHTRACK_SIZ
 NHTRACK_STATIC_ASSERT(sizeof(nhtrack_params) == NHTRACK_SIZE_P * sizeof(nhtrack_real),
                       params_struct_complete);
 /* The hand-written diagnostics struct names every generated entry exactly once. */
-NHTRACK_STATIC_ASSERT(NHTRACK_SIZE_DIAG == 27, diagnostics_struct_complete);
+NHTRACK_STATIC_ASSERT(NHTRACK_SIZE_DIAG == 29, diagnostics_struct_complete);
 NHTRACK_STATIC_ASSERT(sizeof(nhtrack_diagnostics) == NHTRACK_SIZE_DIAG * sizeof(nhtrack_real),
                       diagnostics_struct_size);
-NHTRACK_STATIC_ASSERT(NHTRACK_N_MARGINS == 9, one_status_per_margin);
+NHTRACK_STATIC_ASSERT(NHTRACK_N_MARGINS == 11, one_status_per_margin);
+NHTRACK_STATIC_ASSERT(NHTRACK_SIZE_EST == 4, state_struct_complete);
 /* Status codes of the domain conditions follow the generated margin order. */
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_D_WITHIN_R == 1 + NHTRACK_MARGIN_D_WITHIN_R, st0);
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_THETA_WITHIN_HALF_PI == 1 + NHTRACK_MARGIN_THETA_WITHIN_HALF_PI,
@@ -97,13 +98,18 @@ NHTRACK_STATIC_ASSERT(NHTRACK_ERR_BHAT_ABOVE_B_L == 1 + NHTRACK_MARGIN_BHAT_ABOV
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_BHAT_BELOW_B_U == 1 + NHTRACK_MARGIN_BHAT_BELOW_B_U, st6);
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_CHAT_ABOVE_C_L == 1 + NHTRACK_MARGIN_CHAT_ABOVE_C_L, st7);
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_CHAT_BELOW_C_U == 1 + NHTRACK_MARGIN_CHAT_BELOW_C_U, st8);
-NHTRACK_STATIC_ASSERT(NHTRACK_ERR_NONFINITE_INPUT == 1 + NHTRACK_N_MARGINS, st9);
+NHTRACK_STATIC_ASSERT(NHTRACK_ERR_WHAT1_WITHIN_W_MAX1 == 1 + NHTRACK_MARGIN_WHAT1_WITHIN_W_MAX1,
+                      st9);
+NHTRACK_STATIC_ASSERT(NHTRACK_ERR_WHAT2_WITHIN_W_MAX2 == 1 + NHTRACK_MARGIN_WHAT2_WITHIN_W_MAX2,
+                      st10);
+NHTRACK_STATIC_ASSERT(NHTRACK_ERR_NONFINITE_INPUT == 1 + NHTRACK_N_MARGINS, st11);
 
 /* Is margin i one of the estimate-interval conditions (state, not measurement)? */
 static int is_estimate_margin(int i)
 {
     return i == NHTRACK_MARGIN_BHAT_ABOVE_B_L || i == NHTRACK_MARGIN_BHAT_BELOW_B_U
-        || i == NHTRACK_MARGIN_CHAT_ABOVE_C_L || i == NHTRACK_MARGIN_CHAT_BELOW_C_U;
+        || i == NHTRACK_MARGIN_CHAT_ABOVE_C_L || i == NHTRACK_MARGIN_CHAT_BELOW_C_U
+        || i == NHTRACK_MARGIN_WHAT1_WITHIN_W_MAX1 || i == NHTRACK_MARGIN_WHAT2_WITHIN_W_MAX2;
 }
 
 /* 1 if every x[i] is finite: x * 0 is +-0 for a finite x and NaN for inf or NaN, so
@@ -154,6 +160,8 @@ static void unpack_diag(const nhtrack_real g[NHTRACK_SIZE_DIAG], nhtrack_diagnos
     d->delta2_eff1 = g[NHTRACK_DIAG_DELTA2_EFF1];
     d->delta2_eff2 = g[NHTRACK_DIAG_DELTA2_EFF2];
     d->damping_b = g[NHTRACK_DIAG_DAMPING_B];
+    d->what_cut1 = g[NHTRACK_DIAG_WHAT_CUT1];
+    d->what_cut2 = g[NHTRACK_DIAG_WHAT_CUT2];
 }
 
 /* The limit and plausibility flags of the generated law as NHTRACK_FLAG_* bits: the
@@ -173,9 +181,11 @@ static void safe_output(nhtrack_output *out, const nhtrack_state *state, int kee
     const nhtrack_real zero = NHTRACK_R(0.0);
     int i;
     out->tau1 = out->tau2 = zero;
-    out->bhat_dot = out->chat_dot = zero;
+    out->bhat_dot = out->chat_dot = out->what1_dot = out->what2_dot = zero;
     out->bhat_next = state != NULL ? state->bhat : zero;
     out->chat_next = state != NULL ? state->chat : zero;
+    out->what1_next = state != NULL ? state->what1 : zero;
+    out->what2_next = state != NULL ? state->what2 : zero;
     out->diag = d0;
     out->flags = 0u;
     if (!keep_margins) {
@@ -308,6 +318,7 @@ nhtrack_status nhtrack_reset(nhtrack_state *state, const nhtrack_config *cfg)
     }
     state->bhat = cfg->p[NHTRACK_P_B0];
     state->chat = cfg->p[NHTRACK_P_C0];
+    state->what1 = state->what2 = NHTRACK_R(0.0);
     return NHTRACK_OK;
 }
 
@@ -331,13 +342,16 @@ nhtrack_status nhtrack_retune(nhtrack_config *cfg, nhtrack_state *state,
     if (st != NHTRACK_OK) {
         return st;
     }
-    if (!(isfinite(state->bhat) && isfinite(state->chat))) {
+    if (!(isfinite(state->bhat) && isfinite(state->chat) && isfinite(state->what1)
+          && isfinite(state->what2))) {
         return NHTRACK_ERR_NONFINITE_INPUT;
     }
     /* The bounds are the divisions the generated domain function makes, so a
      * projected estimate has margin exactly 0 (valid: the conditions are >= 0). */
     state->bhat = clamp(state->bhat, c.b_l, c.b_u);
     state->chat = clamp(state->chat, c.c_l, c.c_u);
+    state->what1 = clamp(state->what1, -c.p[NHTRACK_P_W_MAX1], c.p[NHTRACK_P_W_MAX1]);
+    state->what2 = clamp(state->what2, -c.p[NHTRACK_P_W_MAX2], c.p[NHTRACK_P_W_MAX2]);
     *cfg = c;
     return NHTRACK_OK;
 }
@@ -354,10 +368,11 @@ nhtrack_status nhtrack_init(nhtrack_state *state, const nhtrack_params *params)
     }
     state->bhat = params->b0;
     state->chat = params->c0;
+    state->what1 = state->what2 = NHTRACK_R(0.0);
     return NHTRACK_OK;
 }
 
-/* The common body of step and evaluate. `enforce_estimates`: check margins 5-8. */
+/* The common body of step and evaluate. `enforce_estimates`: check margins 5-10. */
 static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_config *cfg,
                               const nhtrack_measurement *meas, const nhtrack_reference *ref,
                               const nhtrack_path_sample *path, nhtrack_real Ts,
@@ -397,6 +412,8 @@ static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_config *cf
     v[NHTRACK_V_V2] = meas->v2;
     e[NHTRACK_EST_BHAT] = est->bhat;
     e[NHTRACK_EST_CHAT] = est->chat;
+    e[NHTRACK_EST_WHAT1] = est->what1;
+    e[NHTRACK_EST_WHAT2] = est->what2;
     r[NHTRACK_REF_V1_REF] = ref->v1;
     r[NHTRACK_REF_V1_REF_DOT] = ref->v1_dot;
     c[NHTRACK_PATH_CURV0] = path->curv;
@@ -453,8 +470,12 @@ static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_config *cf
     out->tau2 = tau[NHTRACK_TAU_TAU2];
     out->bhat_dot = est_dot[NHTRACK_EST_DOT_BHAT_DOT];
     out->chat_dot = est_dot[NHTRACK_EST_DOT_CHAT_DOT];
+    out->what1_dot = est_dot[NHTRACK_EST_DOT_WHAT1_DOT];
+    out->what2_dot = est_dot[NHTRACK_EST_DOT_WHAT2_DOT];
     out->bhat_next = est_next[NHTRACK_EST_NEXT_BHAT_NEXT];
     out->chat_next = est_next[NHTRACK_EST_NEXT_CHAT_NEXT];
+    out->what1_next = est_next[NHTRACK_EST_NEXT_WHAT1_NEXT];
+    out->what2_next = est_next[NHTRACK_EST_NEXT_WHAT2_NEXT];
     unpack_diag(diag, &out->diag);
     out->flags = law_flags(diag);
     return NHTRACK_OK;
@@ -470,6 +491,8 @@ nhtrack_status nhtrack_step_validated(nhtrack_state *state, const nhtrack_config
     if (st == NHTRACK_OK) {
         state->bhat = out->bhat_next;
         state->chat = out->chat_next;
+        state->what1 = out->what1_next;
+        state->what2 = out->what2_next;
     }
     return st;
 }

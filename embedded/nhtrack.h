@@ -90,10 +90,16 @@ typedef struct nhtrack_path_sample {
     nhtrack_real curv_3; /**< d^3 curv / ds^3 [1/m^4] */
 } nhtrack_path_sample;
 
-/** Controller state: the estimates bhat of b = 1/l and chat of c = 1/r. */
+/**
+ * Controller state: the estimates bhat of b = 1/l, chat of c = 1/r and what1, what2 of
+ * the constant part of the unknown dynamics per velocity channel (the offset-free
+ * law; 0 and unchanged unless gamma_w, w_max are set).
+ */
 typedef struct nhtrack_state {
-    nhtrack_real bhat; /**< in [b_l, b_u] = [1/l_max, 1/l_min] */
-    nhtrack_real chat; /**< in [c_l, c_u] = [1/r_max, 1/r_min] */
+    nhtrack_real bhat;  /**< in [b_l, b_u] = [1/l_max, 1/l_min] */
+    nhtrack_real chat;  /**< in [c_l, c_u] = [1/r_max, 1/r_min] */
+    nhtrack_real what1; /**< in [-w_max1, w_max1] (drive channel, u-coordinates) [N] */
+    nhtrack_real what2; /**< in [-w_max2, w_max2] (steering channel) [N m] */
 } nhtrack_state;
 
 /**
@@ -131,6 +137,7 @@ typedef struct nhtrack_diagnostics {
     nhtrack_real implausible;        /**< 1 when a |tau_raw_i| > tau_plausible */
     nhtrack_real delta2_eff1, delta2_eff2; /**< robust-term widths per channel (kappa_ts) */
     nhtrack_real damping_b;          /**< the k_b damping term of the drive channel */
+    nhtrack_real what_cut1, what_cut2; /**< 1 when the projection holds what_i on its bound */
 } nhtrack_diagnostics;
 
 /* Bits of nhtrack_output.flags (NHTRACK_OK only; 0 on any error). */
@@ -142,7 +149,9 @@ typedef struct nhtrack_diagnostics {
 typedef struct nhtrack_output {
     nhtrack_real tau1, tau2;            /**< torques (13) [N m] */
     nhtrack_real bhat_dot, chat_dot;    /**< update laws (10), (14) with projection */
+    nhtrack_real what1_dot, what2_dot;  /**< update laws of the offset estimates */
     nhtrack_real bhat_next, chat_next;  /**< estimates after the sample period */
+    nhtrack_real what1_next, what2_next; /**< offset estimates after the sample period */
     nhtrack_diagnostics diag;
     /** Domain margins, indexed by NHTRACK_MARGIN_*: the condition holds when the
      *  margin is > 0 (strict conditions) or >= 0 (see nhtrack_margin_is_strict). */
@@ -165,11 +174,13 @@ typedef enum nhtrack_status {
     NHTRACK_ERR_BHAT_BELOW_B_U = 7,          /**< state: bhat > 1/l_min */
     NHTRACK_ERR_CHAT_ABOVE_C_L = 8,          /**< state: chat < 1/r_max */
     NHTRACK_ERR_CHAT_BELOW_C_U = 9,          /**< state: chat > 1/r_min */
-    NHTRACK_ERR_NONFINITE_INPUT = 10,        /**< NaN or Inf in an input or the state */
-    NHTRACK_ERR_INVALID_PARAMS = 11,         /**< nhtrack_validate() failed */
-    NHTRACK_ERR_INVALID_SAMPLE_TIME = 12,    /**< Ts < 0 or not finite */
-    NHTRACK_ERR_NONFINITE_OUTPUT = 13,       /**< the law overflowed (e.g. theta -> pi/2) */
-    NHTRACK_ERR_NULL_POINTER = 14            /**< a required pointer was NULL */
+    NHTRACK_ERR_WHAT1_WITHIN_W_MAX1 = 10,    /**< state: |what1| > w_max1 */
+    NHTRACK_ERR_WHAT2_WITHIN_W_MAX2 = 11,    /**< state: |what2| > w_max2 */
+    NHTRACK_ERR_NONFINITE_INPUT = 12,        /**< NaN or Inf in an input or the state */
+    NHTRACK_ERR_INVALID_PARAMS = 13,         /**< nhtrack_validate() failed */
+    NHTRACK_ERR_INVALID_SAMPLE_TIME = 14,    /**< Ts < 0 or not finite */
+    NHTRACK_ERR_NONFINITE_OUTPUT = 15,       /**< the law overflowed (e.g. theta -> pi/2) */
+    NHTRACK_ERR_NULL_POINTER = 16            /**< a required pointer was NULL */
 } nhtrack_status;
 
 /**
@@ -179,7 +190,7 @@ typedef enum nhtrack_status {
  */
 nhtrack_status nhtrack_validate(const nhtrack_params *params, const char **why);
 
-/** Validate the parameters and set the state to (b0, c0). State untouched on error. */
+/** Validate the parameters and set the state to (b0, c0, 0, 0). State untouched on error. */
 nhtrack_status nhtrack_init(nhtrack_state *state, const nhtrack_params *params);
 
 /**
@@ -188,14 +199,14 @@ nhtrack_status nhtrack_init(nhtrack_state *state, const nhtrack_params *params);
  * Validates the parameters on every call; see nhtrack_step_validated() for the
  * call that takes a handle validated once.
  * Computes the torques at the measurement and advances the estimates by the
- * projection of (10), (14) over Ts:
- *   (bhat, chat) <- clamp((bhat, chat) + Ts * (bhat_dot, chat_dot))
- * into [1/l_max, 1/l_min] x [1/r_max, 1/r_min].
+ * projection of (10), (14) and of the offset estimates over Ts:
+ *   (bhat, chat, what1, what2) <- clamp(state + Ts * (bhat_dot, chat_dot, what1_dot, what2_dot))
+ * into [1/l_max, 1/l_min] x [1/r_max, 1/r_min] x [-w_max1, w_max1] x [-w_max2, w_max2].
  * Checks, in this order: pointers, parameters, Ts, finiteness of every input and
- * of the state, the domain margins (generated domain function, all nine), and the
+ * of the state, the domain margins (generated domain function, all eleven), and the
  * finiteness of every output.
  * On any error the state is unchanged and the output is the safe value: every
- * field 0 except bhat_next/chat_next = the unchanged state and, for domain errors
+ * field 0 except the *_next fields = the unchanged state and, for domain errors
  * and NHTRACK_ERR_NONFINITE_OUTPUT, margin[] as evaluated. Apply zero torque.
  * Never returns a non-finite output together with NHTRACK_OK.
  */
@@ -207,9 +218,9 @@ nhtrack_status nhtrack_step(nhtrack_state *state, const nhtrack_params *params,
 /**
  * The continuous-time law at given estimates (Ts = 0); nothing is advanced.
  *
- * For callers that integrate bhat_dot, chat_dot themselves (e.g. inside an RK4
+ * For callers that integrate the estimates' rates themselves (e.g. inside an RK4
  * step, then clamp). Same checks and safe output as nhtrack_step() except that
- * the four estimate-interval margins are reported but not enforced: an integrator
+ * the six estimate-interval margins are reported but not enforced: an integrator
  * stage may lie outside the intervals by one step before the clamp.
  */
 nhtrack_status nhtrack_evaluate(const nhtrack_state *est, const nhtrack_params *params,
@@ -225,14 +236,15 @@ nhtrack_status nhtrack_evaluate(const nhtrack_state *est, const nhtrack_params *
 nhtrack_status nhtrack_configure(nhtrack_config *cfg, const nhtrack_params *params,
                                  const char **why);
 
-/** state = (b0, c0) of a configured handle. State untouched on error. */
+/** state = (b0, c0, 0, 0) of a configured handle. State untouched on error. */
 nhtrack_status nhtrack_reset(nhtrack_state *state, const nhtrack_config *cfg);
 
 /**
  * Run-time re-tuning: validate `params` once, store them in `cfg`, and project the
  * current estimates into the new intervals:
- *   bhat <- min(max(bhat, 1/l_max), 1/l_min), chat <- min(max(chat, 1/r_max), 1/r_min)
- * (the projection of (10), (14); an estimate already inside is unchanged), so that
+ *   bhat <- min(max(bhat, 1/l_max), 1/l_min), chat <- min(max(chat, 1/r_max), 1/r_min),
+ *   what_i <- min(max(what_i, -w_max_i), w_max_i)
+ * (the projections of the update laws; an estimate already inside is unchanged), so that
  * new bounds which exclude the current estimate do not latch the controller into a
  * domain error. All or nothing: on an error (invalid parameters, NULL, a
  * non-finite estimate) neither `cfg` nor `state` changes.

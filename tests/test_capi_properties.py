@@ -42,27 +42,32 @@ REPO = Path(__file__).resolve().parents[1]
 MANIFEST = json.loads((REPO / "generated" / "manifest.json").read_text())
 MARGINS = MANIFEST["domain_margins"]
 STRICT = [m["strict"] for m in MARGINS]
-ESTIMATE_MARGINS = {i for i, m in enumerate(MARGINS) if m["name"].startswith(("bhat_", "chat_"))}
+ESTIMATE_MARGINS = {i for i, m in enumerate(MARGINS)
+                    if m["name"].startswith(("bhat_", "chat_", "what1_", "what2_"))}
 
 # Status codes of nhtrack.h (domain codes: 1 + margin index).
 OK, NONFINITE_INPUT, INVALID_PARAMS, INVALID_TS, NONFINITE_OUTPUT, NULL_POINTER = (
-    0, 10, 11, 12, 13, 14)
+    0, 12, 13, 14, 15, 16)
 
 # The structs of nhtrack.h, field by field (checked against offsetof in the fixture).
 MEAS = ("s", "d", "theta", "beta", "v1", "v2")
 REF = ("v1", "v1_dot")
 PATH = ("curv", "curv_1", "curv_2", "curv_3")
 PARAMS = tuple(MANIFEST["params"])
-STATE = ("bhat", "chat")
+STATE = ("bhat", "chat", "what1", "what2")
 DIAG = tuple(MANIFEST["diag"])
-OUT = ("tau1", "tau2", "bhat_dot", "chat_dot", "bhat_next", "chat_next")
+OUT = ("tau1", "tau2", "bhat_dot", "chat_dot", "what1_dot", "what2_dot", "bhat_next",
+       "chat_next", "what1_next", "what2_next")
 
 # The paper's Section V parameters (bundle example, embedded/main.c).
 # Per-field rules and the paper's values: embedded/params.def (as nhtrack_params.h).
 SPEC = read_params_spec(PARAMS_SPEC.read_text())
 PAPER = {name: SPEC[name]["paper"] for name in PARAMS}
 POINT = dict(meas=(0.0, 1.0, -0.7328, -0.041, 0.5, 0.1), ref=(3.0, 0.0),
-             path=(0.2, 0.0, 0.0, 0.0), state=(0.91, 2.0))
+             path=(0.2, 0.0, 0.0, 0.0), state=(0.91, 2.0, 0.0, 0.0))
+# The offset estimates' box open (the paper's preset has w_max = 0: the box is the point 0),
+# for the boundaries of the what margins.
+OFFSET = dict(gamma_w1=50.0, gamma_w2=5.0, w_max1=2.0, w_max2=0.5)
 
 HAVE_CC = shutil.which("cc") is not None
 
@@ -219,7 +224,8 @@ def expected_margins(api: CApi, prm, meas, ref, path, est) -> np.ndarray:
              half_pi - abs(r(meas.beta)), one - r(meas.d) * r(path.curv),
              r(ref.v1) - r(prm.eps_v), r(est.bhat) - one / r(prm.l_max),
              one / r(prm.l_min) - r(est.bhat), r(est.chat) - one / r(prm.r_max),
-             one / r(prm.r_min) - r(est.chat)]
+             one / r(prm.r_min) - r(est.chat), r(prm.w_max1) - abs(r(est.what1)),
+             r(prm.w_max2) - abs(r(est.what2))]
     return np.array(m, dtype=api.np_real)
 
 
@@ -276,8 +282,10 @@ def call(api: CApi, kind: str, prm, meas, ref, path, state, Ts: float = 0.0):
         b_l, b_u = r(1.0) / r(prm.l_max), r(1.0) / r(prm.l_min)
         c_l, c_u = r(1.0) / r(prm.r_max), r(1.0) / r(prm.r_min)
         assert b_l <= out.bhat_next <= b_u and c_l <= out.chat_next <= c_u
+        assert abs(out.what1_next) <= prm.w_max1 and abs(out.what2_next) <= prm.w_max2
         if kind == "step":
-            assert (st_in.bhat, st_in.chat) == (out.bhat_next, out.chat_next)
+            assert (st_in.bhat, st_in.chat, st_in.what1, st_in.what2) == (
+                out.bhat_next, out.chat_next, out.what1_next, out.what2_next)
         else:
             assert bytes(st_in) == before
         d = out.diag
@@ -285,14 +293,15 @@ def call(api: CApi, kind: str, prm, meas, ref, path, state, Ts: float = 0.0):
                              | 4 * (d.implausible != 0))
         assert abs(out.tau1) <= prm.tau_max1 and abs(out.tau2) <= prm.tau_max2
         if out.flags & 3:  # a limited channel holds the update laws
-            assert (out.bhat_dot, out.chat_dot) == (0, 0)
+            assert (out.bhat_dot, out.chat_dot, out.what1_dot, out.what2_dot) == (0, 0, 0, 0)
     else:
         assert out.flags == 0
         assert bytes(st_in) == before, "state changed by a failed call"
-        assert [getattr(out, f) for f in OUT[:4]] == [0, 0, 0, 0]
+        assert [getattr(out, f) for f in OUT[:6]] == [0] * 6
         assert all(x == 0 for x in _reals(out.diag))
-        assert _bits(api, [out.bhat_next, out.chat_next]) == before, "next != unchanged state"
-    if status == OK or 1 <= status <= 9 or status == NONFINITE_OUTPUT:
+        assert _bits(api, [out.bhat_next, out.chat_next, out.what1_next,
+                           out.what2_next]) == before, "next != unchanged state"
+    if status == OK or 1 <= status <= len(MARGINS) or status == NONFINITE_OUTPUT:
         assert _bits(api, list(out.margin)) == margins.tobytes(), (list(out.margin), margins)
     else:
         assert list(out.margin) == [0.0] * len(MARGINS)
@@ -310,7 +319,7 @@ _wild = st.one_of(st.sampled_from(_SPECIAL), st.floats(allow_nan=True, allow_inf
 _INSIDE = {"meas": [(-100, 100), (-4.99, 4.99), (-1.57, 1.57), (-1.57, 1.57), (-10, 10),
                     (-10, 10)],
            "ref": [(0.1, 10), (-10, 10)], "path": [(-0.19, 0.19), (-1, 1), (-1, 1), (-1, 1)],
-           "state": [(1 / 1.4, 1.25), (1 / 0.6, 5.0)]}
+           "state": [(1 / 1.4, 1.25), (1 / 0.6, 5.0), (0.0, 0.0), (0.0, 0.0)]}
 _ENTRIES = [(g, i) for g, ranges in _INSIDE.items() for i in range(len(ranges))]
 
 
@@ -329,7 +338,7 @@ def _ulp_moves(api: CApi, x, n: int):
 
 # The boundary of each domain condition, in manifest order.
 BOUNDARY_KINDS = ["d", "theta", "beta", "curv", "v1_ref", "bhat_low", "bhat_high",
-                  "chat_low", "chat_high"]
+                  "chat_low", "chat_high", "what1", "what2"]
 
 
 def on_boundary(api: CApi, case: dict, kind: str, sign: float, ulps: int, k: int = 1) -> dict:
@@ -351,12 +360,20 @@ def on_boundary(api: CApi, case: dict, kind: str, sign: float, ulps: int, k: int
         case["path"][0] = math.copysign(float(_ulp_moves(api, 1 / abs(d), -ulps)), d)
     elif kind == "v1_ref":  # v1* = eps_v
         case["ref"][0] = _ulp_moves(api, p["eps_v"], ulps)
+    elif kind in ("what1", "what2"):  # |what_i| = w_max_i (of OFFSET: see boundary_params)
+        i = 2 if kind == "what1" else 3
+        case["state"][i] = sign * _ulp_moves(api, OFFSET[f"w_max{i - 1}"], -ulps)
     else:
         which = {"bhat_low": (0, "l_max", 1), "bhat_high": (0, "l_min", -1),
                  "chat_low": (1, "r_max", 1), "chat_high": (1, "r_min", -1)}[kind]
         i, bound, inward = which
         case["state"][i] = _ulp_moves(api, r(1.0) / r(p[bound]), inward * ulps)
     return case
+
+
+def boundary_params(api: CApi, kind: str):
+    """The parameters of a boundary case: the preset, the offset box open for what."""
+    return api.params(**OFFSET) if kind in ("what1", "what2") else None
 
 
 def structs(api: CApi, case: dict, prm=None):
@@ -386,7 +403,7 @@ def test_any_input_gives_ok_or_its_status(api, base, edits, Ts, kind):
 def test_domain_boundaries(api, base, kind, sign, ulps, k, call_kind):
     """Exactly on each boundary, one ulp outside (-1) and one ulp inside (+1)."""
     case = on_boundary(api, base, kind, sign, ulps, k)
-    status, _ = call(api, call_kind, *structs(api, case), Ts=1e-3)
+    status, _ = call(api, call_kind, *structs(api, case, boundary_params(api, kind)), Ts=1e-3)
     index = BOUNDARY_KINDS.index(kind)
     outside = ulps < 0 or (ulps == 0 and STRICT[index])
     if outside and (call_kind == "step" or index not in ESTIMATE_MARGINS):
@@ -400,14 +417,17 @@ def test_boundaries_give_their_status_exactly(api):
     base = {"meas": list(POINT["meas"]), "ref": list(POINT["ref"]),
             "path": list(POINT["path"]), "state": list(POINT["state"])}
     for index, kind in enumerate(BOUNDARY_KINDS):
-        on = call(api, "step", *structs(api, on_boundary(api, base, kind, 1.0, 0)), Ts=1e-3)[0]
-        out = call(api, "step", *structs(api, on_boundary(api, base, kind, 1.0, -1)), Ts=1e-3)[0]
+        prm = boundary_params(api, kind)
+        on = call(api, "step", *structs(api, on_boundary(api, base, kind, 1.0, 0), prm),
+                  Ts=1e-3)[0]
+        out = call(api, "step", *structs(api, on_boundary(api, base, kind, 1.0, -1), prm),
+                   Ts=1e-3)[0]
         assert out == 1 + index, kind
         assert on == (1 + index if STRICT[index] else OK), kind
     # Estimates exactly at all four bounds at once are valid.
     r = api.r
     for bhat, chat in ((1 / r(1.4), 1 / r(0.6)), (1 / r(0.8), 1 / r(0.2))):
-        base["state"] = [bhat, chat]
+        base["state"] = [bhat, chat, 0.0, 0.0]
         assert call(api, "step", *structs(api, base), Ts=1e3)[0] == OK
 
 
@@ -440,7 +460,7 @@ _BREAK_RULE = {">0": [0.0, -0.0, -1.0, -1e-30], ">=0": [-1e-30, -1.0], "real": [
 RULE_BREAKERS = {
     "k2": [0.0, -1.0], "k3": [0.0, -0.0], "k4": [-1e-30],
     "kp11": [0.0, -1.0], "kp12": [1.0, -1.0, 1e200], "kp22": [0.0, -1.0],
-    "gamma1": [0.0], "gamma2": [-1.0], "delta1": [0.0], "delta2": [-1e-30],
+    "gamma1": [0.0], "gamma2": [-1.0], "delta1": [-1e-30], "delta2": [-1e-30],
     "b0": [0.5, 1.3, 1 / 1.4 - 1e-6], "c0": [1.0, 5.5],
     "l_min": [0.0, -0.8, 1.5, 5e-324], "l_max": [0.7, -1.0],
     "r_min": [0.0, 0.7, 5e-324], "r_max": [0.1, 0.0],
@@ -502,6 +522,8 @@ EDGES = {
     "tight limits": lambda r: dict(tau_max1=1e-3, tau_max2=1e-3, tau_plausible=1e-3),
     "paper's law": lambda r: dict(kappa_ts=0.0, k_b=0.0),
     "corrected law": lambda r: dict(kappa_ts=2.0, k_b=1.0),
+    "offset-free law": lambda r: dict(kappa_ts=2.0, k_b=1.0, delta1=0.0, gamma_w1=5000.0,
+                                      gamma_w2=5000.0, w_max1=2.0, w_max2=0.5),
     "kp12 near singular": lambda r: dict(kp12=0.999),
     "tiny gain": lambda r: dict(k2=1e-30, gamma1=1e-30, delta2=1e-30),
     "wide bounds": lambda r: dict(l_min=1e-30, l_max=1e30, b0=1.0, r_min=1e-30, r_max=1e30,
@@ -568,8 +590,8 @@ ARGS = ("state", "params", "meas", "ref", "path", "out")
 @pytest.mark.parametrize("kind", ["step", "evaluate"])
 @pytest.mark.parametrize("null", ARGS)
 def test_null_pointer(api, kind, null):
-    prm, meas, ref, path, (bhat, chat) = structs(api, {g: POINT[g] for g in POINT})
-    state, out = api.State(bhat, chat), api.Out()
+    prm, meas, ref, path, est = structs(api, {g: POINT[g] for g in POINT})
+    state, out = api.State(*est), api.Out()
     args = dict(state=state, params=prm, meas=meas, ref=ref, path=path, out=out)
     args[null] = None
     if kind == "step":
@@ -581,9 +603,11 @@ def test_null_pointer(api, kind, null):
     assert status == NULL_POINTER
     assert (state.bhat, state.chat) == (api.r(0.91), api.r(2.0))
     if null != "out":
-        keep = (0.0, 0.0) if null == "state" else (state.bhat, state.chat)
+        keep = (0.0,) * 4 if null == "state" else (state.bhat, state.chat, state.what1,
+                                                   state.what2)
         assert (out.tau1, out.tau2, out.bhat_dot, out.chat_dot) == (0, 0, 0, 0)
-        assert (out.bhat_next, out.chat_next) == keep
+        assert (out.what1_dot, out.what2_dot) == (0, 0)
+        assert (out.bhat_next, out.chat_next, out.what1_next, out.what2_next) == keep
         assert list(out.margin) == [0.0] * len(MARGINS)
 
 
@@ -677,7 +701,7 @@ def test_retune_projects_the_estimates(api, new, bhat, chat):
     status = api.lib.nhtrack_step_validated(state, cfg, api.Meas(*POINT["meas"]),
                                             api.Ref(*POINT["ref"]), api.Path(*POINT["path"]),
                                             1e-3, out)
-    assert status in (OK, NONFINITE_OUTPUT) and not 6 <= status <= 9
+    assert status in (OK, NONFINITE_OUTPUT) and not 6 <= status <= len(MARGINS)
 
 
 @pytest.mark.parametrize(("field", "value"), INVALID[:40], ids=[f"{f}={v!r}"
@@ -717,8 +741,9 @@ def _python_params(prm_fields: dict):
     kp = ((kp[0][0], kp[0][1]), (kp[0][1], kp[1][1]))
     f.pop("lambda_paper")
     tau_max = (f.pop("tau_max1"), f.pop("tau_max2"))
+    pairs = {name: (f.pop(f"{name}1"), f.pop(f"{name}2")) for name in ("gamma_w", "w_max")}
     base = ControllerParams.paper()
-    return dataclasses.replace(base, Kp=kp, tau_max=tau_max, **f)
+    return dataclasses.replace(base, Kp=kp, tau_max=tau_max, **pairs, **f)
 
 
 @settings(max_examples=150, deadline=None)
@@ -748,14 +773,14 @@ def test_torque_limit_same_semantics_in_c_and_python(api, base, limits, plausibl
     assert status == OK
     event(f"flags {out.flags}")
     assert (out.tau1, out.tau2) == tuple(py.tau)
-    assert (out.bhat_dot, out.chat_dot) == tuple(py.est_dot)
-    assert (out.bhat_next, out.chat_next) == tuple(py.est_next)
+    assert (out.bhat_dot, out.chat_dot, out.what1_dot, out.what2_dot) == tuple(py.est_dot)
+    assert (out.bhat_next, out.chat_next, out.what1_next, out.what2_next) == tuple(py.est_next)
     d = py.diag
     assert out.flags == (1 * (d["limited1"] != 0) | 2 * (d["limited2"] != 0)
                          | 4 * (d["implausible"] != 0))
     assert abs(out.tau1) <= limits[0] and abs(out.tau2) <= limits[1]
     if out.flags & 3:
-        assert tuple(py.est_dot) == (0.0, 0.0)
+        assert tuple(py.est_dot) == (0.0,) * 4
 
 
 _CONTROLLERS: dict = {}

@@ -301,7 +301,9 @@ static int finite_out(const nhtrack_output *o) {
     const nhtrack_real *d = &o->diag.z2;
     int i;
     if (!(isfinite(o->tau1) && isfinite(o->tau2) && isfinite(o->bhat_dot)
-          && isfinite(o->chat_dot) && isfinite(o->bhat_next) && isfinite(o->chat_next)))
+          && isfinite(o->chat_dot) && isfinite(o->bhat_next) && isfinite(o->chat_next)
+          && isfinite(o->what1_dot) && isfinite(o->what2_dot) && isfinite(o->what1_next)
+          && isfinite(o->what2_next)))
         return 0;
     for (i = 0; i < (int)(sizeof o->diag / sizeof *d); ++i) if (!isfinite(d[i])) return 0;
     return 1;
@@ -321,13 +323,17 @@ static void expect(nhtrack_status want, nhtrack_state *st, const nhtrack_params 
     if (got == NHTRACK_OK) {
         CHECK(finite_out(&out));
         CHECK(st->bhat == out.bhat_next && st->chat == out.chat_next);
+        CHECK(st->what1 == out.what1_next && st->what2 == out.what2_next);
     } else {
         CHECK(out.tau1 == 0 && out.tau2 == 0 && out.bhat_dot == 0 && out.chat_dot == 0);
+        CHECK(out.what1_dot == 0 && out.what2_dot == 0);
         CHECK(out.diag.chi == 0 && out.diag.z2 == 0);
         /* bytewise: the state may hold a NaN on purpose */
         CHECK(memcmp(st, &before, sizeof before) == 0);
         CHECK(memcmp(&out.bhat_next, &before.bhat, sizeof before.bhat) == 0);
         CHECK(memcmp(&out.chat_next, &before.chat, sizeof before.chat) == 0);
+        CHECK(memcmp(&out.what1_next, &before.what1, sizeof before.what1) == 0);
+        CHECK(memcmp(&out.what2_next, &before.what2, sizeof before.what2) == 0);
     }
 }
 
@@ -357,7 +363,8 @@ int main(void) {
 
     paper(&p);
     CHECK(nhtrack_validate(&p, &why) == NHTRACK_OK && why == NULL);
-    CHECK(nhtrack_init(&st, &p) == NHTRACK_OK && st.bhat == p.b0 && st.chat == p.c0);
+    CHECK(nhtrack_init(&st, &p) == NHTRACK_OK && st.bhat == p.b0 && st.chat == p.c0
+          && st.what1 == 0 && st.what2 == 0);
     expect(NHTRACK_OK, &st, &p, &m0, &r0, &c0, Ts, __LINE__);
 
     /* Non-finite inputs. */
@@ -388,6 +395,12 @@ int main(void) {
     st.chat = 1; EXPECT(NHTRACK_ERR_CHAT_ABOVE_C_L, &m0, &r0, &c0, Ts);
     st.chat = 6; EXPECT(NHTRACK_ERR_CHAT_BELOW_C_U, &m0, &r0, &c0, Ts);
     st.chat = (nhtrack_real)NAN; EXPECT(NHTRACK_ERR_NONFINITE_INPUT, &m0, &r0, &c0, Ts);
+    nhtrack_init(&st, &p);
+    /* The offset estimates' box is w_max = 0 in the preset: |what_i| > 0 is outside. */
+    st.what1 = (nhtrack_real)0.1; EXPECT(NHTRACK_ERR_WHAT1_WITHIN_W_MAX1, &m0, &r0, &c0, Ts);
+    nhtrack_init(&st, &p);
+    st.what2 = (nhtrack_real)-0.1; EXPECT(NHTRACK_ERR_WHAT2_WITHIN_W_MAX2, &m0, &r0, &c0, Ts);
+    st.what2 = (nhtrack_real)NAN; EXPECT(NHTRACK_ERR_NONFINITE_INPUT, &m0, &r0, &c0, Ts);
     nhtrack_init(&st, &p);
     /* Domain errors report the margins. */
     m = m0; m.beta = -2;
@@ -685,10 +698,10 @@ int main(void) {
     assert config == (f"nhtrack {major}.{minor}.{patch} real=double h=tan status-strings=on "
                       f"derive={MANIFEST['derive_source_sha256'][:16]} "
                       f"casadi={MANIFEST['versions']['casadi']}")
-    assert (text, status, why) == ("|d| < R violated", "11", "[k2 must be finite and > 0]")
+    assert (text, status, why) == ("|d| < R violated", "13", "[k2 must be finite and > 0]")
     # Compiled out: empty strings; the status (and why != NULL when invalid) unchanged.
     assert "h=identity status-strings=off" in out[2][1]
-    assert out[2][2:] == ["", "11", "[]"]
+    assert out[2][2:] == ["", "13", "[]"]
 
 
 # ---------------------------------------------------------------- single precision

@@ -26,7 +26,7 @@ from runtime.export import export
 
 REPO = Path(__file__).resolve().parents[1]
 FUZZ_SECONDS = 10
-N_STATUS = 15  # NHTRACK_OK .. NHTRACK_ERR_NULL_POINTER
+N_STATUS = 17  # NHTRACK_OK .. NHTRACK_ERR_NULL_POINTER
 
 pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
 

@@ -158,6 +158,7 @@ static void paper_point(long i, point *pt)
     const double *y = replay_table[i];
     pt->st.bhat = (nhtrack_real)y[1];
     pt->st.chat = (nhtrack_real)y[2];
+    pt->st.what1 = pt->st.what2 = 0; /* the paper's preset: no offset compensation */
     pt->m.s = (nhtrack_real)y[3];
     pt->m.d = (nhtrack_real)y[4];
     pt->m.theta = (nhtrack_real)y[5];
@@ -187,6 +188,7 @@ static void random_point(point *pt)
     pt->c.curv_3 = (nhtrack_real)uniform(-1, 1);
     pt->st.bhat = (nhtrack_real)uniform(1 / 1.4, 1 / 0.8);
     pt->st.chat = (nhtrack_real)uniform(1 / 0.6, 1 / 0.2);
+    pt->st.what1 = pt->st.what2 = 0; /* inside the preset's box w_max = 0 */
 }
 
 static const nhtrack_params *bench_prm;
@@ -194,12 +196,12 @@ static const nhtrack_real bench_ts = (nhtrack_real)1e-3;
 static volatile nhtrack_real sink;
 
 /* The generated law and domain functions alone, at a point. */
-static void law_args(const point *pt, nhtrack_real q[4], nhtrack_real v[2], nhtrack_real e[2],
+static void law_args(const point *pt, nhtrack_real q[4], nhtrack_real v[2], nhtrack_real e[4],
                      nhtrack_real r[2], nhtrack_real c[4])
 {
     q[0] = pt->m.s; q[1] = pt->m.d; q[2] = pt->m.theta; q[3] = pt->m.beta;
     v[0] = pt->m.v1; v[1] = pt->m.v2;
-    e[0] = pt->st.bhat; e[1] = pt->st.chat;
+    e[0] = pt->st.bhat; e[1] = pt->st.chat; e[2] = pt->st.what1; e[3] = pt->st.what2;
     r[0] = pt->r.v1; r[1] = pt->r.v1_dot;
     c[0] = pt->c.curv; c[1] = pt->c.curv_1; c[2] = pt->c.curv_2; c[3] = pt->c.curv_3;
 }
@@ -217,8 +219,8 @@ static void measure_point(const point *pt, stats *s, const nhtrack_config *cfg)
     nhtrack_state st = pt->st;
     nhtrack_output out;
     nhtrack_status status = NHTRACK_OK;
-    nhtrack_real q[4], v[2], e[2], r[2], c[4], margin[NHTRACK_N_MARGINS];
-    nhtrack_real tau[2], est_dot[2], est_next[2], diag[NHTRACK_SIZE_DIAG];
+    nhtrack_real q[4], v[2], e[4], r[2], c[4], margin[NHTRACK_N_MARGINS];
+    nhtrack_real tau[2], est_dot[NHTRACK_SIZE_EST_DOT], est_next[NHTRACK_SIZE_EST_NEXT], diag[NHTRACK_SIZE_DIAG];
     const gen_real *arg[8];
     gen_real *res[4];
     int ret = 0;

@@ -107,7 +107,7 @@ typedef struct fuzz_case {
     X(meas.s) X(meas.d) X(meas.theta) X(meas.beta) X(meas.v1) X(meas.v2)                   \
     X(ref.v1) X(ref.v1_dot)                                                                \
     X(path.curv) X(path.curv_1) X(path.curv_2) X(path.curv_3)
-#define FIELDS_STATE(X) X(state.bhat) X(state.chat) X(Ts)
+#define FIELDS_STATE(X) X(state.bhat) X(state.chat) X(state.what1) X(state.what2) X(Ts)
 
 #define FIELD_OFFSET(m) offsetof(fuzz_case, m),
 #define FIELD_NAME(m) #m,
@@ -272,6 +272,12 @@ static nhtrack_real boundary_value(const fuzz_case *c, int f, int alt)
     if (strcmp(name, "state.chat") == 0 || strcmp(name, "prm.c0") == 0) {
         return R_(1.0) / (second ? p->r_min : p->r_max);
     }
+    if (strcmp(name, "state.what1") == 0) {
+        return sign * p->w_max1; /* the offset box |what1| <= w_max1 */
+    }
+    if (strcmp(name, "state.what2") == 0) {
+        return sign * p->w_max2;
+    }
     if (strcmp(name, "prm.l_min") == 0) {
         return second ? R_(1.0) / p->b0 : p->l_max;
     }
@@ -434,7 +440,8 @@ static int params_valid(const nhtrack_params *p)
 static int is_estimate_margin(int i)
 {
     return i == NHTRACK_MARGIN_BHAT_ABOVE_B_L || i == NHTRACK_MARGIN_BHAT_BELOW_B_U
-        || i == NHTRACK_MARGIN_CHAT_ABOVE_C_L || i == NHTRACK_MARGIN_CHAT_BELOW_C_U;
+        || i == NHTRACK_MARGIN_CHAT_ABOVE_C_L || i == NHTRACK_MARGIN_CHAT_BELOW_C_U
+        || i == NHTRACK_MARGIN_WHAT1_WITHIN_W_MAX1 || i == NHTRACK_MARGIN_WHAT2_WITHIN_W_MAX2;
 }
 
 /* What one call must return, from the generated functions called directly. */
@@ -451,7 +458,7 @@ static void oracle(const fuzz_case *c, const nhtrack_state *est, nhtrack_real Ts
 {
     const nhtrack_real q[NHTRACK_SIZE_Q] = {c->meas.s, c->meas.d, c->meas.theta, c->meas.beta};
     const nhtrack_real v[NHTRACK_SIZE_V] = {c->meas.v1, c->meas.v2};
-    const nhtrack_real s[NHTRACK_SIZE_EST] = {est->bhat, est->chat};
+    const nhtrack_real s[NHTRACK_SIZE_EST] = {est->bhat, est->chat, est->what1, est->what2};
     const nhtrack_real r[NHTRACK_SIZE_REF] = {c->ref.v1, c->ref.v1_dot};
     const nhtrack_real k[NHTRACK_SIZE_PATH] = {c->path.curv, c->path.curv_1, c->path.curv_2,
                                                c->path.curv_3};
@@ -528,6 +535,7 @@ static void diag_array(const nhtrack_diagnostics *d, nhtrack_real g[NHTRACK_SIZE
     g[NHTRACK_DIAG_IMPLAUSIBLE] = d->implausible;
     g[NHTRACK_DIAG_DELTA2_EFF1] = d->delta2_eff1; g[NHTRACK_DIAG_DELTA2_EFF2] = d->delta2_eff2;
     g[NHTRACK_DIAG_DAMPING_B] = d->damping_b;
+    g[NHTRACK_DIAG_WHAT_CUT1] = d->what_cut1; g[NHTRACK_DIAG_WHAT_CUT2] = d->what_cut2;
 }
 
 #define SAME(a, b) (memcmp(&(a), &(b), sizeof(a)) == 0)
@@ -548,6 +556,9 @@ static void check_output(const char *call, nhtrack_status st, const expected *e,
         REQUIRE(call, isfinite(out->tau1) && isfinite(out->tau2), st);
         REQUIRE(call, isfinite(out->bhat_dot) && isfinite(out->chat_dot), st);
         REQUIRE(call, isfinite(out->bhat_next) && isfinite(out->chat_next), st);
+        REQUIRE(call, isfinite(out->what1_dot) && isfinite(out->what2_dot), st);
+        REQUIRE(call, r_fabs(out->what1_next) <= prm->w_max1
+                          && r_fabs(out->what2_next) <= prm->w_max2, st);
         REQUIRE(call, all_finite(g, NHTRACK_SIZE_DIAG), st);
         REQUIRE(call, all_finite(out->margin, NHTRACK_N_MARGINS), st);
         REQUIRE(call, b_l <= out->bhat_next && out->bhat_next <= b_u, st);
@@ -558,6 +569,10 @@ static void check_output(const char *call, nhtrack_status st, const expected *e,
                           && SAME(out->chat_dot, e->est_dot[NHTRACK_EST_DOT_CHAT_DOT]), st);
         REQUIRE(call, SAME(out->bhat_next, e->est_next[NHTRACK_EST_NEXT_BHAT_NEXT])
                           && SAME(out->chat_next, e->est_next[NHTRACK_EST_NEXT_CHAT_NEXT]), st);
+        REQUIRE(call, SAME(out->what1_dot, e->est_dot[NHTRACK_EST_DOT_WHAT1_DOT])
+                          && SAME(out->what2_dot, e->est_dot[NHTRACK_EST_DOT_WHAT2_DOT]), st);
+        REQUIRE(call, SAME(out->what1_next, e->est_next[NHTRACK_EST_NEXT_WHAT1_NEXT])
+                          && SAME(out->what2_next, e->est_next[NHTRACK_EST_NEXT_WHAT2_NEXT]), st);
         REQUIRE(call, memcmp(g, e->diag, sizeof g) == 0, st);
         REQUIRE(call, memcmp(out->margin, e->margin, sizeof e->margin) == 0, st);
         /* The flags are the generated law's limit and plausibility outputs; a limited
@@ -575,17 +590,22 @@ static void check_output(const char *call, nhtrack_status st, const expected *e,
         }
         if (out->flags & (NHTRACK_FLAG_TAU1_LIMITED | NHTRACK_FLAG_TAU2_LIMITED)) {
             REQUIRE(call, out->bhat_dot == 0 && out->chat_dot == 0, st);
+            REQUIRE(call, out->what1_dot == 0 && out->what2_dot == 0, st);
         }
         return;
     }
     REQUIRE(call, out->flags == 0u, st);
     REQUIRE(call, out->tau1 == 0 && out->tau2 == 0, st);
     REQUIRE(call, out->bhat_dot == 0 && out->chat_dot == 0, st);
+    REQUIRE(call, out->what1_dot == 0 && out->what2_dot == 0, st);
     REQUIRE(call, all_zero(g, NHTRACK_SIZE_DIAG), st);
     if (state != NULL) {
         REQUIRE(call, SAME(out->bhat_next, state->bhat) && SAME(out->chat_next, state->chat), st);
+        REQUIRE(call, SAME(out->what1_next, state->what1)
+                          && SAME(out->what2_next, state->what2), st);
     } else {
         REQUIRE(call, out->bhat_next == 0 && out->chat_next == 0, st);
+        REQUIRE(call, out->what1_next == 0 && out->what2_next == 0, st);
     }
     if (e->have_margins) {
         REQUIRE(call, memcmp(out->margin, e->margin, sizeof e->margin) == 0, st);
@@ -621,6 +641,7 @@ static void check_validate_and_init(fuzz_case *c, int null_arg)
             st);
     if (st == NHTRACK_OK && null_arg != NULL_STATE) {
         REQUIRE("nhtrack_init", SAME(s.bhat, p->b0) && SAME(s.chat, p->c0), st);
+        REQUIRE("nhtrack_init", s.what1 == 0 && s.what2 == 0, st);
     } else {
         REQUIRE("nhtrack_init", SAME(s, c->state), st);
     }
@@ -656,7 +677,8 @@ static void check_retune(const fuzz_case *c)
     nhtrack_state s = c->state;
     const char *why = NULL;
     const int valid = params_valid(&c->prm);
-    const int finite = isfinite(s.bhat) && isfinite(s.chat);
+    const int finite = isfinite(s.bhat) && isfinite(s.chat) && isfinite(s.what1)
+                       && isfinite(s.what2);
     nhtrack_status st;
     REQUIRE("nhtrack_configure", nhtrack_configure(&cfg, &paper, NULL) == NHTRACK_OK, 0);
     cfg0 = cfg;
@@ -672,7 +694,12 @@ static void check_retune(const fuzz_case *c)
         const nhtrack_real b = c->state.bhat, h = c->state.chat;
         const nhtrack_real b_want = b < b_l ? b_l : (b > b_u ? b_u : b);
         const nhtrack_real c_want = h < c_l ? c_l : (h > c_u ? c_u : h);
+        const nhtrack_real w1 = c->state.what1, w2 = c->state.what2;
+        const nhtrack_real m1 = c->prm.w_max1, m2 = c->prm.w_max2;
+        const nhtrack_real w1_want = w1 < -m1 ? -m1 : (w1 > m1 ? m1 : w1);
+        const nhtrack_real w2_want = w2 < -m2 ? -m2 : (w2 > m2 ? m2 : w2);
         REQUIRE("nhtrack_retune", SAME(s.bhat, b_want) && SAME(s.chat, c_want), st);
+        REQUIRE("nhtrack_retune", SAME(s.what1, w1_want) && SAME(s.what2, w2_want), st);
     }
 }
 
@@ -709,6 +736,8 @@ static nhtrack_status check_call(fuzz_case *c, int step, int null_arg)
     if (st == NHTRACK_OK && step) {
         REQUIRE(call, SAME(c->state.bhat, out->bhat_next) && SAME(c->state.chat, out->chat_next),
                 st);
+        REQUIRE(call, SAME(c->state.what1, out->what1_next)
+                          && SAME(c->state.what2, out->what2_next), st);
     } else {
         REQUIRE(call, SAME(c->state, before), st);
     }
@@ -796,6 +825,8 @@ static const seed seeds[] = {
     {0, "state.chat", 2, 0, -1},            /* chat = 1/r_max - 1 ulp */
     {0, "state.chat", 2, 2, 1},             /* chat = 1/r_min + 1 ulp */
     {1, "state.chat", 2, 2, 0},             /* chat = 1/r_min exactly */
+    {0, "state.what1", 2, 0, 1},            /* what1 = 1 ulp above the box w_max1 = 0 */
+    {0, "state.what2", 2, 1, -1},           /* what2 = 1 ulp below -w_max2 = -0 */
     {0, "state.bhat", 1, 0, 0},             /* NaN state */
     {0, "meas.v2", 1, 3, 0},                /* -inf measurement */
     {0, "prm.k2", 1, 2, 0},                 /* inf gain */
