@@ -41,13 +41,13 @@ def python_rk4(case: RolloutCase) -> np.ndarray:
     """The closed loop of ``case`` in plain Python around the compiled kernels."""
     k = Controller(case.controller).kernel()
     plant = Plant(case.robot).kernel("plant_path")
-    (bl, bu), (cl, cu) = case.controller.estimate_bounds
+    lo, hi = case.controller.estimate_box
     k.ref[:] = (case.v1_ref, 0.0)
     dt, h2, h6 = case.dt, case.dt / 2, case.dt / 6
 
     def controller(x: np.ndarray, Ts: float) -> None:
         k.q[:], k.v[:] = x[0:4], x[4:6]
-        k.est[:] = (min(max(x[6], bl), bu), min(max(x[7], cl), cu))
+        k.est[:] = np.clip(x[6:10], lo, hi)
         k.path[:] = _curvature(case.path, x[0])
         k.Ts[0] = Ts
         if k() != 0:
@@ -72,7 +72,7 @@ def python_rk4(case: RolloutCase) -> np.ndarray:
             c = f(x + h2 * b)
             d = f(x + dt * c)
             x = x + h6 * (a + 2 * (b + c) + d)
-            x[6], x[7] = min(max(x[6], bl), bu), min(max(x[7], cl), cu)
+            x[6:10] = np.clip(x[6:10], lo, hi)
         else:
             controller(x, dt)
             tau, y = k.tau.copy(), x[:6]
@@ -99,6 +99,13 @@ CASES = {
         RolloutCase.paper(scheme=Scheme.ZOH, dt=1e-3, t_final=1.5,
                           robot=RobotParams(m=1.7, I=0.6, l=0.9, r=0.55)),
         path=CurvatureFamily(k0=0.0, a=0.15, wavelength=12.0), q0=(0.3, -0.5, 0.3, 0.1)),
+    # The offset estimates in the state (continuous) and in est_next (ZOH).
+    "offset_free_zoh": dataclasses.replace(
+        RolloutCase.paper(scheme=Scheme.ZOH, dt=1e-3, t_final=1.5),
+        controller=ControllerParams.paper().with_variant("offset_free")),
+    "offset_free_continuous": dataclasses.replace(
+        RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=1e-4, t_final=0.2),
+        controller=ControllerParams.paper().with_variant("offset_free")),
 }
 
 

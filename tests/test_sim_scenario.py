@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from runtime.control.params import HFunction, LambdaForm
+from runtime.control.params import ControllerParams, HFunction, LambdaForm
 from runtime.sim.scenario import (
     Frame,
     Friction,
@@ -75,6 +75,19 @@ def test_examples_cover_the_path_kinds_and_h():
     assert loaded["waypoints"].path.kind is PathKind.WAYPOINTS
     assert loaded["circle_sampled_1khz"].integration.mode is Mode.SAMPLED
     assert loaded["circle_sampled_1khz"].friction is not None
+    free = loaded["circle_offset_free"]
+    assert free.controller == ControllerParams.paper().with_variant("offset_free")
+    assert free.friction is not None and free.est0.tolist() == [0.91, 2.0, 0.0, 0.0]
+
+
+def test_offset_free_variant_from_toml_and_its_own_values():
+    data = {**BASE, "controller": {"preset": "paper", "variant": "offset_free",
+                                   "gamma_w": [10.0, 20.0]}}
+    c = scenario_from_dict(data).controller
+    assert c.delta1 == 0.0 and c.k_b == 1.0 and c.gamma_w == (10.0, 20.0)  # given: kept
+    assert c.w_max == ControllerParams.paper().with_variant("offset_free").w_max
+    with pytest.raises(ValueError, match=r"controller.w_max\[1\] = -1.0: must be >= 0"):
+        scenario_from_dict({**BASE, "controller": {"preset": "paper", "w_max": [1.0, -1.0]}})
 
 
 def test_defaults_and_round_trip():

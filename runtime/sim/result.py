@@ -2,10 +2,11 @@
 
 Channels (all of length ``len(t)``): the robot state ``x, y, psi, beta, v1, v2``;
 the path coordinates ``s, d, theta`` (measured by projection in the world frame,
-integrated in the path frame); the estimates ``bhat, chat``; the torques
+integrated in the path frame); the estimates ``bhat, chat, what1, what2`` (the offset
+estimates are 0 unless the law's gamma_w, w_max are set); the torques
 ``tau1, tau2`` and ``tau1_avg, tau2_avg``, their mean over the steps since the
 previous sample (where the robust term chatters faster than the samples, the
-torque that acts on average); the update laws ``bhat_dot, chat_dot``; the
+torque that acts on average); the update laws ``bhat_dot, ..., what2_dot``; the
 reference ``v1_ref, v1_ref_dot``; the curvature ``curv`` at ``s``; the
 non-parametric generalized forces ``tau_dist1, tau_dist2``; and every diagnostic
 of the controller by its manifest name (``z2, z3, z4, alpha5, ..., chat_cut``).
@@ -32,9 +33,9 @@ import numpy as np
 
 STATE = ("x", "y", "psi", "beta", "v1", "v2")
 PATH_COORDS = ("s", "d", "theta")
-ESTIMATES = ("bhat", "chat")
-INPUTS = ("tau1", "tau2", "tau1_avg", "tau2_avg", "bhat_dot", "chat_dot", "v1_ref",
-          "v1_ref_dot", "curv", "tau_dist1", "tau_dist2")
+ESTIMATES = ("bhat", "chat", "what1", "what2")
+INPUTS = ("tau1", "tau2", "tau1_avg", "tau2_avg", "bhat_dot", "chat_dot", "what1_dot",
+          "what2_dot", "v1_ref", "v1_ref_dot", "curv", "tau_dist1", "tau_dist2")
 #: Channels every result has, before the controller diagnostics.
 BASE_CHANNELS = STATE + PATH_COORDS + ESTIMATES + INPUTS
 

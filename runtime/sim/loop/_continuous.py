@@ -22,6 +22,7 @@ class _Continuous:
         n_steps, every = integ.steps, integ.record_every
         world = integ.frame is Frame.WORLD
         bl, bu, cl, cu = self.bl, self.bu, self.cl, self.cu
+        wl1, wu1, wl2, wu2 = self.wl1, self.wu1, self.wl2, self.wu2
         qm, vm, em, rm, pm = (memoryview(a) for a in (k.q, k.v, k.est, k.ref, k.path))
         taum, edm, diag = memoryview(k.tau), memoryview(k.est_dot), k.diag
         ctrl = k.__call__  # run + status
@@ -49,7 +50,7 @@ class _Continuous:
         e_c[:] = [X[7], X[7]]
         s_end = self.s_end
 
-        def f_world(t, x, y, psi, beta, v1, v2, bh, ch):
+        def f_world(t, x, y, psi, beta, v1, v2, bh, ch, w1, w2):
             s, d, th = project(x, y, psi, s_guess)
             qm[0] = s
             qm[1] = d
@@ -59,6 +60,8 @@ class _Continuous:
             vm[1] = v2
             em[0] = bl if bh < bl else (bu if bh > bu else bh)
             em[1] = cl if ch < cl else (cu if ch > cu else ch)
+            em[2] = wl1 if w1 < wl1 else (wu1 if w1 > wu1 else w1)
+            em[3] = wl2 if w2 < wl2 else (wu2 if w2 > wu2 else w2)
             if const_curv is None:
                 pm[0], pm[1], pm[2], pm[3] = curvature(s)
             if not const_speed:
@@ -75,9 +78,9 @@ class _Continuous:
             xm[5] = v2
             prun()
             a, b, c, d_, e, g = xdm
-            return a, b, c, d_, e, g, edm[0], edm[1]
+            return a, b, c, d_, e, g, edm[0], edm[1], edm[2], edm[3]
 
-        def f_path(t, s, d, th, beta, v1, v2, bh, ch):
+        def f_path(t, s, d, th, beta, v1, v2, bh, ch, w1, w2):
             qm[0] = qpm[0] = s
             qm[1] = qpm[1] = d
             qm[2] = qpm[2] = th
@@ -86,6 +89,8 @@ class _Continuous:
             vm[1] = vpm[1] = v2
             em[0] = bl if bh < bl else (bu if bh > bu else bh)
             em[1] = cl if ch < cl else (cu if ch > cu else ch)
+            em[2] = wl1 if w1 < wl1 else (wu1 if w1 > wu1 else w1)
+            em[3] = wl2 if w2 < wl2 else (wu2 if w2 > wu2 else w2)
             if const_curv is None:
                 pm[0], pm[1], pm[2], pm[3] = curvature(s)
             cpm[0] = pm[0]
@@ -97,10 +102,10 @@ class _Continuous:
                 dm[0], dm[1] = gen(t, beta, v1, v2)
             prun()
             a, b, c, d_ = qdm
-            return a, b, c, d_, vdm[0], vdm[1], edm[0], edm[1]
+            return a, b, c, d_, vdm[0], vdm[1], edm[0], edm[1], edm[2], edm[3]
 
         f = f_world if world else f_path
-        x0, x1, x2, x3, x4, x5, x6, x7 = X
+        x0, x1, x2, x3, x4, x5, x6, x7, x8, x9 = X
         self._done = 0
         sum1 = sum2 = 0.0
         n_sum = 0
@@ -108,7 +113,8 @@ class _Continuous:
         for n in range(n_steps + 1):
             t = n * dt
             try:
-                a0, a1, a2, a3, a4, a5, a6, a7 = f(t, x0, x1, x2, x3, x4, x5, x6, x7)
+                a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = f(t, x0, x1, x2, x3, x4, x5, x6, x7,
+                                                           x8, x9)
             except (_Stop, paths.PathProjectionError, NonFinitePose):
                 if prev is not None:  # x_n is the first state outside: the run ends at x_{n-1}
                     self._done = n - 1
@@ -133,8 +139,9 @@ class _Continuous:
                     pose = (x0, x1, x2)
                 else:
                     pose = (math.nan, math.nan, math.nan)
-                rec.add(t, (*pose, x3, x4, x5, s, d, th, x6, x7, tau1, tau2, sum1 / n_sum,
-                            sum2 / n_sum, a6, a7, rm[0], rm[1], pm[0], dm[0], dm[1]), diag)
+                rec.add(t, (*pose, x3, x4, x5, s, d, th, x6, x7, x8, x9, tau1, tau2, sum1 / n_sum,
+                            sum2 / n_sum, a6, a7, a8, a9, rm[0], rm[1], pm[0], dm[0], dm[1]),
+                        diag)
                 sum1 = sum2 = 0.0
                 n_sum = 0
                 bar.update(n - bar.n)
@@ -142,20 +149,21 @@ class _Continuous:
             if n == n_steps:
                 break
             try:
-                b0, b1, b2, b3, b4, b5, b6, b7 = f(t + h2, x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2,
-                                                   x3 + h2 * a3, x4 + h2 * a4, x5 + h2 * a5,
-                                                   x6 + h2 * a6, x7 + h2 * a7)
-                c0, c1, c2, c3, c4, c5, c6, c7 = f(t + h2, x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2,
-                                                   x3 + h2 * b3, x4 + h2 * b4, x5 + h2 * b5,
-                                                   x6 + h2 * b6, x7 + h2 * b7)
-                d0, d1, d2, d3, d4, d5, d6, d7 = f(t + dt, x0 + dt * c0, x1 + dt * c1, x2 + dt * c2,
-                                                   x3 + dt * c3, x4 + dt * c4, x5 + dt * c5,
-                                                   x6 + dt * c6, x7 + dt * c7)
+                b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = f(
+                    t + h2, x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
+                    x5 + h2 * a5, x6 + h2 * a6, x7 + h2 * a7, x8 + h2 * a8, x9 + h2 * a9)
+                c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = f(
+                    t + h2, x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3, x4 + h2 * b4,
+                    x5 + h2 * b5, x6 + h2 * b6, x7 + h2 * b7, x8 + h2 * b8, x9 + h2 * b9)
+                d0, d1, d2, d3, d4, d5, d6, d7, d8, d9 = f(
+                    t + dt, x0 + dt * c0, x1 + dt * c1, x2 + dt * c2, x3 + dt * c3, x4 + dt * c4,
+                    x5 + dt * c5, x6 + dt * c6, x7 + dt * c7, x8 + dt * c8, x9 + dt * c9)
             except (_Stop, paths.PathProjectionError, NonFinitePose):
                 if n % every:  # keep the last accepted state in the record
-                    self._record_state(rec, t, (x0, x1, x2, x3, x4, x5, x6, x7), f, world)
+                    self._record_state(rec, t, (x0, x1, x2, x3, x4, x5, x6, x7, x8, x9), f,
+                                       world)
                 raise
-            prev = (x0, x1, x2, x3, x4, x5, x6, x7)
+            prev = (x0, x1, x2, x3, x4, x5, x6, x7, x8, x9)
             x0 += h6 * (a0 + 2 * (b0 + c0) + d0)
             x1 += h6 * (a1 + 2 * (b1 + c1) + d1)
             x2 += h6 * (a2 + 2 * (b2 + c2) + d2)
@@ -164,9 +172,13 @@ class _Continuous:
             x5 += h6 * (a5 + 2 * (b5 + c5) + d5)
             x6 += h6 * (a6 + 2 * (b6 + c6) + d6)
             x7 += h6 * (a7 + 2 * (b7 + c7) + d7)
-            # Continuous projection of (10), (14): clamp onto the intervals.
+            x8 += h6 * (a8 + 2 * (b8 + c8) + d8)
+            x9 += h6 * (a9 + 2 * (b9 + c9) + d9)
+            # Continuous projection of the update laws: clamp onto their box.
             x6 = bl if x6 < bl else (bu if x6 > bu else x6)
             x7 = cl if x7 < cl else (cu if x7 > cu else x7)
+            x8 = wl1 if x8 < wl1 else (wu1 if x8 > wu1 else x8)
+            x9 = wl2 if x9 < wl2 else (wu2 if x9 > wu2 else x9)
             if x6 < e_b[0]:
                 e_b[0] = x6
             if x6 > e_b[1]:
@@ -178,7 +190,8 @@ class _Continuous:
             s_guess = qm[0]
             self._done = n + 1
             if s_guess > s_end:
-                self._record_state(rec, t + dt, (x0, x1, x2, x3, x4, x5, x6, x7), f, world)
+                self._record_state(rec, t + dt, (x0, x1, x2, x3, x4, x5, x6, x7, x8, x9), f,
+                                   world)
                 raise _Stop(RunStatus.END_OF_PATH, f"reached the end of the path "
                             f"(s = {s_guess:.6g} m of {self.path.length:.6g} m)")
 
@@ -191,6 +204,6 @@ class _Continuous:
         except (_Stop, paths.PathProjectionError, NonFinitePose):
             return  # the end state has no path coordinates: keep the last sample
         pose = X[:3] if world else (math.nan,) * 3
-        rec.add(t, (*pose, X[3], X[4], X[5], k.q[0], k.q[1], k.q[2], X[6], X[7],
-                    k.tau[0], k.tau[1], k.tau[0], k.tau[1], k.est_dot[0], k.est_dot[1],
+        rec.add(t, (*pose, X[3], X[4], X[5], k.q[0], k.q[1], k.q[2], *X[6:10],
+                    k.tau[0], k.tau[1], k.tau[0], k.tau[1], *k.est_dot,
                     k.ref[0], k.ref[1], k.path[0], *self.pk["tau_dist"]), k.diag)

@@ -199,18 +199,21 @@ class _Loop(_Continuous, _Sampled):
         self.pk = plant.kernel("plant_world" if world else "plant_path",
                                bind={"tau": self.tau_applied})
         (self.bl, self.bu), (self.cl, self.cu) = sc.controller.estimate_bounds
+        lo, hi = sc.controller.estimate_box
+        self.wl1, self.wu1, self.wl2, self.wu2 = lo[2], hi[2], lo[3], hi[3]
         self.geometry = fast_geometry(self.path)
         self.project = self.geometry.project
         self.const_curv = self.geometry.constant
         self.ext = {"tau1": [math.inf, -math.inf], "tau2": [math.inf, -math.inf],
-                    "bhat": [math.inf, -math.inf], "chat": [math.inf, -math.inf]}
+                    "bhat": [math.inf, -math.inf], "chat": [math.inf, -math.inf],
+                    "what1": [math.inf, -math.inf], "what2": [math.inf, -math.inf]}
         L = self.path.length
         self.s_end = L - END_MARGIN if (math.isfinite(L) and not self.path.closed) else math.inf
 
     # -- shared pieces ------------------------------------------------------------
 
     def _initial(self) -> tuple[list[float], float]:
-        """World or path state vector (8) and the initial ``s`` (warm start)."""
+        """World or path state vector (10) and the initial ``s`` (warm start)."""
         sc, init = self.sc, self.sc.initial
         if init.q is not None:
             s, d, th, beta = init.q
@@ -220,9 +223,10 @@ class _Loop(_Continuous, _Sampled):
             beta = init.beta
             s, d, th = self.project(x, y, psi, None)
         v1, v2 = init.v
+        est = [float(e) for e in sc.est0]
         if sc.integration.frame is Frame.WORLD:
-            return [x, y, psi, beta, v1, v2, sc.bhat0, sc.chat0], s
-        return [s, d, th, beta, v1, v2, sc.bhat0, sc.chat0], s
+            return [x, y, psi, beta, v1, v2, *est], s
+        return [s, d, th, beta, v1, v2, *est], s
 
     def _error(self) -> _Stop:
         err = self.kernel.error()

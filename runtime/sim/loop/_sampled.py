@@ -25,19 +25,18 @@ class _Sampled:
         """Record an earlier sample off the recording grid (the last one inside the domain
         before a stop): the controller evaluated again at it for the diagnostics."""
         k, sc = self.kernel, self.sc
-        t, X, bh, ch, (s, d, th), applied = prev
+        t, X, est, (s, d, th), applied = prev
         k.q[:] = (s, d, th, X[3])
         k.v[:] = X[4:6]
-        k.est[:] = (bh, ch)
+        k.est[:] = est
         k.path[:] = self.geometry.curvature(s) if self.const_curv is None else self.const_curv
         k.ref[:] = sc.speed(t)
         if k():  # it was inside when it was computed; keep the last sample if not now
             return
         forces = self.gen(t, X[3], X[4], X[5]) if self.gen is not None else (0.0, 0.0)
         pose = X[:3] if world else (math.nan,) * 3
-        rec.add(t, (*pose, X[3], X[4], X[5], s, d, th, bh, ch, *applied, *applied,
-                    k.est_dot[0], k.est_dot[1], k.ref[0], k.ref[1], k.path[0], *forces),
-                k.diag)
+        rec.add(t, (*pose, X[3], X[4], X[5], s, d, th, *est, *applied, *applied,
+                    *k.est_dot, k.ref[0], k.ref[1], k.path[0], *forces), k.diag)
 
     def _sampled(self, rec: _Recorder, bar):
         sc, k = self.sc, self.kernel
@@ -100,7 +99,7 @@ class _Sampled:
             return a, b, c, d_, vdm[0], vdm[1]
 
         g = plant_world if world else plant_path
-        x0, x1, x2, x3, x4, x5, bh, ch = X
+        x0, x1, x2, x3, x4, x5, bh, ch, w1, w2 = X
         self._done = 0
         prev = None
         for j in range(n_samples + 1):
@@ -111,7 +110,7 @@ class _Sampled:
                 s, d, th = x0, x1, x2
             qm[0], qm[1], qm[2], qm[3] = s, d, th, x3
             vm[0], vm[1] = x4, x5
-            em[0], em[1] = bh, ch
+            em[0], em[1], em[2], em[3] = bh, ch, w1, w2
             if const_curv is None:
                 pm[0], pm[1], pm[2], pm[3] = curvature(s)
             rm[0], rm[1] = speed(t)
@@ -127,21 +126,21 @@ class _Sampled:
                 applied[0], applied[1] = pending.popleft()
             s_guess = s
             for name, value in (("tau1", applied[0]), ("tau2", applied[1]), ("bhat", bh),
-                                ("chat", ch)):
+                                ("chat", ch), ("what1", w1), ("what2", w2)):
                 e = ext[name]
                 e[0], e[1] = min(e[0], value), max(e[1], value)
             if j % every == 0 or j == n_samples:
                 if gen is not None:
                     dm[0], dm[1] = gen(t, x3, x4, x5)
                 pose = (x0, x1, x2) if world else (math.nan,) * 3
-                rec.add(t, (*pose, x3, x4, x5, s, d, th, bh, ch, applied[0], applied[1],
-                            applied[0], applied[1], edm[0], edm[1], rm[0], rm[1], pm[0], dm[0],
-                            dm[1]), diag)
+                rec.add(t, (*pose, x3, x4, x5, s, d, th, bh, ch, w1, w2, applied[0], applied[1],
+                            applied[0], applied[1], edm[0], edm[1], edm[2], edm[3], rm[0], rm[1],
+                            pm[0], dm[0], dm[1]), diag)
                 bar.update(j * sub - bar.n)
                 yield j * sub
             if j == n_samples:
                 break
-            prev = (t, (x0, x1, x2, x3, x4, x5), bh, ch, (s, d, th), tuple(applied))
+            prev = (t, (x0, x1, x2, x3, x4, x5), (bh, ch, w1, w2), (s, d, th), tuple(applied))
             if s > s_end:
                 raise _Stop(RunStatus.END_OF_PATH, f"reached the end of the path "
                             f"(s = {s:.6g} m of {self.path.length:.6g} m)")
@@ -160,5 +159,5 @@ class _Sampled:
                 x3 += h6 * (a3 + 2 * (b3 + c3) + d3)
                 x4 += h6 * (a4 + 2 * (b4 + c4) + d4)
                 x5 += h6 * (a5 + 2 * (b5 + c5) + d5)
-            bh, ch = enm[0], enm[1]
+            bh, ch, w1, w2 = enm[0], enm[1], enm[2], enm[3]
             self._done = (j + 1) * sub

@@ -13,7 +13,7 @@ from runtime.sim import paths
 from runtime.sim.plant import RobotParams
 
 #: State of the rollout (``derive.rollout.STATE``; tests check they agree).
-STATE = ("s", "d", "theta", "beta", "v1", "v2", "bhat", "chat")
+STATE = ("s", "d", "theta", "beta", "v1", "v2", "bhat", "chat", "what1", "what2")
 _N_X = len(STATE)
 
 
@@ -184,8 +184,9 @@ class RolloutCase:
         Initial path coordinates and steering angle.
     v0 : (v1, v2)
         Initial velocities.
-    est0 : (bhat, chat)
-        Initial estimates of b = 1/l and c = 1/r.
+    est0 : (bhat, chat, what1, what2) or (bhat, chat)
+        Initial estimates (``ControllerParams.initial_estimates()``, or the scenario's
+        ``est0``); the short form (bhat, chat) starts the offset estimates at 0.
     v1_ref : float
         Constant speed reference v1* [m/s] (its derivative is 0).
     dt : float
@@ -201,7 +202,7 @@ class RolloutCase:
     path: CurvatureFamily | CurvatureTable
     q0: tuple[float, float, float, float]
     v0: tuple[float, float]
-    est0: tuple[float, float]
+    est0: tuple[float, ...]
     v1_ref: float
     dt: float
     t_final: float
@@ -218,8 +219,14 @@ class RolloutCase:
         if self.robot.slope != 0.0:
             raise ValueError(f"robot.slope={self.robot.slope!r}: the path-frame rollout "
                              "supports flat ground only (slope = 0)")
-        for name, n in (("q0", 4), ("v0", 2), ("est0", 2)):
+        try:
+            n_est = 2 if len(self.est0) == 2 else 4
+        except TypeError:
+            n_est = 4
+        for name, n in (("q0", 4), ("v0", 2), ("est0", n_est)):
             object.__setattr__(self, name, _vector(name, getattr(self, name), n))
+        if n_est == 2:
+            object.__setattr__(self, "est0", (*self.est0, 0.0, 0.0))
         for name in ("v1_ref", "dt", "t_final"):
             object.__setattr__(self, name, _finite(name, getattr(self, name), positive=True))
         n = self.t_final / self.dt
@@ -269,7 +276,7 @@ class RolloutCase:
             q0 = (s, d, th, sc.initial.beta)
         return cls(controller=sc.controller, robot=sc.robot,
                    path=rollout_path(sc.path.path), q0=q0,
-                   v0=sc.initial.v, est0=(sc.bhat0, sc.chat0), v1_ref=sc.speed(0.0)[0],
+                   v0=sc.initial.v, est0=tuple(sc.est0), v1_ref=sc.speed(0.0)[0],
                    dt=integ.dt, t_final=integ.dt * integ.steps,
                    scheme=Scheme.ZOH if integ.mode is Mode.SAMPLED else Scheme.CONTINUOUS)
 

@@ -45,7 +45,7 @@ class RolloutResult:
 
     case: RolloutCase
     t: np.ndarray  #: (n+1,)
-    state: np.ndarray  #: (n+1, 8), columns :data:`STATE`
+    state: np.ndarray  #: (n+1, 10), columns :data:`STATE`
     tau: np.ndarray  #: (n, 2)
     margins: np.ndarray  #: (n+1, n_margins), manifest order
     diag: np.ndarray | None  #: (n, n_diag), manifest order, if requested

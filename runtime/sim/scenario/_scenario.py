@@ -7,6 +7,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from runtime.control.params import ControllerParams, HFunction
 from runtime.sim.paths import Path, PathProjectionError
 from runtime.sim.plant import RobotParams
@@ -92,6 +94,15 @@ class Scenario:
     @property
     def chat0(self) -> float:
         return self.controller.c0 if self.initial.chat is None else self.initial.chat
+
+    @property
+    def est0(self) -> np.ndarray:
+        """The initial estimates (the controller's ``est``): the controller's
+        :meth:`~runtime.control.params.ControllerParams.initial_estimates` with
+        ``initial.bhat``, ``initial.chat`` where the scenario sets them."""
+        est = self.controller.initial_estimates()
+        est[0], est[1] = self.bhat0, self.chat0
+        return est
 
     @classmethod
     def paper(cls, *, t_final: float = 20.0, dt: float = 2e-5,

@@ -29,7 +29,7 @@ def long_run(c: Campaign) -> dict:
     every = max(1, round(0.01 / c.mc_dt))
     status = "completed"
     for i in tqdm.tqdm(range(n_chunks), desc="long run", unit="chunk", leave=False):
-        k = dataclasses.replace(case, q0=x[:4], v0=x[4:6], est0=x[6:8])
+        k = dataclasses.replace(case, q0=x[:4], v0=x[4:6], est0=x[6:10])
         res = runner.run(k, workspace=ws)
         xs, t = res.state, i * c.long_chunk + res.t
         d, th, v1 = xs[:, 1], xs[:, 2], xs[:, 4]

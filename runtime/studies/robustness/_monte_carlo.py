@@ -239,7 +239,7 @@ def _two_phase(runner: CompiledRollout, case: RolloutCase, fine_dt: float, t1: f
         rec["phase"] = "transient"
         return rec
     x = first.state[-1]
-    rest = runner.run(dataclasses.replace(case, q0=x[:4], v0=x[4:6], est0=x[6:8],
+    rest = runner.run(dataclasses.replace(case, q0=x[:4], v0=x[4:6], est0=x[6:10],
                                           t_final=case.t_final - n1 * fine_dt))
     # Stitch the two for the metrics: the fine phase decimated to the coarse step.
     k = max(1, round(case.dt / fine_dt))

@@ -49,7 +49,9 @@
 typedef int (*nht_step_fn)(const casadi_real** arg, casadi_real** res, casadi_int* iw,
                            casadi_real* w, int mem);
 
-enum { NX = 8, NTAU = 2, NMARGIN = 9, N_IN = 6, N_OUT = 4, NPOLY = 9 };
+/* NX: s d theta beta v1 v2 bhat chat what1 what2 (derive.rollout.STATE); NMARGIN: the
+ * manifest's domain margins. nht_rollout_sizes lets the runtime check both. */
+enum { NX = 10, NTAU = 2, NMARGIN = 11, N_IN = 6, N_OUT = 4, NPOLY = 9 };
 
 static long numel(const casadi_int* sp) { return (long)(sp[0] * sp[1]); }
 
