@@ -63,13 +63,15 @@ def test_figures_converge_with_the_tolerances(by_tolerance):
 def test_cvodes_idas_agree(by_tolerance):
     """IDAS (a different method and error control on the same right-hand side) at the
     default tolerances: every state within 1e-6 over the run (the transient;
-    measured 4e-8 in v2), within 1e-9 at 20 s."""
+    measured 4e-8 in v2), within 1e-9 at 20 s, chat within 2e-9 (the slowest figure:
+    at the default tolerances chat(20 s) is 9e-10 from its value at (1e-12, 1e-14) on
+    the compiled engine, 5e-10 in the SX virtual machine, 3e-10 with IDAS)."""
     cv = by_tolerance[(1e-10, 1e-12)]
     ida = simulate(paper(solver="idas"))
     assert ida.status is RunStatus.COMPLETED and ida.metadata["integrator"]["name"] == "idas"
     for name in STATE:
         assert np.max(np.abs(cv[name] - ida[name])) < 1e-6, name
-        assert abs(cv[name][-1] - ida[name][-1]) < 1e-9, name
+        assert abs(cv[name][-1] - ida[name][-1]) < (2e-9 if name == "chat" else 1e-9), name
 
 
 def test_compiled_rk4_converges_to_the_reference(by_tolerance):

@@ -188,3 +188,8 @@ def _serialized_functions() -> dict[str, str]:
 def casadi_function(name: str) -> ca.Function:
     """A generated function deserialized from ``functions.casadi.json`` (an SX function)."""
     return ca.Function.deserialize(_serialized_functions()[name])
+
+
+def serialized_function(name: str) -> str:
+    """The serialized text of one generated function (what a build cache key hashes)."""
+    return _serialized_functions()[name]

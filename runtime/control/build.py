@@ -34,6 +34,7 @@ import shlex
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 
@@ -228,15 +229,16 @@ def _locked(path: Path):
             fcntl.flock(f.fileno(), fcntl.LOCK_UN)
 
 
-def _compile(sources: Sources, compiler: Compiler, target: Path, meta: dict) -> None:
+def _compile(sources: Sources, compiler: Compiler, target: Path, meta: dict,
+             flags: tuple[str, ...] = FLAGS, libs: tuple[str, ...] = LIBS) -> None:
     """Compile into a private temp dir next to ``target``, then move into place."""
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=target.parent))
     try:
         for name, data in sources.files.items():
             (tmp / name).write_bytes(data)
         out = tmp / target.name
-        cmd = [*compiler.argv, *FLAGS, "-I", str(tmp), "-o", str(out),
-               *[str(tmp / u) for u in sources.units], *LIBS]
+        cmd = [*compiler.argv, *flags, "-I", str(tmp), "-o", str(out),
+               *[str(tmp / u) for u in sources.units], *libs]
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
         except (OSError, subprocess.SubprocessError) as exc:
@@ -255,7 +257,9 @@ def _compile(sources: Sources, compiler: Compiler, target: Path, meta: dict) -> 
 
 
 def ensure_library(cache_dir: str | os.PathLike | None = None, *, force: bool = False,
-                   sources: Sources | None = None, compiler: Compiler | None = None) -> Library:
+                   sources: Sources | Callable[[], Sources] | None = None,
+                   compiler: Compiler | None = None, key: str | None = None,
+                   flags: tuple[str, ...] = FLAGS, libs: tuple[str, ...] = LIBS) -> Library:
     """Return the verified cached library, building it if missing, stale or corrupted.
 
     Parameters
@@ -266,7 +270,14 @@ def ensure_library(cache_dir: str | os.PathLike | None = None, *, force: bool = 
         Rebuild even if the cached library verifies (used after a load failure).
     sources, compiler : optional
         Override what is built and with what (tests); default the controller's
-        sources and :func:`find_compiler`.
+        sources and :func:`find_compiler`.  ``sources`` may be a function that makes
+        them, called only when the library is built; ``key`` is then required.
+    key : str, optional
+        The cache key, when the caller hashes what the sources are made from (so a
+        cached library is found without making them); it must cover the flags, the
+        libraries and the compiler.  Default: :func:`library_key` of the sources.
+    flags, libs : tuple of str
+        Compiler flags and libraries (default :data:`FLAGS`, :data:`LIBS`).
 
     Raises
     ------
@@ -277,7 +288,10 @@ def ensure_library(cache_dir: str | os.PathLike | None = None, *, force: bool = 
     """
     sources = controller_sources() if sources is None else sources
     compiler = find_compiler() if compiler is None else compiler
-    key = library_key(sources, compiler)
+    if key is None:
+        if callable(sources):
+            raise ValueError("ensure_library: sources made on demand need a key")
+        key = library_key(sources, compiler)
     root = cache_root(cache_dir)
     target = root / key[:24] / LIBRARY_NAME
     if not force and verify(target) is None:
@@ -288,9 +302,11 @@ def ensure_library(cache_dir: str | os.PathLike | None = None, *, force: bool = 
             reason = "forced rebuild" if force else verify(target)
             if reason is None:  # another process built it while we waited
                 return Library(target, key, False, "cached")
-            meta = {"key": key, "flags": FLAGS, "libs": LIBS, "cc": compiler.argv,
+            if callable(sources):
+                sources = sources()
+            meta = {"key": key, "flags": flags, "libs": libs, "cc": compiler.argv,
                     "cc_version": compiler.version, "units": sources.units}
-            _compile(sources, compiler, target, meta)
+            _compile(sources, compiler, target, meta, flags, libs)
     except OSError as exc:
         raise BuildError(f"cannot write the build cache {root}: {exc}") from exc
     if verify(target) is not None:

@@ -29,16 +29,20 @@ May import ``runtime.control`` and the rest of ``runtime.sim`` except ``loop``'s
 entry point (``loop`` imports this package lazily).
 """
 
+from runtime.sim.engine._casadi import CasadiIntegrators
+from runtime.sim.engine._compiled import CompiledIntegrators
 from runtime.sim.engine._model import (
     PATH_STATE,
     WORLD_STATE,
     ClosedLoop,
+    Structure,
     Unsupported,
     closed_loop,
     unsupported,
 )
-from runtime.sim.engine._run import run
-from runtime.sim.engine._solver import Integrators, SolverFailure, Tolerances
+from runtime.sim.engine._run import make_integrators, run
+from runtime.sim.engine._solver import EngineBackend, Integrators, SolverFailure, Tolerances
 
-__all__ = ["PATH_STATE", "WORLD_STATE", "ClosedLoop", "Integrators", "SolverFailure",
-           "Tolerances", "Unsupported", "closed_loop", "run", "unsupported"]
+__all__ = ["PATH_STATE", "WORLD_STATE", "CasadiIntegrators", "ClosedLoop", "CompiledIntegrators",
+           "EngineBackend", "Integrators", "SolverFailure", "Structure", "Tolerances",
+           "Unsupported", "closed_loop", "make_integrators", "run", "unsupported"]

@@ -1,4 +1,4 @@
-"""The closed loop of a scenario as one CasADi expression: controller + plant + path + speed.
+"""The closed loop of a scenario as CasADi functions: controller + plant + path + speed.
 
 Everything comes from the generated functions (``generated/functions.casadi.json``):
 the controller for the scenario's ``h`` (``nhtrack_controller`` / ``_lin``), whose
@@ -6,11 +6,22 @@ the controller for the scenario's ``h`` (``nhtrack_controller`` / ``_lin``), who
 the projection, and ``plant_path`` / ``plant_world``.  Here they are composed with
 the parts of the scenario that have a closed form in CasADi: the curvature of the
 path and its three derivatives at ``s`` (circle, line, sinusoidal; a table path's
-interval polynomials, :func:`table_jet`), the speed
-reference ``v1*(t)``, the disturbance ``d(t)`` and the friction ``f(v)``.
+interval polynomials, :func:`table_jet`), the speed reference ``v1*(t)``, the
+disturbance ``d(t)`` and the friction ``f(v)``.
 
-Path frame: the state is ``(s, d, theta, beta, v1, v2, bhat, chat)``, model (1)-(2).
-World frame: ``(x, y, psi, beta, v1, v2, bhat, chat)`` with ``(s, d, theta)`` the
+**Structure and parameters.** The composition depends on the scenario only through
+its :class:`Structure` (frame, law, the form of the path, the speed profile's kind,
+whether there is a disturbance and a friction); every number (gains, bounds, robot,
+path, speed and force parameters) enters through one parameter vector ``p``
+(:func:`parameters`, laid out by :class:`ParameterLayout`), and a table path's
+interval polynomial through two more inputs, the row ``c_0..c_7`` of the interval and
+its abscissa ``sref``.  So one compiled library per structure
+(:mod:`._compiled`) serves every scenario and Monte Carlo run of it; the SX virtual
+machine (:mod:`._casadi`) folds the numbers in.
+
+Path frame: the state is ``q, v, est`` of the generated controller's manifest
+(``s, d, theta, beta, v1, v2, bhat, chat`` today), model (1)-(2).  World frame:
+``x, y, psi``, then the rest of ``q``, ``v`` and ``est``, with ``(s, d, theta)`` the
 *exact* projection of the pose on the path in closed form (circle: polar angle and
 radius; line: dot products), so the controller sees what a perfect localisation
 system would give; ``s`` is only needed through ``curv(s)``, constant on both, so
@@ -27,22 +38,48 @@ the tolerance, and the clamped value is what the guarded C law would require.
 from __future__ import annotations
 
 import dataclasses
+import enum
+import functools
 import math
+import threading
 
 import casadi as ca
 import numpy as np
 
 from runtime.control import artifacts
 from runtime.sim import paths
+from runtime.sim.engine._terms import (
+    DISTURBANCE_SIZE,
+    FRICTION_SIZE,
+    SPEED_SIZE,
+    disturbance_values,
+    friction_values,
+    generalized_forces,
+    speed_reference,
+    speed_values,
+)
 from runtime.sim.scenario import Frame, Scenario, SpeedKind
 
-#: State names per frame (the order of the integrated vector).
-PATH_STATE = ("s", "d", "theta", "beta", "v1", "v2", "bhat", "chat")
-WORLD_STATE = ("x", "y", "psi", "beta", "v1", "v2", "bhat", "chat")
+_LAYOUT = artifacts.layout()
+_Q, _V, _EST = (_LAYOUT.input(name) for name in ("q", "v", "est"))
+#: State names per frame (the order of the integrated vector), from the manifest.
+PATH_STATE = (*_Q.entries, *_V.entries, *_EST.entries)
+WORLD_STATE = ("x", "y", "psi", *_Q.entries[3:], *_V.entries, *_EST.entries)
+#: Columns of a table path's interval polynomial (c_0..c_7, TabulatedPath.curvature_table).
+TABLE_COLUMNS = 8
 
 
 class Unsupported(ValueError):
     """The scenario's closed loop has no closed form here (the reason is the message)."""
+
+
+class PathForm(enum.Enum):
+    """How the path enters the closed loop (part of the :class:`Structure`)."""
+
+    ANALYTIC = "analytic"        # path frame, curv(s) = k0 + a sin(w s) (circle, line, sinusoid)
+    TABLE = "table"              # path frame, a table's interval polynomials
+    WORLD_CIRCLE = "world_circle"  # world frame, the circle's projection in closed form
+    WORLD_LINE = "world_line"    # world frame, the line's projection
 
 
 def unsupported(sc: Scenario) -> str | None:
@@ -66,27 +103,255 @@ def unsupported(sc: Scenario) -> str | None:
     return None
 
 
-def curvature_jet(path: paths.Path, s: ca.SX) -> ca.SX:
-    """``(curv, curv', curv'', curv''')`` at ``s`` in closed form."""
+@dataclasses.dataclass(frozen=True)
+class Structure:
+    """What the composed closed loop's expression depends on (the numbers do not).
+
+    Attributes
+    ----------
+    frame : Frame
+    law : str
+        The generated controller function (``nhtrack_controller`` / ``_lin``).
+    path : PathForm
+    speed : SpeedKind
+    disturbance, friction : bool
+        Whether the scenario has a ``[disturbance]`` / ``[friction]`` section.
+    """
+
+    frame: Frame
+    law: str
+    path: PathForm
+    speed: SpeedKind
+    disturbance: bool
+    friction: bool
+
+    @classmethod
+    def of(cls, sc: Scenario) -> Structure:
+        why = unsupported(sc)
+        if why is not None:
+            raise Unsupported(why)
+        path = sc.path.path
+        if sc.integration.frame is Frame.WORLD:
+            form = PathForm.WORLD_CIRCLE if isinstance(path, paths.Circle) else PathForm.WORLD_LINE
+        else:
+            form = PathForm.TABLE if isinstance(path, paths.TabulatedPath) else PathForm.ANALYTIC
+        return cls(sc.integration.frame, _LAYOUT.controllers[sc.h.value], form, sc.speed.kind,
+                   sc.disturbance is not None, sc.friction is not None)
+
+    @property
+    def table(self) -> bool:
+        return self.path is PathForm.TABLE
+
+    @property
+    def state(self) -> tuple[str, ...]:
+        return PATH_STATE if self.frame is Frame.PATH else WORLD_STATE
+
+    @property
+    def tag(self) -> str:
+        """A short name of the structure (for file and function names)."""
+        return "_".join([self.frame.value, self.law, self.path.value, self.speed.value]
+                        + (["dist"] if self.disturbance else [])
+                        + (["fric"] if self.friction else []))
+
+
+_PATH_SIZE = {PathForm.ANALYTIC: 3, PathForm.TABLE: 0, PathForm.WORLD_CIRCLE: 5,
+              PathForm.WORLD_LINE: 5}
+
+
+@dataclasses.dataclass(frozen=True)
+class ParameterLayout:
+    """The segments of the parameter vector ``p`` of one structure, in order."""
+
+    segments: tuple[tuple[str, int], ...]
+
+    @classmethod
+    def of(cls, st: Structure) -> ParameterLayout:
+        seg = [("p", _LAYOUT.input("p").size), ("est_bounds", 2 * _EST.size),
+               ("theta_plant", artifacts.casadi_function("plant_path").numel_in(5)),
+               ("path", _PATH_SIZE[st.path]), ("speed", SPEED_SIZE[st.speed])]
+        if st.disturbance:
+            seg.append(("disturbance", DISTURBANCE_SIZE))
+        if st.friction:
+            seg.append(("friction", FRICTION_SIZE))
+        return cls(tuple(seg))
+
+    @property
+    def size(self) -> int:
+        return sum(n for _, n in self.segments)
+
+    def split(self, p):
+        """``{segment: slice of p}`` (numpy arrays or CasADi symbols)."""
+        out, k = {}, 0
+        for name, n in self.segments:
+            out[name] = p[k:k + n]
+            k += n
+        return out
+
+
+def path_values(st: Structure, path: paths.Path) -> list[float]:
+    """The ``path`` segment: ``(k0, a, w)`` of ``curv = k0 + a sin(w s)`` (path frame), the
+    circle's ``(k0, cx, cy, R, sign)`` or the line's ``(ox, oy, cos, sin, angle)`` (world
+    frame)."""
+    if st.path is PathForm.TABLE:
+        return []
     if isinstance(path, paths.Circle):
-        k = (1.0 if path.ccw else -1.0) / path.radius
-        return ca.vertcat(k, 0, 0, 0)
+        sign = 1.0 if path.ccw else -1.0
+        if st.path is PathForm.WORLD_CIRCLE:
+            return [sign / path.radius, *path.center, path.radius, sign]
+        return [sign / path.radius, 0.0, 0.0]
     if isinstance(path, paths.StraightLine):
-        return ca.SX.zeros(4)
+        if st.path is PathForm.WORLD_LINE:
+            return [*path.origin, math.cos(path.angle), math.sin(path.angle), path.angle]
+        return [0.0, 0.0, 0.0]
     if isinstance(path, paths.SinusoidalCurvature):
-        a, w = path.amplitude, 2 * math.pi / path.wavelength
-        sn, cs = ca.sin(w * s), ca.cos(w * s)
-        return ca.vertcat(a * sn, a * w * cs, -a * w**2 * sn, -a * w**3 * cs)
-    if isinstance(path, paths.TabulatedPath):
-        return table_jet(path, s)
+        return [0.0, path.amplitude, 2 * math.pi / path.wavelength]
     raise Unsupported(f"{type(path).__name__}: no closed-form curvature")
 
 
-def table_jet(path: paths.TabulatedPath, s: ca.SX) -> ca.SX:
-    """``(curv, curv', curv'', curv''')`` of a table path at ``s``: the interval
-    polynomial ``curv(i h + u) = sum_m c_m u^m`` of the interval that holds ``s``
-    (``TabulatedPath.curvature_table``, the same C^3 Hermite polynomials the Python loop
-    and the compiled rollout evaluate), ``s`` modulo the length on a closed path.
+def parameters(sc: Scenario, st: Structure | None = None) -> np.ndarray:
+    """The parameter vector ``p`` of ``sc`` for its structure (:class:`ParameterLayout`)."""
+    st = Structure.of(sc) if st is None else st
+    bounds = np.ravel(sc.controller.estimate_bounds)
+    if bounds.size != 2 * _EST.size:
+        raise artifacts.ManifestError(
+            f"the controller has {_EST.size} estimates ({', '.join(_EST.entries)}) but "
+            f"ControllerParams.estimate_bounds gives {bounds.size // 2} intervals: runtime and "
+            "generated/ are out of step")
+    values = {"p": sc.controller.to_vector(), "est_bounds": bounds,
+              "theta_plant": sc.robot.as_vector(), "path": path_values(st, sc.path.path),
+              "speed": speed_values(sc.speed)}
+    if st.disturbance:
+        values["disturbance"] = disturbance_values(sc.disturbance)
+    if st.friction:
+        values["friction"] = friction_values(sc.friction)
+    lay = ParameterLayout.of(st)
+    out = np.concatenate([np.asarray(values[name], dtype=float).ravel()
+                          for name, _ in lay.segments])
+    if out.size != lay.size:
+        raise AssertionError(f"parameter vector of {out.size} for a layout of {lay.size}")
+    return out
+
+
+def polynomial_jet(row: ca.SX, u: ca.SX) -> ca.SX:
+    """``(curv, curv', curv'', curv''')`` of ``sum_m c_m u^m`` (Horner in ``u``)."""
+    jet = []
+    for k in range(4):
+        acc = ca.SX(0)
+        for m in range(TABLE_COLUMNS - 1, k - 1, -1):
+            acc = acc * u + math.perm(m, k) * row[m]
+        jet.append(acc)
+    return ca.vertcat(*jet)
+
+
+def analytic_jet(seg: ca.SX, s: ca.SX) -> ca.SX:
+    """``(curv, curv', curv'', curv''')`` of ``curv = k0 + a sin(w s)``: the circle (``a = 0``),
+    the line (all zero) and the sinusoidal path (``k0 = 0``) exactly."""
+    k0, a, w = seg[0], seg[1], seg[2]
+    sn, cs = ca.sin(w * s), ca.cos(w * s)
+    return ca.vertcat(k0 + a * sn, a * w * cs, -a * w**2 * sn, -a * w**3 * cs)
+
+
+def project(st: Structure, seg: ca.SX, x: ca.SX, y: ca.SX, psi: ca.SX):
+    """Exact path coordinates ``(s, d, theta)`` and the curvature jet of the pose (circle,
+    line) in closed form.
+
+    ``s`` of the circle is the polar angle times the radius, in (-pi R, pi R]: correct
+    up to whole laps (unwrapped when recorded); the dynamics do not depend on it.
+    """
+    if st.path is PathForm.WORLD_CIRCLE:
+        k0, cx, cy, radius, sign = (seg[i] for i in range(5))
+        rx, ry = x - cx, y - cy
+        angle = ca.atan2(ry, rx)
+        rho = ca.sqrt(rx * rx + ry * ry)
+        s = sign * angle * radius
+        d = sign * (radius - rho)
+        heading = angle + sign * math.pi / 2
+        jet = ca.vertcat(k0, 0, 0, 0)
+    else:
+        ox, oy, c, sn, heading = (seg[i] for i in range(5))
+        s = (x - ox) * c + (y - oy) * sn
+        d = -(x - ox) * sn + (y - oy) * c
+        jet = ca.SX.zeros(4)
+    dpsi = psi - heading
+    return s, d, ca.atan2(ca.sin(dpsi), ca.cos(dpsi)), jet
+
+
+def _clamp_estimates(est: ca.SX, bounds: ca.SX) -> ca.SX:
+    return ca.vertcat(*[ca.fmin(ca.fmax(est[i], bounds[2 * i]), bounds[2 * i + 1])
+                        for i in range(est.numel())])
+
+
+@dataclasses.dataclass(frozen=True)
+class Core:
+    """The parametric closed loop of one structure (SX functions).
+
+    ``rhs(t, x, p[, row, sref]) -> (xdot, tau)``, ``jac(...) -> d xdot / dx`` (dense,
+    column-major), ``measure(...) -> (q, v, est, ref, path, forces)``: the controller's
+    inputs (``est`` clamped) and the non-parametric generalized forces, for evaluating
+    the guarded law on an output grid.  ``row, sref`` only for a table path.
+    """
+
+    structure: Structure
+    rhs: ca.Function
+    jac: ca.Function
+    measure: ca.Function
+
+    @property
+    def n_state(self) -> int:
+        return self.rhs.numel_in(1)
+
+
+def core(st: Structure) -> Core:
+    """Compose the generated controller and plant with the path, speed and forces."""
+    law = artifacts.casadi_function(st.law)
+    n = len(st.state)
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", n)
+    p = ca.SX.sym("p", ParameterLayout.of(st).size)
+    seg = ParameterLayout.of(st).split(p)
+    extra = []
+    nq, nv = _Q.size, _V.size
+    if st.frame is Frame.PATH:
+        q = x[:nq]
+        if st.table:
+            row, sref = ca.SX.sym("row", TABLE_COLUMNS), ca.SX.sym("sref")
+            extra = [row, sref]
+            jet = polynomial_jet(row, x[0] - sref)
+        else:
+            jet = analytic_jet(seg["path"], x[0])
+        k = nq
+    else:
+        s, d, theta, jet = project(st, seg["path"], x[0], x[1], x[2])
+        q = ca.vertcat(s, d, theta, x[3:nq])
+        k = nq
+    v = x[k:k + nv]
+    est = _clamp_estimates(x[k + nv:], seg["est_bounds"])
+    ref = speed_reference(st.speed, seg["speed"], t)
+    out = law(q=q, v=v, est=est, ref=ref, path=jet, p=seg["p"], Ts=0.0)
+    tau, est_dot = out["tau"], out["est_dot"]
+    forces = generalized_forces(seg.get("disturbance"), seg.get("friction"), t, v)
+    theta_plant = seg["theta_plant"]
+    if st.frame is Frame.PATH:
+        qdot, vdot = artifacts.casadi_function("plant_path")(q, v, tau, forces, jet[0],
+                                                             theta_plant)
+        xdot = ca.vertcat(qdot, vdot, est_dot)
+    else:
+        pose_dot = artifacts.casadi_function("plant_world")(x[:k + nv], tau, forces, theta_plant)
+        xdot = ca.vertcat(pose_dot, est_dot)
+    inputs, names = [t, x, p, *extra], ["t", "x", "p", "row", "sref"][:3 + len(extra)]
+    tag = st.tag
+    rhs = ca.Function(f"eng_rhs_{tag}", inputs, [xdot, tau], names, ["xdot", "tau"])
+    jac = ca.Function(f"eng_jac_{tag}", inputs, [ca.densify(ca.jacobian(xdot, x))], names,
+                      ["jac_xdot_x"])
+    measure = ca.Function(f"eng_measure_{tag}", inputs, [q, v, est, ref, jet, forces], names,
+                          ["q", "v", "est", "ref", "path", "forces"])
+    return Core(st, rhs, jac, measure)
+
+
+def table_row(path: paths.TabulatedPath, s: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The row of a table path's interval that holds ``s`` (modulo the length on a closed
+    path) and its abscissa ``sref`` (so that ``u = s - sref``), in the SX graph: what the
+    compiled driver's C lookup computes.
 
     The row is looked up by a linear interpolant evaluated at the interval's index
     (exactly a grid point, so the row itself; O(log n) per evaluation, one call node in
@@ -96,108 +361,95 @@ def table_jet(path: paths.TabulatedPath, s: ca.SX) -> ca.SX:
     """
     coef = path.curvature_table()
     n, h = len(coef), path.spacing
-    if path.closed:
-        s = s - path.length * ca.floor(s / path.length)
-    i = ca.fmin(ca.fmax(ca.floor(s / h), 0), n - 1)
-    u = s - i * h
+    sm = s - path.length * ca.floor(s / path.length) if path.closed else s
+    i = ca.fmin(ca.fmax(ca.floor(sm / h), 0), n - 1)
     grid = np.arange(max(n, 2), dtype=float)
     rows = coef if n > 1 else np.vstack([coef, coef])
-    c = ca.interpolant("curvature_table", "linear", [grid], rows.ravel())(i)
-    jet = []
-    for k in range(4):  # the k-th derivative of the polynomial, by Horner in u
-        acc = ca.SX(0)
-        for m in range(7, k - 1, -1):
-            acc = acc * u + math.perm(m, k) * c[m]
-        jet.append(acc)
-    return ca.vertcat(*jet)
+    row = ca.interpolant("curvature_table", "linear", [grid], rows.ravel())(i)
+    return row, s - (sm - i * h)
 
 
-def project(path: paths.Path, x: ca.SX, y: ca.SX, psi: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """Exact path coordinates ``(s, d, theta)`` of the pose (circle, line) in closed form.
-
-    ``s`` of the circle is the polar angle times the radius, in (-pi R, pi R]: correct
-    up to whole laps (unwrapped when recorded); the dynamics do not depend on it.
-    """
-    if isinstance(path, paths.Circle):
-        sign = 1.0 if path.ccw else -1.0
-        cx, cy = path.center
-        rx, ry = x - cx, y - cy
-        angle = ca.atan2(ry, rx)
-        rho = ca.sqrt(rx * rx + ry * ry)
-        s = sign * angle * path.radius
-        d = sign * (path.radius - rho)
-        heading = angle + sign * math.pi / 2
-    elif isinstance(path, paths.StraightLine):
-        c, sn = math.cos(path.angle), math.sin(path.angle)
-        ox, oy = path.origin
-        s = (x - ox) * c + (y - oy) * sn
-        d = -(x - ox) * sn + (y - oy) * c
-        heading = path.angle
-    else:
-        raise Unsupported(f"{type(path).__name__}: no closed-form projection")
-    dpsi = psi - heading
-    return s, d, ca.atan2(ca.sin(dpsi), ca.cos(dpsi))
-
-
-def speed_reference(sc: Scenario, t: ca.SX) -> ca.SX:
-    """``(v1*(t), dv1*/dt)`` of the scenario's profile (``SpeedProfile.__call__``)."""
-    sp = sc.speed
-    if sp.kind is SpeedKind.CONSTANT:
-        return ca.vertcat(sp.v, 0)
-    if sp.kind is SpeedKind.RAMP:
-        u = (t - sp.t_start) / sp.duration
-        dv = sp.v_end - sp.v
-        inside = ca.logic_and(u > 0, u < 1)
-        v = ca.if_else(u <= 0, sp.v, ca.if_else(u >= 1, sp.v_end,
-                                                 sp.v + dv * (1 - ca.cos(math.pi * u)) / 2))
-        a = ca.if_else(inside, dv * math.pi / (2 * sp.duration) * ca.sin(math.pi * u), 0)
-        return ca.vertcat(v, a)
-    w = 2 * math.pi / sp.period
-    return ca.vertcat(sp.v + sp.amplitude * ca.sin(w * t), sp.amplitude * w * ca.cos(w * t))
-
-
-def generalized_forces(sc: Scenario, t: ca.SX, v1: ca.SX, v2: ca.SX) -> ca.SX:
-    """Disturbance + friction ``(f1, f2)`` (``loop.uncertainty`` without a user callable)."""
-    f = ca.SX.zeros(2)
-    if sc.disturbance is not None:
-        b, a, fr, ph = (sc.disturbance.bias, sc.disturbance.amplitude,
-                        sc.disturbance.frequency, sc.disturbance.phase)
-        f += ca.vertcat(*[b[i] + a[i] * ca.sin(2 * math.pi * fr[i] * t + ph[i])
-                          for i in range(2)])
-    if sc.friction is not None:
-        c, k, lim, e = (sc.friction.coulomb, sc.friction.viscous, sc.friction.limit,
-                        sc.friction.v_eps)
-        raw = [c[i] * ca.tanh(v / e) + k[i] * v for i, v in enumerate((v1, v2))]
-        f += ca.vertcat(*[-ca.fmin(ca.fmax(raw[i], -lim[i]), lim[i]) for i in range(2)])
-    return f
+def table_jet(path: paths.TabulatedPath, s: ca.SX) -> ca.SX:
+    """``(curv, curv', curv'', curv''')`` of a table path at ``s``: the interval polynomial
+    ``curv(i h + u) = sum_m c_m u^m`` of the interval that holds ``s``
+    (``TabulatedPath.curvature_table``, the same C^3 Hermite polynomials the Python loop
+    and the compiled rollout evaluate)."""
+    row, sref = table_row(path, s)
+    return polynomial_jet(row, s - sref)
 
 
 @dataclasses.dataclass(frozen=True)
 class ClosedLoop:
-    """The closed loop of one scenario as CasADi functions of ``(t, x)``.
+    """The closed loop of one scenario: its structure, parametric core and numbers, and the
+    same as CasADi functions of ``(t, x)`` with the numbers folded in (the SX virtual
+    machine's form, also the tests' reference; built on first use).
 
     Attributes
     ----------
-    frame : Frame
-        Path or world frame (the meaning of ``x``, :data:`PATH_STATE` / :data:`WORLD_STATE`).
-    rhs : casadi.Function
-        ``(t, x) -> (xdot, tau)``: the closed-loop vector field and the torques.
-    measure : casadi.Function
-        ``(t, x) -> (q, v, est, ref, path, forces)``: the controller's inputs
-        (``est`` clamped), for evaluating the guarded law on an output grid, and the
-        non-parametric generalized forces.
-    controller : str
-        Name of the generated law in use.
+    core : Core
+        The parametric functions of the scenario's structure.
+    params : numpy.ndarray
+        The scenario's parameter vector :func:`parameters`.
+    table : TabulatedPath or None
+        The table path whose interval polynomials the core takes (row, sref).
     """
 
-    frame: Frame
-    rhs: ca.Function
-    measure: ca.Function
-    controller: str
+    core: Core
+    params: np.ndarray
+    table: paths.TabulatedPath | None
+
+    @property
+    def structure(self) -> Structure:
+        return self.core.structure
+
+    @property
+    def frame(self) -> Frame:
+        return self.structure.frame
 
     @property
     def state(self) -> tuple[str, ...]:
-        return PATH_STATE if self.frame is Frame.PATH else WORLD_STATE
+        return self.structure.state
+
+    @property
+    def controller(self) -> str:
+        """Name of the generated law in use."""
+        return self.structure.law
+
+    @functools.cached_property
+    def _folded(self) -> tuple[ca.Function, ca.Function]:
+        c = self.core
+        t = ca.SX.sym("t")
+        x = ca.SX.sym("x", c.n_state)
+        extra = list(table_row(self.table, x[0])) if self.table is not None else []
+        args = [t, x, ca.DM(self.params), *extra]  # numbers folded into the SX graph
+        xdot, tau = c.rhs(*args)
+        rhs = ca.Function("closed_loop", [t, x], [xdot, tau], ["t", "x"], ["xdot", "tau"])
+        measure = ca.Function("measure", [t, x], c.measure(*args), ["t", "x"],
+                              ["q", "v", "est", "ref", "path", "forces"])
+        return rhs, measure
+
+    @property
+    def rhs(self) -> ca.Function:
+        """``(t, x) -> (xdot, tau)``: the closed-loop vector field and the torques."""
+        return self._folded[0]
+
+    @property
+    def measure(self) -> ca.Function:
+        """``(t, x) -> (q, v, est, ref, path, forces)``."""
+        return self._folded[1]
+
+
+_CORES: dict[Structure, Core] = {}
+_CORES_LOCK = threading.Lock()
+
+
+def cached_core(st: Structure) -> Core:
+    """:func:`core`, built once per structure and process (~0.1 s)."""
+    with _CORES_LOCK:
+        c = _CORES.get(st)
+        if c is None:
+            c = _CORES[st] = core(st)
+        return c
 
 
 def closed_loop(sc: Scenario) -> ClosedLoop:
@@ -208,36 +460,6 @@ def closed_loop(sc: Scenario) -> ClosedLoop:
     Unsupported
         See :func:`unsupported`.
     """
-    why = unsupported(sc)
-    if why is not None:
-        raise Unsupported(why)
-    path, frame = sc.path.path, sc.integration.frame
-    name = artifacts.layout().controllers[sc.h.value]
-    law = artifacts.casadi_function(name)
-    t = ca.SX.sym("t")
-    x = ca.SX.sym("x", 8)
-    beta, v1, v2, bh, ch = x[3], x[4], x[5], x[6], x[7]
-    if frame is Frame.PATH:
-        s, d, theta = x[0], x[1], x[2]
-    else:
-        s, d, theta = project(path, x[0], x[1], x[2])
-    (b_l, b_u), (c_l, c_u) = sc.controller.estimate_bounds
-    q = ca.vertcat(s, d, theta, beta)
-    v = ca.vertcat(v1, v2)
-    est = ca.vertcat(ca.fmin(ca.fmax(bh, b_l), b_u), ca.fmin(ca.fmax(ch, c_l), c_u))
-    ref = speed_reference(sc, t)
-    jet = curvature_jet(path, s)
-    tau, est_dot, _, _ = law(q, v, est, ref, jet, ca.DM(sc.controller.to_vector()), 0.0)
-    forces = generalized_forces(sc, t, v1, v2)
-    theta_plant = ca.DM(sc.robot.as_vector())
-    if frame is Frame.PATH:
-        qdot, vdot = artifacts.casadi_function("plant_path")(q, v, tau, forces, jet[0],
-                                                             theta_plant)
-        xdot = ca.vertcat(qdot, vdot, est_dot)
-    else:
-        pose_dot = artifacts.casadi_function("plant_world")(x[:6], tau, forces, theta_plant)
-        xdot = ca.vertcat(pose_dot, est_dot)
-    rhs = ca.Function("closed_loop", [t, x], [xdot, tau], ["t", "x"], ["xdot", "tau"])
-    measure = ca.Function("measure", [t, x], [q, v, est, ref, jet, forces],
-                          ["t", "x"], ["q", "v", "est", "ref", "path", "forces"])
-    return ClosedLoop(frame=frame, rhs=rhs, measure=measure, controller=name)
+    st = Structure.of(sc)
+    return ClosedLoop(core=cached_core(st), params=parameters(sc, st),
+                      table=sc.path.path if st.table else None)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from runtime.sim.engine._solver import Integrators, call_buffered
+from runtime.sim.engine._solver import Integrators
 
 SUB = 64  #: outputs per refinement window
 LEVELS = 6  #: at most this many refinements per candidate
@@ -44,9 +44,8 @@ def refine_extrema(ints: Integrators, t: np.ndarray, X: np.ndarray, tau: np.ndar
 
     Parameters
     ----------
-    t : (n,) sample times; X : (8, n) states; tau : (n, 2) torques at the samples.
+    t : (n,) sample times; X : (n_state, n) states; tau : (n, 2) torques at the samples.
     """
-    torque = ints.loop.rhs.map(SUB + 1)
     out: dict[str, dict[str, float]] = {}
     n = len(t)
     windows = 0
@@ -74,7 +73,7 @@ def refine_extrema(ints: Integrators, t: np.ndarray, X: np.ndarray, tau: np.ndar
                         break
                     ts = t0 + H * np.arange(SUB + 1)
                     xs = np.hstack([x0[:, None], Xs])
-                    vals = sign * call_buffered(torque, ts, xs.T)[1][:, ch]
+                    vals = sign * ints.torques(ts, xs)[:, ch]
                     j = int(np.argmax(vals))
                     new = float(vals[j])
                     if new > best:

@@ -22,19 +22,23 @@ import json
 import math
 import threading
 import time
+import warnings
 
 import numpy as np
 
-from runtime.control import artifacts
+from runtime.control import artifacts, build
 from runtime.control.controller import Controller
 from runtime.sim import paths
-from runtime.sim.engine._model import closed_loop
+from runtime.sim.engine import _compiled
+from runtime.sim.engine._casadi import CasadiIntegrators
+from runtime.sim.engine._model import ClosedLoop, closed_loop
 from runtime.sim.engine._peaks import refine_extrema
-from runtime.sim.engine._solver import Integrators, SolverFailure, Tolerances, call_buffered
+from runtime.sim.engine._solver import EngineBackend, Integrators, SolverFailure, Tolerances
 from runtime.sim.loop._common import CHANNELS, END_MARGIN, world_pose
 from runtime.sim.result import BASE_CHANNELS, RunStatus, SimResult, _jsonable
 from runtime.sim.scenario import Frame, Scenario, Solver
 
+_EST = artifacts.layout().input("est")
 _SUB = 32  #: outputs per level when a domain exit or a failure is localised
 _LOCATE_WIDTH = 1e-9  #: [s] localise down to brackets of 1-32 ns
 
@@ -42,31 +46,75 @@ _LOCATE_WIDTH = 1e-9  #: [s] localise down to brackets of 1-32 ns
 class _Guard:
     """The guarded law at sampled states: (t, X) -> Controller.batch output and inputs."""
 
-    def __init__(self, loop, controller: Controller):
-        self.loop, self.controller = loop, controller
-        self._maps: dict[int, object] = {}
+    def __init__(self, ints: Integrators, controller: Controller):
+        self.ints, self.controller = ints, controller
 
     def __call__(self, t: np.ndarray, X: np.ndarray):
-        n = len(t)
-        f = self._maps.get(n)
-        if f is None:
-            f = self._maps[n] = self.loop.measure.map(n) if n > 1 else self.loop.measure
-        q, v, est, ref, path, forces = (a.reshape(n, -1) for a in
-                                        call_buffered(f, np.asarray(t, float), X.T))
+        q, v, est, ref, path, forces = self.ints.measure(t, X)
         batch = self.controller.batch(q, v, est, ref, path, 0.0, threads=1)
         return batch, (q, v, est, ref, path, forces)
+
+
+_WARNED: set[str] = set()
+
+
+def _warn_fallback(exc: Exception) -> None:
+    """Say once per process and reason that the reference integrator runs in the SX VM."""
+    text = str(exc)
+    if text in _WARNED:
+        return
+    _WARNED.add(text)
+    warnings.warn(
+        f"nhtrack: the compiled reference integrator is not available ({text}). Falling back "
+        "to CasADi's integrator in the SX virtual machine: the same results, about 3x slower "
+        "(docs/performance.md, `make bench` -> sim_section_v_sx_s). Install a C compiler and "
+        "SUNDIALS >= 6 (Debian: apt-get install libsundials-dev; or set SUNDIALS_DIR) to use "
+        "the compiled engine.", RuntimeWarning, stacklevel=4)
+
+
+def make_integrators(loop: ClosedLoop, solver: Solver, tol: Tolerances,
+                     backend: EngineBackend = EngineBackend.AUTO) -> Integrators:
+    """The integrators of ``loop``: the compiled driver (cvodes), or CasADi's in the SX
+    virtual machine (idas; ``backend = CASADI``; ``AUTO`` when the compiled engine cannot
+    be built, after a RuntimeWarning).
+
+    Raises
+    ------
+    runtime.control.build.BuildError
+        ``backend = COMPILED`` and the compiled engine cannot be built.
+    ValueError
+        ``backend = COMPILED`` with ``solver = IDAS`` (the compiled driver runs CVODES).
+    """
+    if not isinstance(backend, EngineBackend):
+        raise ValueError(f"backend={backend!r}: must be one of "
+                         f"{[b.value for b in EngineBackend]}")
+    if solver is Solver.IDAS and backend is EngineBackend.COMPILED:
+        raise ValueError("backend=compiled runs cvodes; idas (the cross-check) runs in CasADi's "
+                         "SX virtual machine: use backend=auto or casadi_sx")
+    if solver is Solver.IDAS or backend is EngineBackend.CASADI:
+        return CasadiIntegrators(loop, solver, tol)
+    try:
+        return _compiled.CompiledIntegrators(loop, tol, _compiled.load(loop.structure))
+    except build.BuildError as exc:
+        if backend is EngineBackend.COMPILED:
+            raise
+        _warn_fallback(exc)
+        return CasadiIntegrators(loop, solver, tol)
 
 
 _LOCAL = threading.local()
 _CACHE_SIZE = 8
 
 
-def _prepared(sc: Scenario, solver: Solver, tol: Tolerances, controller: Controller):
+def _prepared(sc: Scenario, solver: Solver, tol: Tolerances, controller: Controller,
+              backend: EngineBackend = EngineBackend.AUTO):
     """The closed loop, its integrators and the guard, built once per model and thread.
 
     The model is everything of the scenario but the horizon, the output grid and the
-    initial state; building it (the SX graph, CasADi's integrator and its Jacobian,
-    the mapped output functions) costs ~50 ms, a repeated run only the integration.
+    initial state.  The compiled backend's library is built once per structure (and
+    cached on disk); in the SX virtual machine building a model (the SX graph,
+    CasADi's integrator and its Jacobian, the mapped output functions) costs ~50 ms.
+    A repeated run costs only the integration.
     """
     cache = getattr(_LOCAL, "cache", None)
     if cache is None:
@@ -79,21 +127,30 @@ def _prepared(sc: Scenario, solver: Solver, tol: Tolerances, controller: Control
     if isinstance(path, paths.TabulatedPath):  # its dict names the class or file only
         d["path_table"] = [hashlib.sha256(path.curvature_table().tobytes()).hexdigest(),
                            path.spacing, path.closed]
-    key = (json.dumps(_jsonable(d), sort_keys=True), solver.value, tol)
+    key = (json.dumps(_jsonable(d), sort_keys=True), solver.value, tol, backend)
     entry = cache.get(key)
     if entry is None:
         if len(cache) >= _CACHE_SIZE:
             cache.clear()
         loop = closed_loop(sc)
-        entry = cache[key] = (loop, Integrators(loop, solver, tol), {})
+        entry = cache[key] = (loop, make_integrators(loop, solver, tol, backend), {})
     loop, ints, guards = entry
     ints.reset()
     guard = guards.get(id(controller))
     if guard is None or guard.controller is not controller:
         if len(guards) >= _CACHE_SIZE:
             guards.clear()
-        guard = guards[id(controller)] = _Guard(loop, controller)
+        guard = guards[id(controller)] = _Guard(ints, controller)
     return loop, ints, guard
+
+
+def _initial_estimates(sc: Scenario) -> tuple[float, ...]:
+    est = (sc.bhat0, sc.chat0)
+    if len(est) != _EST.size:
+        raise artifacts.ManifestError(f"the controller has {_EST.size} estimates "
+                                      f"({', '.join(_EST.entries)}); the scenario gives "
+                                      f"{len(est)}: runtime and generated/ are out of step")
+    return est
 
 
 def _initial_state(sc: Scenario) -> np.ndarray:
@@ -105,10 +162,10 @@ def _initial_state(sc: Scenario) -> np.ndarray:
         x, y, psi = init.pose
         beta = init.beta
         s, d, th = path.project(x, y, psi, None)
-    v1, v2 = init.v
+    est = _initial_estimates(sc)
     if sc.integration.frame is Frame.WORLD:
-        return np.array([x, y, psi, beta, v1, v2, sc.bhat0, sc.chat0], dtype=float)
-    return np.array([s, d, th, beta, v1, v2, sc.bhat0, sc.chat0], dtype=float)
+        return np.array([x, y, psi, beta, *init.v, *est], dtype=float)
+    return np.array([s, d, th, beta, *init.v, *est], dtype=float)
 
 
 def _locate(ints: Integrators, guard: _Guard, x0: np.ndarray, t0: float, width: float,
@@ -146,7 +203,8 @@ def _locate(ints: Integrators, guard: _Guard, x0: np.ndarray, t0: float, width: 
 
 
 def run(sc: Scenario, *, controller: Controller | None = None,
-        solver: Solver = Solver.CVODES) -> SimResult:
+        solver: Solver = Solver.CVODES,
+        backend: EngineBackend = EngineBackend.AUTO) -> SimResult:
     """Integrate a continuous-time scenario with ``cvodes`` or ``idas``.
 
     Parameters
@@ -157,6 +215,11 @@ def run(sc: Scenario, *, controller: Controller | None = None,
         The guarded law used on the output grid (default: built from the scenario).
     solver : Solver
         ``CVODES`` (the reference) or ``IDAS`` (its cross-check).
+    backend : EngineBackend
+        ``AUTO`` (default): the compiled engine (generated C, CVODES driven from C), or
+        CasADi's integrator in the SX virtual machine after a RuntimeWarning if it
+        cannot be built; ``COMPILED`` (an error instead); ``CASADI`` (the SX virtual
+        machine).  IDAS always runs in the SX virtual machine.
 
     Returns
     -------
@@ -170,7 +233,7 @@ def run(sc: Scenario, *, controller: Controller | None = None,
     if controller is None:
         controller = Controller(sc.controller, sc.h)
     tol = Tolerances(integ.rtol, integ.atol)
-    loop, ints, guard = _prepared(sc, solver, tol, controller)
+    loop, ints, guard = _prepared(sc, solver, tol, controller, backend)
     h = integ.record_interval
     n_grid = max(0, math.floor(integ.t_final / h + 1e-9))
     tail = integ.t_final - n_grid * h
@@ -283,14 +346,16 @@ def _channels(sc, loop, t, X, Qs, batch, inputs) -> dict[str, np.ndarray]:
         ch["x"], ch["y"], ch["psi"] = world_pose(sc.path.path, q[:, 0], q[:, 1], q[:, 2])
     ch["d"], ch["theta"], ch["beta"] = q[:, 1], q[:, 2], q[:, 3]
     ch["v1"], ch["v2"] = v[:, 0], v[:, 1]
-    ch["bhat"], ch["chat"] = est[:, 0], est[:, 1]
+    for j, name in enumerate(_EST.entries):
+        ch[name] = est[:, j]
     ch["tau1"], ch["tau2"] = batch.tau[:, 0], batch.tau[:, 1]
     dt = np.diff(t, prepend=np.nan)
     with np.errstate(invalid="ignore", divide="ignore"):
         avg = Qs / dt
     avg[:, 0] = batch.tau[0]
     ch["tau1_avg"], ch["tau2_avg"] = avg[0], avg[1]
-    ch["bhat_dot"], ch["chat_dot"] = batch.est_dot[:, 0], batch.est_dot[:, 1]
+    for j, name in enumerate(_EST.entries):
+        ch[f"{name}_dot"] = batch.est_dot[:, j]
     ch["v1_ref"], ch["v1_ref_dot"] = ref[:, 0], ref[:, 1]
     ch["curv"] = path[:, 0]
     ch["tau_dist1"], ch["tau_dist2"] = forces[:, 0], forces[:, 1]
@@ -321,14 +386,14 @@ def _metadata(sc, solver, tol, ints, h, t, wall, sim_wall, peaks, controller, ch
     stats = dict(ints.stats)
     integrator = {"name": solver.value, "rtol": tol.rtol, "atol": tol.atol,
                   "max_steps_per_interval": tol.max_steps, "output_interval": h,
-                  "jacobian": "CasADi AD of the composed SX right-hand side",
+                  "jacobian": ints.jacobian,
                   "projection": "sliding (Filippov) form, est_dot of the generated law",
-                  "law": law, **stats}
+                  "law": law, **ints.description, **stats}
     ext = {}
     for name in ("tau1", "tau2"):
         if name in peaks:
             ext[name] = [peaks[name]["min"], peaks[name]["max"]]
-    for name in ("bhat", "chat"):
+    for name in _EST.entries:
         if len(t):
             ext[name] = [float(np.min(ch[name])), float(np.max(ch[name]))]
     return {
@@ -339,7 +404,7 @@ def _metadata(sc, solver, tol, ints, h, t, wall, sim_wall, peaks, controller, ch
         "wall_time_s": wall, "simulation_wall_time_s": sim_wall,
         "steps_per_s": stats["steps"] / sim_wall if sim_wall > 0 else math.nan,
         "integrator": integrator, "peaks": peaks,
-        "controller_backend": controller.backend.value, "plant_backend": "casadi_sx",
+        "controller_backend": controller.backend.value, "plant_backend": ints.name,
         "estimate_bounds": [list(b) for b in sc.controller.estimate_bounds],
         "extrema": ext, "generated": artifacts.layout().stamp,
     }
