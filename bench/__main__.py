@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from bench import call_overhead, rollout_profile, sympy_baselines, user_path
+from bench import engine as engine_bench
 from runtime import ControllerParams
 from runtime.control import build
 
@@ -196,23 +197,15 @@ def bench_python_loop(repeat: int) -> dict:
     return res
 
 
-def bench_sim(repeat: int) -> dict:
-    """Section V (20 s, no figures) on the reference integrator and on the compiled RK4
-    at 20 us (the old reference), and the 1 km lap (333 s simulated)."""
+def bench_sim(repeat: int, reference_s: float) -> dict:
+    """The compiled RK4 at 20 us on Section V (the old reference) against the reference
+    integrator's ``reference_s`` (bench/engine.py), and the 1 km lap (333 s simulated)."""
     from runtime import Controller
     from runtime.sim.loop import simulate
     from runtime.sim.rollout import CompiledRollout, RolloutCase, Scheme
-    from runtime.sim.scenario import Scenario, load_scenario
+    from runtime.sim.scenario import load_scenario
 
-    sc = Scenario.paper()
-    ctrl = Controller(sc.controller)
-    ref = simulate(sc, controller=ctrl)  # warm up
-    if not ref.ok:
-        raise RuntimeError(f"Section V on the reference failed: {ref.reason}")
-    res = {"sim_section_v_s": _median_time(lambda: simulate(sc, controller=ctrl), repeat)}
-    integ = ref.metadata["integrator"]
-    res["sim_section_v_integrator"] = {k: integ[k] for k in (
-        "name", "rtol", "atol", "steps", "rhs_evaluations", "jacobian_evaluations")}
+    res = {"sim_section_v_s": reference_s}
     runner = CompiledRollout()
     case = RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=2e-5)
     runner.run(case)
@@ -267,7 +260,7 @@ TARGETS = (
     # The world-frame projection on the CSV track against the built-in numerical paths.
     ("path_csv_projection_vs_builtin >= 0.8", lambda r: r["path_csv_projection_vs_builtin"],
      ">=", 0.8),
-)
+) + engine_bench.TARGETS
 
 
 def evaluate_targets(r: dict) -> list[dict]:
@@ -314,6 +307,7 @@ def table(r: dict) -> str:
         ("path_7km_table_mb", "MB", "table of a 7 km closed path"),
         ("path_csv_projection_vs_builtin", "x", "world-frame RK4 rate, CSV / built-in paths"),
         ("sim_csv_lap_s", "s", "CSV track lap (87.6 s simulated), reference"),
+        *engine_bench.ROWS,
     ]
     prof = r.get("rollout_profile", {})
     lines = [f"{'key':<38} {'value':>12}  what", "-" * 90]
@@ -366,7 +360,9 @@ def main(argv=None) -> int:
     r.update(stage("sympy baselines", lambda: bench_sympy(args.repeat)))
     r.update(stage("python loop", lambda: bench_python_loop(args.slow_repeat)))
     r.update(stage("compiled rollout", lambda: bench_rollout(args.repeat)))
-    r.update(stage("simulation engine", lambda: bench_sim(args.slow_repeat)))
+    r.update(stage("reference integrator", lambda: engine_bench.measure(args.slow_repeat)))
+    r.update(stage("simulation engine", lambda: bench_sim(args.slow_repeat,
+                                                          r["sim_section_v_s"])))
     r["rollout_profile"] = stage("rollout profile", lambda: rollout_profile.measure(
         repeat=args.repeat))
     r.update(stage("user path", lambda: user_path.measure(args.slow_repeat)))
