@@ -136,6 +136,7 @@ class SplinePath(TabulatedPath):
         if table_spacing is None:
             table_spacing = min(max(fit.knot_spacing / 4, TABLE_SPACING), 0.25)
         s_nodes, xy, phi, jets = _arc_length_table(fit, table_spacing)
+        jets = _septic_curvature(s_nodes, jets, bool(closed))
         super().__init__(s_nodes[1] - s_nodes[0], xy, phi, jets, closed=bool(closed))
         self._fit = fit
         self._options = dict(closed=bool(closed), scale=float(scale), smoothing=float(smoothing),
@@ -182,6 +183,37 @@ class SplinePath(TabulatedPath):
     def __repr__(self) -> str:
         return (f"SplinePath({self._n_points} points, length {self.length:.6g} m, "
                 f"closed={self.closed}, R = {self.R:.4g} m)")
+
+
+def _septic_curvature(s: np.ndarray, k: np.ndarray, closed: bool) -> np.ndarray:
+    """The node jets of the septic spline in ``s`` that interpolates ``curv`` at the nodes.
+
+    A quintic spline's ``curv'''`` (it needs ``r^(5)``) jumps at every knot, and the
+    table's degree-7 Hermite polynomials (C^3 across nodes) bridge each jump within one
+    table interval: the closed loop's right-hand side then changes steeply there, and
+    CVODES paid for it (on ``examples/data/track.csv`` ~420,000 steps and 53,000
+    error-test failures per km, against ~240,000 steps on an analytic path of the same
+    radius; the count does not depend on the table spacing, so the knots, not the
+    table's joins, are the cause).  The septic interpolant (knots at the nodes, periodic
+    on a closed path, the exact end jets on an open one) is C^6, and each of its pieces
+    is a degree-7 polynomial, so the table reproduces it exactly: the table's curvature
+    becomes C^6 across every node.  It leaves ``curv`` at the nodes as it is and moves
+    ``curv'`` by ~1e-7, ``curv''`` by ~1e-5 and ``curv'''`` by ~3e-3 1/m^k next to the
+    knots (the jumps it smooths), none of the lap's figures at the digits
+    docs/simulation.md prints; CVODES' steps per km drop by a fifth, its error-test
+    failures by three fifths (``make bench`` -> ``sim_lap_csv_steps_per_km``).
+    """
+    from scipy.interpolate import make_interp_spline
+
+    if closed:
+        spline = make_interp_spline(s, k[:, 0], k=7, bc_type="periodic")
+    else:
+        ends = ([(m, k[0, m]) for m in (1, 2, 3)], [(m, k[-1, m]) for m in (1, 2, 3)])
+        spline = make_interp_spline(s, k[:, 0], k=7, bc_type=ends)
+    out = np.column_stack([k[:, 0]] + [spline(s, m) for m in (1, 2, 3)])
+    if closed:
+        out[-1] = out[0]
+    return out
 
 
 def _arc_length_table(fit: SmoothingFit, spacing: float):
