@@ -19,7 +19,7 @@ import pytest
 
 from runtime.control import artifacts, build
 from runtime.sim import engine
-from runtime.sim.engine import _compiled, _model, _run
+from runtime.sim.engine import _backends, _compiled, _model, _run
 from runtime.sim.plant import RobotParams
 from runtime.sim.result import RunStatus
 from runtime.sim.scenario import (
@@ -148,7 +148,7 @@ def test_no_compiler_falls_back_to_the_sx_engine_with_a_warning(monkeypatch, tmp
     install) and runs in the SX virtual machine; backend=compiled raises instead."""
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
     monkeypatch.setattr(_compiled, "_LIBRARIES", {})
-    monkeypatch.setattr(_run, "_WARNED", set())
+    monkeypatch.setattr(_backends, "_WARNED", set())
     monkeypatch.setattr(_run._LOCAL, "cache", {}, raising=False)
     sc = Scenario.paper(t_final=0.05)
     with pytest.warns(RuntimeWarning, match="compiled reference integrator is not available"):

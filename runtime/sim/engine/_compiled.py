@@ -11,7 +11,7 @@ arguments, so one build serves every scenario of the structure.
 **The cache key** hashes what the library is made from, not file names: the
 serialized generated functions the closed loop composes (the law of the
 structure, the plant), the source of the composition (``_model.py``,
-``_terms.py``), the structure, CasADi's version, the driver's source, the flags,
+``_geometry.py``, ``_terms.py``), the structure, CasADi's version, the driver's source, the flags,
 the compiler and SUNDIALS' configuration header.  A change of the generated law
 (new inputs, outputs or estimates) therefore builds a new library by itself; a
 cached one is found without generating any C.
@@ -61,7 +61,7 @@ MODEL_HEADER = "nht_engine_model.h"
 #: no fused multiply-add, so the kernels round like CasADi's virtual machine.
 FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
 #: The composition's source files (their bytes are in the key).
-COMPOSITION = ("_model.py", "_terms.py")
+COMPOSITION = ("_model.py", "_geometry.py", "_terms.py")
 N_STATS = 8
 STAT_NAMES = ("steps", "rhs_evaluations", "jacobian_evaluations", "linear_setups",
               "error_test_failures", "newton_failures", "newton_iterations",

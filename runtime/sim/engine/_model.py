@@ -38,9 +38,7 @@ the tolerance, and the clamped value is what the guarded C law would require.
 from __future__ import annotations
 
 import dataclasses
-import enum
 import functools
-import math
 import threading
 
 import casadi as ca
@@ -48,6 +46,17 @@ import numpy as np
 
 from runtime.control import artifacts
 from runtime.sim import paths
+from runtime.sim.engine._geometry import (
+    PATH_SIZE,
+    TABLE_COLUMNS,
+    PathForm,
+    Unsupported,
+    analytic_jet,
+    path_values,
+    polynomial_jet,
+    project,
+    table_row,
+)
 from runtime.sim.engine._terms import (
     DISTURBANCE_SIZE,
     FRICTION_SIZE,
@@ -65,21 +74,6 @@ _Q, _V, _EST = (_LAYOUT.input(name) for name in ("q", "v", "est"))
 #: State names per frame (the order of the integrated vector), from the manifest.
 PATH_STATE = (*_Q.entries, *_V.entries, *_EST.entries)
 WORLD_STATE = ("x", "y", "psi", *_Q.entries[3:], *_V.entries, *_EST.entries)
-#: Columns of a table path's interval polynomial (c_0..c_7, TabulatedPath.curvature_table).
-TABLE_COLUMNS = 8
-
-
-class Unsupported(ValueError):
-    """The scenario's closed loop has no closed form here (the reason is the message)."""
-
-
-class PathForm(enum.Enum):
-    """How the path enters the closed loop (part of the :class:`Structure`)."""
-
-    ANALYTIC = "analytic"        # path frame, curv(s) = k0 + a sin(w s) (circle, line, sinusoid)
-    TABLE = "table"              # path frame, a table's interval polynomials
-    WORLD_CIRCLE = "world_circle"  # world frame, the circle's projection in closed form
-    WORLD_LINE = "world_line"    # world frame, the line's projection
 
 
 def unsupported(sc: Scenario) -> str | None:
@@ -154,10 +148,6 @@ class Structure:
                         + (["fric"] if self.friction else []))
 
 
-_PATH_SIZE = {PathForm.ANALYTIC: 3, PathForm.TABLE: 0, PathForm.WORLD_CIRCLE: 5,
-              PathForm.WORLD_LINE: 5}
-
-
 @dataclasses.dataclass(frozen=True)
 class ParameterLayout:
     """The segments of the parameter vector ``p`` of one structure, in order."""
@@ -168,7 +158,7 @@ class ParameterLayout:
     def of(cls, st: Structure) -> ParameterLayout:
         seg = [("p", _LAYOUT.input("p").size), ("est_bounds", 2 * _EST.size),
                ("theta_plant", artifacts.casadi_function("plant_path").numel_in(5)),
-               ("path", _PATH_SIZE[st.path]), ("speed", SPEED_SIZE[st.speed])]
+               ("path", PATH_SIZE[st.path]), ("speed", SPEED_SIZE[st.speed])]
         if st.disturbance:
             seg.append(("disturbance", DISTURBANCE_SIZE))
         if st.friction:
@@ -188,26 +178,6 @@ class ParameterLayout:
         return out
 
 
-def path_values(st: Structure, path: paths.Path) -> list[float]:
-    """The ``path`` segment: ``(k0, a, w)`` of ``curv = k0 + a sin(w s)`` (path frame), the
-    circle's ``(k0, cx, cy, R, sign)`` or the line's ``(ox, oy, cos, sin, angle)`` (world
-    frame)."""
-    if st.path is PathForm.TABLE:
-        return []
-    if isinstance(path, paths.Circle):
-        sign = 1.0 if path.ccw else -1.0
-        if st.path is PathForm.WORLD_CIRCLE:
-            return [sign / path.radius, *path.center, path.radius, sign]
-        return [sign / path.radius, 0.0, 0.0]
-    if isinstance(path, paths.StraightLine):
-        if st.path is PathForm.WORLD_LINE:
-            return [*path.origin, math.cos(path.angle), math.sin(path.angle), path.angle]
-        return [0.0, 0.0, 0.0]
-    if isinstance(path, paths.SinusoidalCurvature):
-        return [0.0, path.amplitude, 2 * math.pi / path.wavelength]
-    raise Unsupported(f"{type(path).__name__}: no closed-form curvature")
-
-
 def parameters(sc: Scenario, st: Structure | None = None) -> np.ndarray:
     """The parameter vector ``p`` of ``sc`` for its structure (:class:`ParameterLayout`)."""
     st = Structure.of(sc) if st is None else st
@@ -218,7 +188,7 @@ def parameters(sc: Scenario, st: Structure | None = None) -> np.ndarray:
             f"ControllerParams.estimate_bounds gives {bounds.size // 2} intervals: runtime and "
             "generated/ are out of step")
     values = {"p": sc.controller.to_vector(), "est_bounds": bounds,
-              "theta_plant": sc.robot.as_vector(), "path": path_values(st, sc.path.path),
+              "theta_plant": sc.robot.as_vector(), "path": path_values(st.path, sc.path.path),
               "speed": speed_values(sc.speed)}
     if st.disturbance:
         values["disturbance"] = disturbance_values(sc.disturbance)
@@ -230,50 +200,6 @@ def parameters(sc: Scenario, st: Structure | None = None) -> np.ndarray:
     if out.size != lay.size:
         raise AssertionError(f"parameter vector of {out.size} for a layout of {lay.size}")
     return out
-
-
-def polynomial_jet(row: ca.SX, u: ca.SX) -> ca.SX:
-    """``(curv, curv', curv'', curv''')`` of ``sum_m c_m u^m`` (Horner in ``u``)."""
-    jet = []
-    for k in range(4):
-        acc = ca.SX(0)
-        for m in range(TABLE_COLUMNS - 1, k - 1, -1):
-            acc = acc * u + math.perm(m, k) * row[m]
-        jet.append(acc)
-    return ca.vertcat(*jet)
-
-
-def analytic_jet(seg: ca.SX, s: ca.SX) -> ca.SX:
-    """``(curv, curv', curv'', curv''')`` of ``curv = k0 + a sin(w s)``: the circle (``a = 0``),
-    the line (all zero) and the sinusoidal path (``k0 = 0``) exactly."""
-    k0, a, w = seg[0], seg[1], seg[2]
-    sn, cs = ca.sin(w * s), ca.cos(w * s)
-    return ca.vertcat(k0 + a * sn, a * w * cs, -a * w**2 * sn, -a * w**3 * cs)
-
-
-def project(st: Structure, seg: ca.SX, x: ca.SX, y: ca.SX, psi: ca.SX):
-    """Exact path coordinates ``(s, d, theta)`` and the curvature jet of the pose (circle,
-    line) in closed form.
-
-    ``s`` of the circle is the polar angle times the radius, in (-pi R, pi R]: correct
-    up to whole laps (unwrapped when recorded); the dynamics do not depend on it.
-    """
-    if st.path is PathForm.WORLD_CIRCLE:
-        k0, cx, cy, radius, sign = (seg[i] for i in range(5))
-        rx, ry = x - cx, y - cy
-        angle = ca.atan2(ry, rx)
-        rho = ca.sqrt(rx * rx + ry * ry)
-        s = sign * angle * radius
-        d = sign * (radius - rho)
-        heading = angle + sign * math.pi / 2
-        jet = ca.vertcat(k0, 0, 0, 0)
-    else:
-        ox, oy, c, sn, heading = (seg[i] for i in range(5))
-        s = (x - ox) * c + (y - oy) * sn
-        d = -(x - ox) * sn + (y - oy) * c
-        jet = ca.SX.zeros(4)
-    dpsi = psi - heading
-    return s, d, ca.atan2(ca.sin(dpsi), ca.cos(dpsi)), jet
 
 
 def _clamp_estimates(est: ca.SX, bounds: ca.SX) -> ca.SX:
@@ -321,7 +247,7 @@ def core(st: Structure) -> Core:
             jet = analytic_jet(seg["path"], x[0])
         k = nq
     else:
-        s, d, theta, jet = project(st, seg["path"], x[0], x[1], x[2])
+        s, d, theta, jet = project(st.path, seg["path"], x[0], x[1], x[2])
         q = ca.vertcat(s, d, theta, x[3:nq])
         k = nq
     v = x[k:k + nv]
@@ -346,36 +272,6 @@ def core(st: Structure) -> Core:
     measure = ca.Function(f"eng_measure_{tag}", inputs, [q, v, est, ref, jet, forces], names,
                           ["q", "v", "est", "ref", "path", "forces"])
     return Core(st, rhs, jac, measure)
-
-
-def table_row(path: paths.TabulatedPath, s: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """The row of a table path's interval that holds ``s`` (modulo the length on a closed
-    path) and its abscissa ``sref`` (so that ``u = s - sref``), in the SX graph: what the
-    compiled driver's C lookup computes.
-
-    The row is looked up by a linear interpolant evaluated at the interval's index
-    (exactly a grid point, so the row itself; O(log n) per evaluation, one call node in
-    the SX graph); ``floor`` has a zero derivative, so the Jacobian is the polynomial's.
-    Beyond the ends of an open path the end intervals' polynomials extrapolate (the run
-    stops at the end: ``runtime.sim.engine._run``).
-    """
-    coef = path.curvature_table()
-    n, h = len(coef), path.spacing
-    sm = s - path.length * ca.floor(s / path.length) if path.closed else s
-    i = ca.fmin(ca.fmax(ca.floor(sm / h), 0), n - 1)
-    grid = np.arange(max(n, 2), dtype=float)
-    rows = coef if n > 1 else np.vstack([coef, coef])
-    row = ca.interpolant("curvature_table", "linear", [grid], rows.ravel())(i)
-    return row, s - (sm - i * h)
-
-
-def table_jet(path: paths.TabulatedPath, s: ca.SX) -> ca.SX:
-    """``(curv, curv', curv'', curv''')`` of a table path at ``s``: the interval polynomial
-    ``curv(i h + u) = sum_m c_m u^m`` of the interval that holds ``s``
-    (``TabulatedPath.curvature_table``, the same C^3 Hermite polynomials the Python loop
-    and the compiled rollout evaluate)."""
-    row, sref = table_row(path, s)
-    return polynomial_jet(row, s - sref)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -22,16 +22,14 @@ import json
 import math
 import threading
 import time
-import warnings
 
 import numpy as np
 
-from runtime.control import artifacts, build
+from runtime.control import artifacts
 from runtime.control.controller import Controller
 from runtime.sim import paths
-from runtime.sim.engine import _compiled
-from runtime.sim.engine._casadi import CasadiIntegrators
-from runtime.sim.engine._model import ClosedLoop, closed_loop
+from runtime.sim.engine._backends import make_integrators
+from runtime.sim.engine._model import closed_loop
 from runtime.sim.engine._peaks import refine_extrema
 from runtime.sim.engine._solver import EngineBackend, Integrators, SolverFailure, Tolerances
 from runtime.sim.loop._common import CHANNELS, END_MARGIN, world_pose
@@ -53,53 +51,6 @@ class _Guard:
         q, v, est, ref, path, forces = self.ints.measure(t, X)
         batch = self.controller.batch(q, v, est, ref, path, 0.0, threads=1)
         return batch, (q, v, est, ref, path, forces)
-
-
-_WARNED: set[str] = set()
-
-
-def _warn_fallback(exc: Exception) -> None:
-    """Say once per process and reason that the reference integrator runs in the SX VM."""
-    text = str(exc)
-    if text in _WARNED:
-        return
-    _WARNED.add(text)
-    warnings.warn(
-        f"nhtrack: the compiled reference integrator is not available ({text}). Falling back "
-        "to CasADi's integrator in the SX virtual machine: the same results, about 3x slower "
-        "(docs/performance.md, `make bench` -> sim_section_v_sx_s). Install a C compiler and "
-        "SUNDIALS >= 6 (Debian: apt-get install libsundials-dev; or set SUNDIALS_DIR) to use "
-        "the compiled engine.", RuntimeWarning, stacklevel=4)
-
-
-def make_integrators(loop: ClosedLoop, solver: Solver, tol: Tolerances,
-                     backend: EngineBackend = EngineBackend.AUTO) -> Integrators:
-    """The integrators of ``loop``: the compiled driver (cvodes), or CasADi's in the SX
-    virtual machine (idas; ``backend = CASADI``; ``AUTO`` when the compiled engine cannot
-    be built, after a RuntimeWarning).
-
-    Raises
-    ------
-    runtime.control.build.BuildError
-        ``backend = COMPILED`` and the compiled engine cannot be built.
-    ValueError
-        ``backend = COMPILED`` with ``solver = IDAS`` (the compiled driver runs CVODES).
-    """
-    if not isinstance(backend, EngineBackend):
-        raise ValueError(f"backend={backend!r}: must be one of "
-                         f"{[b.value for b in EngineBackend]}")
-    if solver is Solver.IDAS and backend is EngineBackend.COMPILED:
-        raise ValueError("backend=compiled runs cvodes; idas (the cross-check) runs in CasADi's "
-                         "SX virtual machine: use backend=auto or casadi_sx")
-    if solver is Solver.IDAS or backend is EngineBackend.CASADI:
-        return CasadiIntegrators(loop, solver, tol)
-    try:
-        return _compiled.CompiledIntegrators(loop, tol, _compiled.load(loop.structure))
-    except build.BuildError as exc:
-        if backend is EngineBackend.COMPILED:
-            raise
-        _warn_fallback(exc)
-        return CasadiIntegrators(loop, solver, tol)
 
 
 _LOCAL = threading.local()

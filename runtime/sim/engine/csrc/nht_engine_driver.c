@@ -68,7 +68,7 @@ typedef struct {
     char warnings[NHT_MSG];
 } nht_engine;
 
-/* The interval polynomial of a table path at s (runtime.sim.engine._model.table_jet):
+/* The interval polynomial of a table path at s (runtime.sim.engine._geometry.table_row):
  * the row of the interval that holds s (modulo the period of a closed path) and the
  * abscissa the generated kernel subtracts from s.  floor() has a zero derivative, so
  * the generated Jacobian (row and sref fixed) is the polynomial's. */
