@@ -279,9 +279,9 @@ def run(sc: Scenario, *, controller: Controller | None = None,
 
 def _channels(sc, loop, t, X, Qs, batch, inputs) -> dict[str, np.ndarray]:
     n = len(t)
-    ch = {name: np.full(n, np.nan) for name in CHANNELS}
     if not n:
-        return ch
+        return {name: np.full(n, np.nan) for name in CHANNELS}
+    ch: dict[str, np.ndarray] = {}
     q, v, est, ref, path, forces = inputs
     if loop.frame is Frame.WORLD:
         ch["x"], ch["y"], ch["psi"] = X[0], X[1], X[2]
@@ -312,7 +312,11 @@ def _channels(sc, loop, t, X, Qs, batch, inputs) -> dict[str, np.ndarray]:
     ch["tau_dist1"], ch["tau_dist2"] = forces[:, 0], forces[:, 1]
     for j, name in enumerate(CHANNELS[len(BASE_CHANNELS):]):
         ch[name] = batch.diag[:, j]
-    return ch
+    missing = [name for name in CHANNELS if name not in ch]
+    if missing:  # a channel this engine does not compute (none today): NaN, never absent
+        nan = np.full(n, np.nan)
+        ch.update({name: nan.copy() for name in missing})
+    return {name: ch[name] for name in CHANNELS}
 
 
 def _initial_s(sc: Scenario) -> float:
