@@ -33,15 +33,28 @@ def test_damping_changes_nothing_along_section_v(study):
             assert math.isclose(paper[k], corr[k], rel_tol=1e-4), k
 
 
+#: A peak's time is fixed only to where the (flat) maximum changes by less than the
+#: solution's error: ~1e-7 s at rtol 1e-10 (measured 8.5e-8 s on the compiled engine,
+#: 1.5e-9 s in the SX virtual machine, where the two tolerances took similar steps).
+PEAK_TIME_TOL = 2e-7
+
+
+def _close(k: str, a: float, b: float) -> bool:
+    if k.startswith("t_peak"):
+        return abs(a - b) <= PEAK_TIME_TOL
+    return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-12)
+
+
 def test_every_reported_figure_has_converged(study):
     """Ten times tighter tolerances and a five times finer output grid move nothing the
-    page reports beyond its digits (final theta, ~6.6e-10 rad, sits at atol)."""
+    page reports beyond its digits (final theta, ~6.6e-10 rad, sits at atol; the peak
+    times to PEAK_TIME_TOL)."""
     for law in study["laws"].values():
         a, b = law["rtol=1e-10"], law["rtol=1e-11"]
         for k, v in a.items():
             if k in ("steps", "theta", "max_abs_damping_b") or isinstance(v, str):
                 continue
-            assert math.isclose(v, b[k], rel_tol=1e-6, abs_tol=1e-12), k
+            assert _close(k, v, b[k]), k
         assert abs(a["theta"] - b["theta"]) < 1e-11
         for name in ("tau1", "tau2"):
             assert math.isclose(a[f"rms_{name}_after_1s_1ms"], a[f"rms_{name}_after_1s_0.2ms"],
@@ -60,5 +73,4 @@ def test_committed_page_is_the_study(study):
             for k, v in figures.items():
                 if k == "steps":
                     continue  # CVODES' step count may differ by a few across machines
-                assert math.isclose(stated["laws"][law][tol][k], v, rel_tol=1e-6,
-                                    abs_tol=1e-12), (law, tol, k)
+                assert _close(k, stated["laws"][law][tol][k], v), (law, tol, k)

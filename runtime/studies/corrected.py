@@ -133,9 +133,10 @@ peaks are the extrema refined between the samples.
 
 Every figure is the same at both tolerances to the digits shown (the steps differ),
 except the final theta, a number of 6.6e-10 rad that moves by 3e-13 rad, at the
-absolute tolerance, and the times of the peaks, which move by up to 2e-9 s (the
-extrema are located to about a nanosecond); the RMS torques (trapezoidal rule) agree
-between the two output grids to about 1e-5 relative.
+absolute tolerance, and the times of the peaks, which move by up to {_peak_shift(study):.1g} s:
+the maxima are flat, and a time is fixed only to where the torque changes by less than
+the solution's error (re-integrated windows differ by ~1e-8 N m); the RMS torques
+(trapezoidal rule) agree between the two output grids to about 1e-5 relative.
 Along Section V the damping term stays tiny (|damping_b| <= {c['max_abs_damping_b']:.3g}
 at k_b = 1: L_g3 V4 and u~1 are not large together there), so the two laws end at
 the same errors (final d {p['d_mm']:.7g} vs {c['d_mm']:.7g} mm) and their RMS torques
@@ -150,6 +151,12 @@ peak of 668-682 N m that moved with the step: it was RK4's chatter in the transi
 {json.dumps(study, indent=1, sort_keys=True)}
 ```
 """
+
+
+def _peak_shift(study: dict) -> float:
+    """The largest move of a peak's time between the two tolerances [s]."""
+    return max(abs(by["rtol=1e-10"][k] - by["rtol=1e-11"][k])
+               for by in study["laws"].values() for k in ("t_peak_tau1", "t_peak_tau2"))
 
 
 def main(argv: list[str] | None = None) -> int:

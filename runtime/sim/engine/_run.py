@@ -49,7 +49,10 @@ class _Guard:
 
     def __call__(self, t: np.ndarray, X: np.ndarray):
         q, v, est, ref, path, forces = self.ints.measure(t, X)
-        batch = self.controller.batch(q, v, est, ref, path, 0.0, threads=1)
+        # The cores of the machine from the main thread; one core inside a worker thread
+        # (a study's pool already runs one simulation per core).
+        threads = None if threading.current_thread() is threading.main_thread() else 1
+        batch = self.controller.batch(q, v, est, ref, path, 0.0, threads=threads)
         return batch, (q, v, est, ref, path, forces)
 
 
