@@ -79,11 +79,14 @@ class Sundials:
     config_digest: str
 
 
-@functools.cache
 def find_sundials(compiler: build.Compiler) -> Sundials:
     """SUNDIALS' headers (``sundials/sundials_config.h``) for ``compiler``: the default
     search path, or ``$SUNDIALS_DIR/include`` and ``lib``.  Raises ``BuildError``."""
-    prefix = os.environ.get("SUNDIALS_DIR", "").strip()
+    return _find_sundials(compiler, os.environ.get("SUNDIALS_DIR", "").strip())
+
+
+@functools.cache
+def _find_sundials(compiler: build.Compiler, prefix: str) -> Sundials:
     cflags: tuple[str, ...] = ()
     ldirs: tuple[str, ...] = ()
     if prefix:
