@@ -20,7 +20,7 @@ its abscissa ``sref``.  So one compiled library per structure
 machine (:mod:`._casadi`) folds the numbers in.
 
 Path frame: the state is ``q, v, est`` of the generated controller's manifest
-(``s, d, theta, beta, v1, v2, bhat, chat`` today), model (1)-(2).  World frame:
+(``s, d, theta, beta, v1, v2, bhat, chat, what1, what2`` today), model (1)-(2).  World frame:
 ``x, y, psi``, then the rest of ``q``, ``v`` and ``est``, with ``(s, d, theta)`` the
 *exact* projection of the pose on the path in closed form (circle: polar angle and
 radius; line: dot products), so the controller sees what a perfect localisation
@@ -181,11 +181,12 @@ class ParameterLayout:
 def parameters(sc: Scenario, st: Structure | None = None) -> np.ndarray:
     """The parameter vector ``p`` of ``sc`` for its structure (:class:`ParameterLayout`)."""
     st = Structure.of(sc) if st is None else st
-    bounds = np.ravel(sc.controller.estimate_bounds)
+    # (lo, hi) per estimate, in the order of est: the projection box of the whole vector.
+    bounds = np.ravel(np.column_stack(sc.controller.estimate_box))
     if bounds.size != 2 * _EST.size:
         raise artifacts.ManifestError(
             f"the controller has {_EST.size} estimates ({', '.join(_EST.entries)}) but "
-            f"ControllerParams.estimate_bounds gives {bounds.size // 2} intervals: runtime and "
+            f"ControllerParams.estimate_box gives {bounds.size // 2} intervals: runtime and "
             "generated/ are out of step")
     values = {"p": sc.controller.to_vector(), "est_bounds": bounds,
               "theta_plant": sc.robot.as_vector(), "path": path_values(st.path, sc.path.path),

@@ -99,7 +99,7 @@ def _prepared(sc: Scenario, solver: Solver, tol: Tolerances, controller: Control
 
 
 def _initial_estimates(sc: Scenario) -> tuple[float, ...]:
-    est = (sc.bhat0, sc.chat0)
+    est = tuple(float(e) for e in sc.est0)
     if len(est) != _EST.size:
         raise artifacts.ManifestError(f"the controller has {_EST.size} estimates "
                                       f"({', '.join(_EST.entries)}); the scenario gives "
