@@ -193,13 +193,27 @@ def test_closed_loop_is_the_generated_law_and_plant():
 
     sc = Scenario.paper()
     loop = engine.closed_loop(sc)
+    # The paper's scenario has no offset estimates (w_max = 0: their box is the point 0),
+    # so they are not integrated: the state is (q, v, bhat, chat) and the law gets what = 0.
+    assert loop.state == ("s", "d", "theta", "beta", "v1", "v2", "bhat", "chat")
     x = np.array([0.3, 0.4, -0.2, 0.1, 1.5, 0.2, 0.85, 2.2])
     xdot, tau = (np.asarray(a).ravel() for a in loop.rhs(0.0, x))
-    out = Controller(sc.controller).evaluate(q=x[:4], v=x[4:6], est=x[6:], ref=(3.0, 0.0),
-                                             path=(0.2, 0.0, 0.0, 0.0))
+    out = Controller(sc.controller).evaluate(q=x[:4], v=x[4:6], est=(*x[6:], 0.0, 0.0),
+                                             ref=(3.0, 0.0), path=(0.2, 0.0, 0.0, 0.0))
     np.testing.assert_allclose(tau, out.tau, rtol=1e-13)
     qdot, vdot = Plant(sc.robot).path(x[:4], x[4:6], out.tau, 0.2)
-    np.testing.assert_allclose(xdot, np.r_[qdot, vdot, out.est_dot], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(xdot, np.r_[qdot, vdot, out.est_dot[:2]], rtol=1e-12,
+                               atol=1e-14)
+    # The offset-free law integrates its offset estimates too.
+    free = engine.closed_loop(sc.replace(controller=sc.controller.with_variant("offset_free")))
+    assert free.state[-2:] == ("what1", "what2") and len(free.state) == 10
+    x10 = np.r_[x, 0.3, -0.1]
+    xdot, tau = (np.asarray(a).ravel() for a in free.rhs(0.0, x10))
+    out = Controller(free_params := sc.controller.with_variant("offset_free")).evaluate(
+        q=x[:4], v=x[4:6], est=x10[6:], ref=(3.0, 0.0), path=(0.2, 0.0, 0.0, 0.0))
+    assert free_params.w_max[0] > 0.3
+    np.testing.assert_allclose(tau, out.tau, rtol=1e-13)
+    np.testing.assert_allclose(xdot[6:], out.est_dot, rtol=1e-12, atol=1e-14)
     assert math.isclose(loop.measure(0.0, x)[4][0], 0.2)
 
 

@@ -33,6 +33,11 @@ frame").
 The estimates reach the law clamped onto their intervals: the sliding form keeps
 the exact solution inside, but an integrator's iterate may overshoot a bound by
 the tolerance, and the clamped value is what the guarded C law would require.
+An estimate whose box is a single point (the offset estimates what_i of every law
+but the offset-free one: w_max_i = 0) is constant and is not integrated: the law
+gets that point. So the other laws integrate the state they did before the offset
+estimates existed, and CVODES takes the same steps (its error norm averages over
+the state's entries).
 """
 
 from __future__ import annotations
@@ -110,6 +115,9 @@ class Structure:
     speed : SpeedKind
     disturbance, friction : bool
         Whether the scenario has a ``[disturbance]`` / ``[friction]`` section.
+    moving : tuple of bool
+        Per estimate (manifest order), whether it is integrated: False where its
+        projection box is a point (``ControllerParams.estimate_box``), so it is constant.
     """
 
     frame: Frame
@@ -118,6 +126,7 @@ class Structure:
     speed: SpeedKind
     disturbance: bool
     friction: bool
+    moving: tuple[bool, ...] = (True,) * _EST.size
 
     @classmethod
     def of(cls, sc: Scenario) -> Structure:
@@ -129,8 +138,10 @@ class Structure:
             form = PathForm.WORLD_CIRCLE if isinstance(path, paths.Circle) else PathForm.WORLD_LINE
         else:
             form = PathForm.TABLE if isinstance(path, paths.TabulatedPath) else PathForm.ANALYTIC
+        lo, hi = sc.controller.estimate_box
         return cls(sc.integration.frame, _LAYOUT.controllers[sc.h.value], form, sc.speed.kind,
-                   sc.disturbance is not None, sc.friction is not None)
+                   sc.disturbance is not None, sc.friction is not None,
+                   tuple(bool(a < b) for a, b in zip(lo, hi, strict=True)))
 
     @property
     def table(self) -> bool:
@@ -138,14 +149,19 @@ class Structure:
 
     @property
     def state(self) -> tuple[str, ...]:
-        return PATH_STATE if self.frame is Frame.PATH else WORLD_STATE
+        """The integrated state: the frame's, without the estimates that do not move."""
+        full = PATH_STATE if self.frame is Frame.PATH else WORLD_STATE
+        fixed = {e for e, m in zip(_EST.entries, self.moving, strict=True) if not m}
+        return tuple(name for name in full if name not in fixed)
 
     @property
     def tag(self) -> str:
         """A short name of the structure (for file and function names)."""
+        fixed = "".join(str(i) for i, m in enumerate(self.moving) if not m)
         return "_".join([self.frame.value, self.law, self.path.value, self.speed.value]
                         + (["dist"] if self.disturbance else [])
-                        + (["fric"] if self.friction else []))
+                        + (["fric"] if self.friction else [])
+                        + ([f"fixed{fixed}"] if fixed else []))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -203,9 +219,17 @@ def parameters(sc: Scenario, st: Structure | None = None) -> np.ndarray:
     return out
 
 
-def _clamp_estimates(est: ca.SX, bounds: ca.SX) -> ca.SX:
-    return ca.vertcat(*[ca.fmin(ca.fmax(est[i], bounds[2 * i]), bounds[2 * i + 1])
-                        for i in range(est.numel())])
+def _clamp_estimates(est: ca.SX, bounds: ca.SX, moving: tuple[bool, ...]) -> ca.SX:
+    """The law's ``est``: the integrated ones clamped onto their boxes, a fixed one its
+    box's point (lo = hi)."""
+    out, k = [], 0
+    for i, m in enumerate(moving):
+        if m:
+            out.append(ca.fmin(ca.fmax(est[k], bounds[2 * i]), bounds[2 * i + 1]))
+            k += 1
+        else:
+            out.append(bounds[2 * i])
+    return ca.vertcat(*out)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -252,7 +276,7 @@ def core(st: Structure) -> Core:
         q = ca.vertcat(s, d, theta, x[3:nq])
         k = nq
     v = x[k:k + nv]
-    est = _clamp_estimates(x[k + nv:], seg["est_bounds"])
+    est = _clamp_estimates(x[k + nv:], seg["est_bounds"], st.moving)
     ref = speed_reference(st.speed, seg["speed"], t)
     out = law(q=q, v=v, est=est, ref=ref, path=jet, p=seg["p"], Ts=0.0)
     tau, est_dot = out["tau"], out["est_dot"]
@@ -261,10 +285,10 @@ def core(st: Structure) -> Core:
     if st.frame is Frame.PATH:
         qdot, vdot = artifacts.casadi_function("plant_path")(q, v, tau, forces, jet[0],
                                                              theta_plant)
-        xdot = ca.vertcat(qdot, vdot, est_dot)
+        xdot = ca.vertcat(qdot, vdot, est_dot[[i for i, m in enumerate(st.moving) if m]])
     else:
         pose_dot = artifacts.casadi_function("plant_world")(x[:k + nv], tau, forces, theta_plant)
-        xdot = ca.vertcat(pose_dot, est_dot)
+        xdot = ca.vertcat(pose_dot, est_dot[[i for i, m in enumerate(st.moving) if m]])
     inputs, names = [t, x, p, *extra], ["t", "x", "p", "row", "sref"][:3 + len(extra)]
     tag = st.tag
     rhs = ca.Function(f"eng_rhs_{tag}", inputs, [xdot, tau], names, ["xdot", "tau"])

@@ -116,7 +116,9 @@ def _initial_state(sc: Scenario) -> np.ndarray:
         x, y, psi = init.pose
         beta = init.beta
         s, d, th = path.project(x, y, psi, None)
-    est = _initial_estimates(sc)
+    # Only the estimates that move are integrated (_model.Structure.moving).
+    lo, hi = sc.controller.estimate_box
+    est = [e for e, a, b in zip(_initial_estimates(sc), lo, hi, strict=True) if a < b]
     if sc.integration.frame is Frame.WORLD:
         return np.array([x, y, psi, beta, *init.v, *est], dtype=float)
     return np.array([s, d, th, beta, *init.v, *est], dtype=float)
