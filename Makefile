@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected fuzz clean
+.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected offset-free fuzz clean
 
 all: test
 
@@ -82,6 +82,12 @@ audit: $(STAMP)
 # The corrected law (k_b = 1) against the paper's on Section V, reference integrator.
 corrected: $(STAMP)
 	$(PY) -m runtime.studies.corrected --out out/corrected --docs docs/corrected-law.md
+
+# The offset-free law against the paper's where the paper's law keeps an offset (circle at
+# l = 1.3, 0.8, 1.4, friction, a slope): reference integrator and 1 kHz sampled data
+# (docs/offset-free-law.md's marked block).
+offset-free: $(STAMP)
+	$(PY) -m runtime.studies.offset_free --out out/offset_free --docs docs/offset-free-law.md
 
 # The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each

@@ -33,7 +33,7 @@ from runtime import Backend, Controller, ControllerParams, HFunction
 from runtime.control import artifacts, build, default_threads, load_compiled, random_inputs
 
 # The paper's initial state (Section V) with a moving robot, on the ccw circle R = 5.
-FIXED_POINT = {"q": (0.0, 1.0, -0.7328, -0.041), "v": (0.5, 0.1), "est": (0.91, 2.0),
+FIXED_POINT = {"q": (0.0, 1.0, -0.7328, -0.041), "v": (0.5, 0.1), "est": (0.91, 2.0, 0.0, 0.0),
                "ref": (3.0, 0.0), "path": (0.2, 0.0, 0.0, 0.0)}
 
 _HARNESS = r"""

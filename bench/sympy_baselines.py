@@ -118,7 +118,7 @@ def law_program() -> Program:
     from derive.config import CONTROLLER_PARAMS, DeriveConfig, v1, v2
     from derive.controller import Ts, build_controller, diag_expressions, law_expressions
     from derive.model import CURV_ORDER, beta, curv, curv_syms, d, s, theta
-    from derive.step4 import b_l, b_u, chat, eta_dot_bound, psi_dot_bound, v1r_dot
+    from derive.step4 import b_l, b_u, chat, eta_dot_bound, psi_dot_bound, v1r_dot, what
 
     t0 = time.perf_counter()
     cfg = DeriveConfig()
@@ -204,7 +204,7 @@ def law_program() -> Program:
     chain.append((psi_dot_bound, psi_dot))
 
     assignments = tuple(part_a + chain + part_b)
-    args = (s, d, theta, beta, v1, v2, bhat, chat, v1r, v1r_dot, *curv_syms,
+    args = (s, d, theta, beta, v1, v2, bhat, chat, *what, v1r, v1r_dot, *curv_syms,
             *CONTROLLER_PARAMS, *cfg.bounds.params, Ts)
     program_free = set()
     for _, e in assignments:

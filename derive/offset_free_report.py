@@ -108,9 +108,17 @@ def render(data: dict) -> str:
            "|---|" + "---|" * len(rows)]
     for f in rows[0]["by_family"]:
         fam.append(f"| {f} | " + " | ".join(
-            f"{r['by_family'][f]['n_violations']} of {r['by_family'][f]['n_resolved']} "
-            f"resolved (worst {_g(r['by_family'][f]['worst_excess'])})"
-            for r in rows) + " |")
+            f"{r['by_family'][f]['n_violations']} violations, {r['by_family'][f]['n_resolved']}"
+            f" of {r['by_family'][f]['n_starts']} resolved, worst "
+            f"{_g(r['by_family'][f]['worst_excess'])}" for r in rows) + " |")
+    unresolved = [f"{r['law']}: {r['n_starts'] - r['n_resolved']} (worst 50-digit excess "
+                  f"{_g(r['worst_unresolved_excess_50_digits'])})" for r in rows
+                  if r["n_resolved"] < r["n_starts"]]
+    if unresolved:
+        fam += ["", "Optima that double does not resolve (its excess disagrees with the "
+                "50-digit replay by more than 1e-3 relative: states at the box's edges where "
+                "chi is astronomically large), not counted above: " + "; ".join(unresolved)
+                + "."]
     states = ["", "Worst states:", ""]
     for r in rows:
         states.append(f"- {r['law']}: " + ", ".join(f"{k} = {_g(v)}"
@@ -127,12 +135,12 @@ def render(data: dict) -> str:
         ss.append(f"| {s['law']} | {s['l']} | {_g(s['state']['what1'])} | "
                   f"{_g(s['rhs_max'])} ({s['rhs_largest']['entry']}) | {ev} |")
     c = data["cost"]
-    cost_line = ["", f"Cost: the compensation takes the generated controller from "
-                 f"{c['tan']['without_offset']} to {c['tan']['with_offset']} CasADi "
-                 f"instructions (+{c['tan']['offset_costs']}; h = identity: "
-                 f"{c['identity']['without_offset']} to {c['identity']['with_offset']}); "
-                 "the same derivation without it (`build_controller(..., offset=False)`) is "
-                 "the corrected law's count."]
+    cost_line = ["", f"Cost: {c['tan']['offset_costs']} CasADi instructions. The generated "
+                 f"controller has {c['tan']['with_offset']}; the same derivation without the "
+                 f"compensation (`build_controller(..., offset=False)`: the corrected law "
+                 f"with the same inputs and outputs) {c['tan']['without_offset']} (h = "
+                 f"identity: {c['identity']['with_offset']} and "
+                 f"{c['identity']['without_offset']})."]
     block = json.dumps(data, indent=1, sort_keys=True)
     return "\n".join(["", *lines, *fam, *states, *ss, *cost_line, "",
                       "```json offset_free_audit", block, "```", ""])

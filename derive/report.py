@@ -415,6 +415,18 @@ the transient within 1e-5 relative, |damping_b| <= 7.1e-4 over the run.
 {cost_block}
 ```
 
+## The offset-free law
+
+`LawVariant.OFFSET_FREE` is a third point of the same generated law: delta1 = 0
+(adaptation of 1/l by projection alone), the R_b damping above, and estimates what of
+the constant part of the unknown dynamics per velocity channel, added inside
+B1_hat^-1 [...] of (13) with the update law that `derive.step4.update_law_offset`
+solves from dV5/dt (what_dot = -gamma_w u~, projected onto |what_i| <= w_max_i) and
+chi raised by sup ||w0|| over that box (`offset_norm_bound`). Inert at gamma_w = w_max
+= 0 (the other variants). Its derivation, proof, ultimate bound, steady state, audit
+(`make audit`) and closed-loop figures (`make offset-free`) are in
+docs/offset-free-law.md.
+
 ## Operation counts of the generated functions
 
 | function | CasADi instructions | C file |

@@ -340,9 +340,10 @@ def sampled_offset_rate(rate: sp.Expr, gamma: sp.Expr, gain: sp.Expr) -> sp.Expr
         gamma_eff = gamma / (1 + kappa_ts gamma Ts / g)  <  g / (kappa_ts Ts),
 
     so c < a / kappa_ts; Ts = 0 or kappa_ts = 0 give gamma exactly (the continuous
-    law and its proof). Without it, at Ts = 10 ms with gamma_w = 5000 the drive
-    channel limit-cycles with |u~1| ~ 50 mm/s (docs/offset-free-law.md). ``rate`` is
-    the derived rate -gamma u~_i; returned: rate gamma_eff/gamma.
+    law and its proof). With gamma Ts > g the frozen channel is unstable: the
+    variant's gamma_w = 5000 exceeds g/Ts at 10 ms (g ~ J_lo/(kappa_ts Ts) in the
+    sampled layer). ``rate`` is the derived rate -gamma u~_i; returned:
+    rate gamma_eff/gamma.
     """
     return rate / (1 + kappa_ts * gamma * Ts / gain)
 
