@@ -94,6 +94,8 @@ def cost() -> dict:
 
 def render(data: dict) -> str:
     """The block between the markers, from ``data`` (the JSON it also carries)."""
+    # From the JSON as the page stores it (sorted keys): the block renders back to itself.
+    data = json.loads(json.dumps(data, sort_keys=True))
     rows = data["audit"]
     head = ("| law | starts | resolved | violations | worst excess | family | R_b | damping "
             "| proj_w | extra bound | young | slack15 |\n|---|---|---|---|---|---|---|---|---|"

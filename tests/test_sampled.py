@@ -116,7 +116,7 @@ def test_scenario_variant_and_torque_limit_keys():
 def test_guard_accepts_inf_only_for_the_limits():
     """tau_max = +inf (or None) means no limit (the default); a finite limit binds and holds the
     update laws; +inf anywhere else is still a non-finite input."""
-    point = dict(q=(0.0, 1.0, -0.7328, -0.041), v=(0.0, 0.0), est=(0.91, 2.0),
+    point = dict(q=(0.0, 1.0, -0.7328, -0.041), v=(0.0, 0.0), est=(0.91, 2.0, 0.0, 0.0),
                  ref=(3.0, 0.0), path=(0.2, 0.0, 0.0, 0.0))
     free = Controller(PAPER).evaluate(**point)
     assert free.limited1 == 0 and free.limited2 == 0

@@ -169,6 +169,9 @@ def _g(x: float) -> str:
 
 def markdown(study: dict) -> str:
     """The block between the page's markers: one table per case, the JSON it came from."""
+    # Rendered from the JSON as the page stores it (sorted keys), so that the page's
+    # block renders back to itself.
+    study = json.loads(json.dumps(clean(study), sort_keys=True))
     parts = [""]
     for case, laws in study["cases"].items():
         runs = list(dict.fromkeys(r for by_run in laws.values() for r in by_run))

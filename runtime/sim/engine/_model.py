@@ -228,7 +228,7 @@ def _clamp_estimates(est: ca.SX, bounds: ca.SX, moving: tuple[bool, ...]) -> ca.
             out.append(ca.fmin(ca.fmax(est[k], bounds[2 * i]), bounds[2 * i + 1]))
             k += 1
         else:
-            out.append(bounds[2 * i])
+            out.append(bounds[2 * i + 1])  # lo = hi (hi: +0, not -w_max = -0, at w_max = 0)
     return ca.vertcat(*out)
 
 
