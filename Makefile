@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected fuzz clean
+.PHONY: all derive report test lint sim c-export c-check c-bench mcu-levers bench robustness compare compare-tune sampled sampled-campaign audit corrected fuzz clean
 
 all: test
 
@@ -18,8 +18,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+# generated/ only (a few seconds); the derivation report's 50-digit checks and audits
+# are `make report` (tests/test_report.py checks the committed report is current).
 derive: $(STAMP)
-	$(PY) -m derive --out generated --report docs/derivation-report.md
+	$(PY) -m derive --out generated
+
+report: derive
+	$(PY) -m derive --out generated --report docs/derivation-report.md --report-only
 
 test: $(STAMP)
 	$(PY) -m pytest -q
@@ -30,25 +35,21 @@ lint: $(STAMP)
 sim: $(STAMP)
 	$(PY) -m runtime.sim paper --out out/paper
 
-# SHARE_RECIPROCALS=1: the bundle from a derivation with shared reciprocals
-# (python -m derive --share-reciprocals, in out/generated-reciprocals): about a
-# quarter fewer cycles per step on a Cortex-M; it rounds differently from the
-# committed generated/ that the Python runtime uses (derive/emit.py).
-RECIP_GEN := out/generated-reciprocals
 c-export: $(STAMP)
-ifeq ($(SHARE_RECIPROCALS),1)
-	$(PY) -m derive --out $(RECIP_GEN) --share-reciprocals
-	$(PY) -m runtime.export --dest $(DEST) --generated $(RECIP_GEN)
-else
 	$(PY) -m runtime.export --dest $(DEST)
-endif
 
 c-check: c-export
 	$(MAKE) -C $(DEST) check
 
-# Instructions per nhtrack_step on the emulated Cortex-M7 / M4F (also part of c-check).
+# Instructions per nhtrack_step_validated (and nhtrack_step) on the emulated
+# Cortex-M7 / M4F, with a labelled cycle estimate (also part of c-check).
 c-bench: c-export
 	$(MAKE) -C $(DEST) bench
+
+# What each emission pass and compiler option does to a step on the MCU: every
+# variant derived, exported and measured under QEMU (docs/embedded-cost.md; ~10 min).
+mcu-levers: $(STAMP)
+	$(PY) -m bench.mcu levers --out out/mcu-levers --docs docs/embedded-cost.md
 
 bench: $(STAMP)
 	$(PY) -m bench --out out/bench

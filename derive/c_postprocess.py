@@ -19,7 +19,14 @@ their own flags, so :func:`postprocess_c` and :func:`postprocess_h` fix the text
 - the ``.c`` includes its header right after the type macros;
 - the marker ``r=copysign(r,b);`` of a shared reciprocal (derive/reciprocals.py) is
   printed as the reciprocal itself (the same value);
-- the header gets an include guard.
+- the header gets an include guard;
+- in the body of an SX function, CasADi tests the argument (or result) pointer for
+  NULL at every entry it reads (or writes): ``a=arg[5]? arg[5][23] : 0;``,
+  ``if (res[3]!=0) res[3][9]=a;``. :func:`hoist_pointer_tests` tests each pointer
+  once at the top (a NULL argument reads from a static array of zeros, a NULL
+  result writes into a local scratch array), the same values written to the same
+  places: a test and a branch less per entry (on a Cortex-M also a less fragmented
+  basic block for the register allocator).
 
 The rewrite is textual and deterministic, so ``generated/`` stays a golden file;
 it applies to the double and (before the float rewrite of
@@ -150,9 +157,84 @@ def _unmark_reciprocals(text: str) -> str:
     return text
 
 
-def postprocess_c(text: str, header: str) -> str:
-    """The CasADi ``.c`` text made strict-clean; ``header`` is its own header's file name."""
+_ARG_READ = re.compile(r"^  (a\d+)=arg\[(\d+)\]\? arg\[\2\]\[(\d+)\] : 0;$")
+_RES_WRITE = re.compile(r"^  if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=(a\d+);$")
+_ZERO_ARGS = "casadi_zero_args"
+
+
+def _hoist_in_body(body: list[str]) -> tuple[list[str], int]:
+    """One function body with its pointer tests hoisted; returns it and the zeros needed."""
+    reads = [m for m in map(_ARG_READ.match, body) if m]
+    writes = [m for m in map(_RES_WRITE.match, body) if m]
+    if not reads and not writes:
+        return body, 0
+    text = "\n".join(body)
+    if re.search(r"\b(arg|res)_\d+\b", text):
+        raise ValueError("a body already uses arg_N/res_N names: cannot hoist its pointers")
+    n_decl = 0
+    while n_decl < len(body) and _DECL.match(body[n_decl]):
+        n_decl += 1
+    ins = sorted({int(m.group(2)) for m in reads})
+    outs = sorted({int(m.group(1)) for m in writes})
+    n_zero = max((int(m.group(3)) + 1 for m in reads), default=0)
+    n_sink = max((int(m.group(2)) + 1 for m in writes), default=0)
+    decl = [f"  const casadi_real *arg_{i} = arg[{i}] ? arg[{i}] : {_ZERO_ARGS};" for i in ins]
+    if outs:
+        decl.append(f"  casadi_real res_sink[{n_sink}];")
+        decl += [f"  casadi_real *res_{i} = res[{i}] ? res[{i}] : res_sink;" for i in outs]
+    new = []
+    for line in body[n_decl:]:
+        m = _ARG_READ.match(line)
+        if m:
+            new.append(f"  {m.group(1)}=arg_{m.group(2)}[{m.group(3)}];")
+            continue
+        m = _RES_WRITE.match(line)
+        if m:
+            new.append(f"  res_{m.group(1)}[{m.group(2)}]={m.group(3)};")
+            continue
+        new.append(line)
+    return body[:n_decl] + decl + new, n_zero
+
+
+def hoist_pointer_tests(text: str) -> str:
+    """Test each argument and result pointer of an SX function body once (see above)."""
+    lines = text.split("\n")
+    out, pos, n_zero = [], 0, 0
+    for first, last, _m in _split_functions(lines):
+        out += lines[pos:first + 1]
+        if first == last:  # a one-line helper
+            pos = first + 1
+            continue
+        body, nz = _hoist_in_body(lines[first + 1:last])
+        n_zero = max(n_zero, nz)
+        out += body
+        pos = last
+    out += lines[pos:]
+    text = "\n".join(out)
+    if n_zero:
+        if _INSERT_INCLUDE_BEFORE not in text:
+            raise ValueError("CasADi C layout changed: no 'Add prefix to internal symbols' "
+                             "comment")
+        zeros = (f"/* What a NULL argument reads (CasADi's convention: all zeros). */\n"
+                 f"static const casadi_real {_ZERO_ARGS}[{n_zero}] = {{0}};\n\n")
+        # After the prefix macros and the type definitions: before the first function.
+        first = _split_functions(text.split("\n"))[0][0]
+        lines = text.split("\n")
+        # Keep a comment block that belongs to the first function above it.
+        while first > 0 and lines[first - 1].strip().startswith(("/*", "*")):
+            first -= 1
+        text = "\n".join(lines[:first]) + "\n" + zeros + "\n".join(lines[first:])
+    return text
+
+
+def postprocess_c(text: str, header: str, *, hoist: bool = True) -> str:
+    """The CasADi ``.c`` text made strict-clean; ``header`` is its own header's file name.
+
+    ``hoist``: test each pointer of an SX function once (:func:`hoist_pointer_tests`).
+    """
     text = _unmark_reciprocals(text)
+    if hoist:
+        text = hoist_pointer_tests(text)
     if _INSERT_INCLUDE_BEFORE not in text:
         raise ValueError("CasADi C layout changed: no 'Add prefix to internal symbols' comment")
     text = text.replace(_INSERT_INCLUDE_BEFORE,

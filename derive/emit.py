@@ -24,8 +24,8 @@ import sympy as sp
 from derive.c_postprocess import postprocess_c, postprocess_h
 from derive.config import DeriveConfig, HFunction
 from derive.controller import DIAG_NAMES, DOMAIN_MARGINS, INPUTS, ControllerBuild, build_controller
+from derive.emission import Emission
 from derive.plant import plant_functions
-from derive.reciprocals import share_reciprocals as shared_reciprocals
 from derive.rollout import rollout_functions
 
 DERIVE_DIR = Path(__file__).resolve().parent
@@ -105,13 +105,14 @@ def manifest(builds: dict[HFunction, ControllerBuild], c_files: Sequence[CFile],
     }
 
 
-def _write_c(tmp: Path, cf: CFile, stamp: str) -> None:
+def _write_c(tmp: Path, cf: CFile, stamp: str, *, hoist: bool = True) -> None:
     cg = ca.CodeGenerator(f"{cf.stem}.c", C_OPTIONS)
     for f in cf.functions:
         cg.add(f)
     cg.generate(str(tmp) + os.sep)
     c_path, h_path = tmp / f"{cf.stem}.c", tmp / f"{cf.stem}.h"
-    c_path.write_text(f"/* {stamp} */\n" + postprocess_c(c_path.read_text(), h_path.name))
+    c_path.write_text(f"/* {stamp} */\n"
+                      + postprocess_c(c_path.read_text(), h_path.name, hoist=hoist))
     h_path.write_text(f"/* {stamp} */\n" + postprocess_h(h_path.read_text(), h_path.name))
 
 
@@ -121,15 +122,11 @@ def plant_c_file() -> CFile:
 
 
 def generate(out_dir: Path, cfg: DeriveConfig | None = None, *,
-             share_reciprocals: bool = False) -> dict:
+             emission: Emission | None = None) -> dict:
     """Derive every artifact and move it into ``out_dir`` atomically per file.
 
-    ``share_reciprocals``: compute each repeated divisor's reciprocal once
-    (derive/reciprocals.py; about a quarter of the law's cycles on a Cortex-M). Off for
-    the committed ``generated/``: the law then rounds differently (an ulp per
-    rewritten division), which moves the rounding-sensitive results of the
-    simulation and robustness tests (chattering transients, exits from the domain);
-    a bundle can be exported from a derivation with it on. Recorded in the manifest.
+    ``emission``: the emission passes (derive/emission.py; default all on, as in the
+    committed ``generated/``), recorded in the manifest.
 
     Returns the manifest.
     """
@@ -139,11 +136,11 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None, *,
     builds = {h: build_controller(DeriveConfig(h=h, bounds=cfg.bounds, name=cfg.name,
                                                R_default=cfg.R_default))
               for h in HFunction}
-    if share_reciprocals:
-        # Before anything (C, serialized functions, the rollout) is made from the law.
-        builds = {h: dataclasses.replace(b, controller=shared_reciprocals(b.controller),
-                                         domain=shared_reciprocals(b.domain))
-                  for h, b in builds.items()}
+    emission = emission or Emission()
+    # Before anything (C, serialized functions, the rollout) is made from the law.
+    builds = {h: dataclasses.replace(b, controller=emission.graph_passes(b.controller),
+                                     domain=emission.graph_passes(b.domain))
+              for h, b in builds.items()}
     c_files = [CFile(cfg.name, (*[b.controller for b in builds.values()],
                                 builds[HFunction.TAN].domain))]
     plant = plant_c_file()
@@ -156,17 +153,18 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None, *,
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out_dir.parent, prefix=".derive-") as tmp_s:
         tmp = Path(tmp_s)
+        hoist = emission.hoist_pointer_tests
         for cf in c_files:
-            _write_c(tmp, cf, stamp)
+            _write_c(tmp, cf, stamp, hoist=hoist)
         # Float build of the controller for single-precision FPUs (Cortex-M4F).
         f32_stem = f"{cfg.name}{SUFFIX}"
-        write_float_c(tmp, f32_stem, c_files[0].functions, stamp)
+        write_float_c(tmp, f32_stem, c_files[0].functions, stamp, hoist=hoist)
         serialized = {f.name(): f.serialize() for cf in c_files for f in cf.functions}
         (tmp / "functions.casadi.json").write_text(
             json.dumps({"_stamp": stamp, "functions": serialized}, indent=1, sort_keys=True)
             + "\n")
         man = manifest(builds, c_files, src_hash, cfg)
-        man["shared_reciprocals"] = share_reciprocals
+        man["emission"] = emission.as_dict()
         man["single_precision"] = {
             "c_file": f"{f32_stem}.c",
             "functions": {f.name(): f.name() + SUFFIX for f in c_files[0].functions},

@@ -1,6 +1,6 @@
 """Write docs/derivation-report.md: what the derivation found, checked against the paper.
 
-Run by ``make derive`` (``python -m derive --report docs/derivation-report.md``).
+Run by ``make report`` (``python -m derive --report docs/derivation-report.md --report-only``).
 Deterministic: seeded points, numbers rounded to three significant digits.
 """
 
@@ -92,16 +92,21 @@ def corrected_summary(build: ControllerBuild) -> list[dict]:
 OPS_BEFORE_VARIANTS = 1386
 
 
-def damping_cost(manifest: dict) -> dict:
-    """CasADi instructions of the generated controllers with and without the R_b damping."""
+def damping_cost(build: ControllerBuild) -> dict:
+    """CasADi instructions of the derived controllers with and without the R_b damping.
+
+    As derived (before the emission passes of derive/emission.py, which rewrite the
+    graph for the MCU): ``build`` is the h = tan controller.
+    """
     names = {HFunction.TAN: "nhtrack_controller", HFunction.IDENTITY: "nhtrack_controller_lin"}
     out = {}
     for h, name in names.items():
+        with_ = (build.controller if h is HFunction.TAN
+                 else build_controller(DeriveConfig(h=h)).controller).n_instructions()
         without = build_controller(DeriveConfig(h=h), damping=False).controller
-        with_ = manifest["functions"][name]["n_instructions"]
-        out[h.value] = {"function": name, "with_damping": with_,
+        out[h.value] = {"function": name, "with_damping": int(with_),
                         "without_damping": int(without.n_instructions()),
-                        "damping_costs": with_ - int(without.n_instructions())}
+                        "damping_costs": int(with_) - int(without.n_instructions())}
     return out
 
 
@@ -152,14 +157,15 @@ def render(build: ControllerBuild, manifest: dict) -> str:
         f"v1* = {_fmt(e['worst_state']['v1_ref'])}, bhat = {_fmt(e['worst_state']['bhat'])}, "
         f"l = {_fmt(e['worst_state']['l'])} |" for e in corr)
     corr_block = json.dumps(corr, indent=1, sort_keys=True)
-    cost = damping_cost(manifest)
+    cost = damping_cost(build)
     cost_block = json.dumps({"instructions": cost, "before_variants": OPS_BEFORE_VARIANTS},
                             indent=1, sort_keys=True)
     ct = cost["tan"]
+    passes = ", ".join(k for k, on in manifest.get("emission", {}).items() if on) or "none"
     return f"""<!-- {manifest['_stamp']} -->
 # Derivation report
 
-Everything below is computed by `derive/` (`make derive` regenerates this file).
+Everything below is computed by `derive/` (`make report` regenerates this file).
 Comparisons are by value, with 50-digit arithmetic (mpmath) at seeded random
 points inside the domain |d| < R, |theta|, |beta| < pi/2, 1 - curv d > 0, with
 random gains **k2 != k3**, and again with k3 = k2. "Agrees" means a relative
@@ -394,7 +400,7 @@ search of both over the six families (`out/audit/audit.json`).
 
 ### What the correction costs
 
-Operations: the damping costs {ct['damping_costs']} CasADi instructions in the generated
+Operations: the damping costs {ct['damping_costs']} CasADi instructions in the derived
 controller ({ct['with_damping']} with it, {ct['without_damping']} from the same derivation
 with the damping left out, `build_controller(..., damping=False)`;
 h = identity: {cost['identity']['with_damping']} vs {cost['identity']['without_damping']}):
@@ -415,6 +421,8 @@ the transient within 1e-5 relative, |damping_b| <= 7.1e-4 over the run.
 ```
 
 ## Operation counts of the generated functions
+
+As emitted (after the emission passes of derive/emission.py: {passes}):
 
 | function | CasADi instructions | C file |
 |---|---|---|

@@ -107,14 +107,18 @@ def check_single_precision(text: str) -> None:
 
 
 def write_float_c(out_dir: Path, stem: str, functions: Iterable[ca.Function],
-                  stamp: str) -> tuple[str, str]:
-    """Generate ``<stem>.c/.h`` in single precision into ``out_dir``; return the names."""
+                  stamp: str, *, hoist: bool = True) -> tuple[str, str]:
+    """Generate ``<stem>.c/.h`` in single precision into ``out_dir``; return the names.
+
+    ``hoist``: test each pointer once (derive/c_postprocess.py, as the double build).
+    """
     cg = ca.CodeGenerator(f"{stem}.c", FLOAT_OPTIONS)
     for f in float_functions(functions):
         cg.add(f)
     cg.generate(str(out_dir) + os.sep)
     names = (f"{stem}.c", f"{stem}.h")
-    for name, fix in zip(names, (postprocess_c, postprocess_h), strict=True):
+    fixes = (lambda text, h: postprocess_c(text, h, hoist=hoist), postprocess_h)
+    for name, fix in zip(names, fixes, strict=True):
         p = Path(out_dir) / name
         # Strict-flag fixes first: the float rewrite then covers the text they add.
         p.write_text(f"/* {stamp} Single precision: derive/single_precision.py. */\n"

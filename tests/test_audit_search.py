@@ -102,7 +102,7 @@ def test_law_configuration_errors_name_the_problem(build_tan):
 
 def test_report_states_the_adversarial_audit():
     block = re.search(r"```json adversarial\n(.*?)\n```", REPORT.read_text(), re.S)
-    assert block, "docs/derivation-report.md has no adversarial block; run `make derive`"
+    assert block, "docs/derivation-report.md has no adversarial block; run `make report`"
     stated = {e["lambda_form"]: e for e in json.loads(block.group(1))}
     assert set(stated) == {"derived", "paper"}
     for e in stated.values():
@@ -156,7 +156,7 @@ def test_negative_control_finds_a_violation(quick_corrected):
 def test_report_states_the_corrected_law_and_its_cost():
     text = REPORT.read_text()
     block = re.search(r"```json corrected\n(.*?)\n```", text, re.S)
-    assert block, "docs/derivation-report.md has no corrected block; run `make derive`"
+    assert block, "docs/derivation-report.md has no corrected block; run `make report`"
     stated = {e["law"]: e for e in json.loads(block.group(1))}
     assert set(stated) == {"corrected", "negative_control"}
     assert stated["corrected"]["n_violations"] == 0 and stated["corrected"]["worst_excess"] < 0
@@ -165,7 +165,7 @@ def test_report_states_the_corrected_law_and_its_cost():
     assert stated["negative_control"]["worst_excess"] > 0
     assert "1/(4 k_b)" in text and "does not cover" in text
     cost = re.search(r"```json correction_cost\n(.*?)\n```", text, re.S)
-    assert cost, "docs/derivation-report.md has no correction_cost block; run `make derive`"
+    assert cost, "docs/derivation-report.md has no correction_cost block; run `make report`"
     cost = json.loads(cost.group(1))
     for h in ("tan", "identity"):
         c = cost["instructions"][h]

@@ -54,7 +54,7 @@ def test_backstepping_identity_dV4(bs_tan):
 def test_report_states_these_findings():
     text = REPORT.read_text()
     block = re.search(r"```json findings\n(.*?)\n```", text, re.S)
-    assert block, "docs/derivation-report.md has no findings block; run `make derive`"
+    assert block, "docs/derivation-report.md has no findings block; run `make report`"
     stated = {f["name"]: (f["agrees_for_random_gains"], f["agrees_when_k2_equals_k3"])
               for f in json.loads(block.group(1))}
     assert stated == EXPECTED

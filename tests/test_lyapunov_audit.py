@@ -37,7 +37,7 @@ def test_audit_detects_a_bound_that_is_too_strong(build_tan):
 
 def test_report_states_the_audit():
     block = re.search(r"```json audit\n(.*?)\n```", REPORT.read_text(), re.S)
-    assert block, "docs/derivation-report.md has no audit block; run `make derive`"
+    assert block, "docs/derivation-report.md has no audit block; run `make report`"
     stated = json.loads(block.group(1))
     assert [a["violations"] for a in stated["audits"]] == [0, 0]
     assert stated["negative_control"]["violations"] > 0

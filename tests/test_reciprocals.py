@@ -1,4 +1,5 @@
-"""Shared reciprocals (derive/reciprocals.py, ``python -m derive --share-reciprocals``).
+"""Shared reciprocals (derive/reciprocals.py; on in the committed generated/,
+``python -m derive --no-share-reciprocals`` to leave the divisions as derived).
 
 The law's repeated divisors get their reciprocal computed once and the divisions
 become multiplications: the rewritten function computes the same law to rounding,
@@ -30,9 +31,19 @@ def _inputs(f: ca.Function, rng: np.random.Generator) -> dict[str, np.ndarray]:
     return {f.name_in(i): rng.uniform(0.3, 0.9, f.nnz_in(i)) for i in range(f.n_in())}
 
 
+@pytest.fixture(scope="module")
+def derived_laws(build_tan):
+    """The controllers as derived, before the emission passes."""
+    from derive.config import DeriveConfig, HFunction
+    from derive.controller import build_controller
+
+    lin = build_controller(DeriveConfig(h=HFunction.IDENTITY)).controller
+    return {"nhtrack_controller": build_tan.controller, "nhtrack_controller_lin": lin}
+
+
 @pytest.mark.parametrize("name", ["nhtrack_controller", "nhtrack_controller_lin"])
-def test_same_law_fewer_divisions(name):
-    f = ca.Function.deserialize(SERIALIZED[name])
+def test_same_law_fewer_divisions(derived_laws, name):
+    f = derived_laws[name]
     g = share_reciprocals(f)
     assert g.name_in() == f.name_in() and g.name_out() == f.name_out()
     assert division_count(f) > 80 and division_count(g) <= division_count(f) // 5
@@ -78,6 +89,9 @@ def test_rejects_a_function_that_uses_copysign():
         share_reciprocals(ca.Function("c", [x], [ca.copysign(x, 1 / x)]))
 
 
-def test_committed_generated_is_not_rewritten():
+def test_committed_generated_shares_reciprocals(derived_laws):
     man = json.loads((GENERATED / "manifest.json").read_text())
-    assert man["shared_reciprocals"] is False
+    assert man["emission"]["share_reciprocals"] is True
+    for name, f in derived_laws.items():
+        committed = ca.Function.deserialize(SERIALIZED[name])
+        assert division_count(committed) <= division_count(f) // 5, name

@@ -1,0 +1,51 @@
+"""How the derived functions are emitted: the same values, computed the way an MCU prefers.
+
+Three passes, each optional (``Emission``), all on for the committed ``generated/``:
+
+- ``share_trig`` (derive/trig.py): tan(x) as sin(x)/cos(x) where cos(x) is needed too;
+- ``share_reciprocals`` (derive/reciprocals.py): each repeated divisor's reciprocal once;
+- ``hoist_pointer_tests`` (derive/c_postprocess.py): each argument and result pointer
+  of the C tested for NULL once, not at every entry.
+
+The first two rewrite the SX graph before anything is made from it (C, serialized
+functions, compiled rollout), in that order, so a new division by cos(x) joins the
+shared reciprocal of cos(x). They change how the law rounds (an ulp or two where an
+operation was rewritten), not what it computes. The third changes only the C text.
+What each costs or saves on a Cortex-M: docs/embedded-cost.md (``make mcu-levers``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from derive.reciprocals import share_reciprocals
+from derive.trig import share_trig
+
+
+@dataclass(frozen=True)
+class Emission:
+    """Which emission passes run (all on: the committed generated/)."""
+
+    share_trig: bool = True
+    share_reciprocals: bool = True
+    hoist_pointer_tests: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("share_trig", "share_reciprocals", "hoist_pointer_tests"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"Emission.{name}={getattr(self, name)!r}: must be True or "
+                                 "False")
+
+    def graph_passes(self, f: ca.Function) -> ca.Function:
+        """``f`` after the passes that rewrite its SX graph."""
+        if self.share_trig:
+            f = share_trig(f)
+        if self.share_reciprocals:
+            f = share_reciprocals(f)
+        return f
+
+    def as_dict(self) -> dict[str, bool]:
+        return {"share_trig": self.share_trig, "share_reciprocals": self.share_reciprocals,
+                "hoist_pointer_tests": self.hoist_pointer_tests}
