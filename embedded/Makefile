@@ -43,6 +43,10 @@ GEN_WARN := -Wmissing-prototypes -Wstrict-prototypes
 # flag CasADi's float-valued logic `a||b` under it, so only -Wdouble-promotion there).
 F32_WARN := -Wdouble-promotion
 HOST_OPT ?= -O2
+# Extra flags for the generated controller in the ARM builds only (e.g.
+# -fno-schedule-insns: what it changes is measured in the repository's
+# docs/embedded-cost.md); empty by default.
+ARM_GEN_FLAGS ?=
 
 HDRS := nhtrack.h nhtrack_layout.h nhtrack_params.h nhtrack_controller.h nhtrack_controller_f32.h nhtrack_plant.h
 
@@ -147,7 +151,7 @@ $(B)/$(1):
 $(B)/$(1)/nhtrack.o: nhtrack.c $(HDRS) | $(B)/$(1)
 	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) -c $$< -o $$@
 $(B)/$(1)/$($(2)_CTRL).o: $($(2)_CTRL).c $(HDRS) | $(B)/$(1)
-	$(ARM_CC) $(STD) $(GEN_WARN) $(if $(filter m4f,$(2)),$(F32_WARN)) $($(2)_CPU) -$(3) $(ARM_SECT) -c $$< -o $$@
+	$(ARM_CC) $(STD) $(GEN_WARN) $(if $(filter m4f,$(2)),$(F32_WARN)) $($(2)_CPU) -$(3) $(ARM_SECT) $(ARM_GEN_FLAGS) -c $$< -o $$@
 $(B)/$(1)/nhtrack_plant.o: nhtrack_plant.c $(HDRS) | $(B)/$(1)
 	$(ARM_CC) $(STD) $(GEN_WARN) $($(2)_CPU) -$(3) $(ARM_SECT) -c $$< -o $$@
 $(B)/$(1)/main.o: main.c $(HDRS) | $(B)/$(1)
@@ -197,7 +201,7 @@ $(B)/bench/$(1).txt: $(B)/$(1)/bench.elf | $(B)/bench
 $(B)/bench/$(1)-mix.txt: $(B)/$(1)/trace.elf tools/trace_mix.awk | $(B)/bench
 	$(call QEMU_ICOUNT,$($(2)_BOARD),-singlestep -d exec$$(comma)nochain -D $(B)/bench/$(1)-trace.log,$$<) > /dev/null
 	{ $(ARM_NM) $(B)/$(1)/nhtrack.o | $(AWK) '$$$$2 ~ /^[Tt]$$$$/ { print "api", $$$$3 }'; \
-	  $(ARM_NM) $(B)/$(1)/$($(2)_CTRL).o | $(AWK) '$$$$2 ~ /^[Tt]$$$$/ { print "law", $$$$3 }'; } > $(B)/bench/$(1)-groups.txt
+	  $(ARM_NM) $(B)/$(1)/$($(2)_CTRL).o | $(AWK) '$$$$2 ~ /^[Tt]$$$$/ { print ($$$$3 ~ /domain/ ? "domain" : "law"), $$$$3 }'; } > $(B)/bench/$(1)-groups.txt
 	$(ARM_OBJDUMP) -d $(B)/$(1)/trace.elf > $(B)/bench/$(1)-disasm.txt
 	$(AWK) -v cfg=$(1) -v mark=nhtrack_bench_mark -f tools/trace_mix.awk $(B)/bench/$(1)-groups.txt $(B)/bench/$(1)-disasm.txt $(B)/bench/$(1)-trace.log > $$@
 $(B)/qemu/$(1).txt: $(B)/$(1)/example.elf | $(B)/qemu

@@ -99,6 +99,55 @@ NHTRACK_STATIC_ASSERT(NHTRACK_ERR_CHAT_ABOVE_C_L == 1 + NHTRACK_MARGIN_CHAT_ABOV
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_CHAT_BELOW_C_U == 1 + NHTRACK_MARGIN_CHAT_BELOW_C_U, st8);
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_NONFINITE_INPUT == 1 + NHTRACK_N_MARGINS, st9);
 
+/* The API structs are the generated blocks entry for entry, so the generated
+ * functions read the caller's structs and write into *out in place (no copies,
+ * which were a fifth of a validated step on the MCU). Each struct is a run of
+ * nhtrack_real without padding; a derivation that reorders, renames or adds an
+ * entry fails here, at compile time, instead of mixing entries up. */
+#define NHTRACK_AT(type, field, index) \
+    (offsetof(type, field) == (size_t)(index) * sizeof(nhtrack_real))
+#define NHTRACK_SIZED(type, n) (sizeof(type) == (size_t)(n) * sizeof(nhtrack_real))
+NHTRACK_STATIC_ASSERT(NHTRACK_SIZED(nhtrack_measurement, NHTRACK_SIZE_Q + NHTRACK_SIZE_V)
+                      && NHTRACK_AT(nhtrack_measurement, s, NHTRACK_Q_S)
+                      && NHTRACK_AT(nhtrack_measurement, d, NHTRACK_Q_D)
+                      && NHTRACK_AT(nhtrack_measurement, theta, NHTRACK_Q_THETA)
+                      && NHTRACK_AT(nhtrack_measurement, beta, NHTRACK_Q_BETA)
+                      && NHTRACK_AT(nhtrack_measurement, v1, NHTRACK_SIZE_Q + NHTRACK_V_V1)
+                      && NHTRACK_AT(nhtrack_measurement, v2, NHTRACK_SIZE_Q + NHTRACK_V_V2),
+                      measurement_is_q_then_v);
+NHTRACK_STATIC_ASSERT(NHTRACK_SIZED(nhtrack_state, NHTRACK_SIZE_EST)
+                      && NHTRACK_AT(nhtrack_state, bhat, NHTRACK_EST_BHAT)
+                      && NHTRACK_AT(nhtrack_state, chat, NHTRACK_EST_CHAT), state_is_est);
+NHTRACK_STATIC_ASSERT(NHTRACK_SIZED(nhtrack_reference, NHTRACK_SIZE_REF)
+                      && NHTRACK_AT(nhtrack_reference, v1, NHTRACK_REF_V1_REF)
+                      && NHTRACK_AT(nhtrack_reference, v1_dot, NHTRACK_REF_V1_REF_DOT),
+                      reference_is_ref);
+NHTRACK_STATIC_ASSERT(NHTRACK_SIZED(nhtrack_path_sample, NHTRACK_SIZE_PATH)
+                      && NHTRACK_AT(nhtrack_path_sample, curv, NHTRACK_PATH_CURV0)
+                      && NHTRACK_AT(nhtrack_path_sample, curv_1, NHTRACK_PATH_CURV1)
+                      && NHTRACK_AT(nhtrack_path_sample, curv_2, NHTRACK_PATH_CURV2)
+                      && NHTRACK_AT(nhtrack_path_sample, curv_3, NHTRACK_PATH_CURV3),
+                      path_sample_is_path);
+#define NHTRACK_DIAG_AT(field, INDEX) &&NHTRACK_AT(nhtrack_diagnostics, field, NHTRACK_DIAG_##INDEX)
+NHTRACK_STATIC_ASSERT(1 NHTRACK_DIAG_LIST(NHTRACK_DIAG_AT), diagnostics_are_diag);
+/* tau, est_dot, est_next and diag: one run of reals at the start of nhtrack_output. */
+#define NHTRACK_N_LAW_OUT (NHTRACK_SIZE_TAU + NHTRACK_SIZE_EST_DOT + NHTRACK_SIZE_EST_NEXT \
+                           + NHTRACK_SIZE_DIAG)
+NHTRACK_STATIC_ASSERT(NHTRACK_AT(nhtrack_output, tau1, NHTRACK_TAU_TAU1)
+                      && NHTRACK_AT(nhtrack_output, tau2, NHTRACK_TAU_TAU2)
+                      && NHTRACK_AT(nhtrack_output, bhat_dot,
+                                    NHTRACK_SIZE_TAU + NHTRACK_EST_DOT_BHAT_DOT)
+                      && NHTRACK_AT(nhtrack_output, chat_dot,
+                                    NHTRACK_SIZE_TAU + NHTRACK_EST_DOT_CHAT_DOT)
+                      && NHTRACK_AT(nhtrack_output, bhat_next, NHTRACK_SIZE_TAU
+                                    + NHTRACK_SIZE_EST_DOT + NHTRACK_EST_NEXT_BHAT_NEXT)
+                      && NHTRACK_AT(nhtrack_output, chat_next, NHTRACK_SIZE_TAU
+                                    + NHTRACK_SIZE_EST_DOT + NHTRACK_EST_NEXT_CHAT_NEXT)
+                      && NHTRACK_AT(nhtrack_output, diag, NHTRACK_SIZE_TAU
+                                    + NHTRACK_SIZE_EST_DOT + NHTRACK_SIZE_EST_NEXT)
+                      && NHTRACK_AT(nhtrack_output, margin, NHTRACK_N_LAW_OUT),
+                      output_is_the_law_outputs);
+
 /* Is margin i one of the estimate-interval conditions (state, not measurement)? */
 static int is_estimate_margin(int i)
 {
@@ -106,17 +155,43 @@ static int is_estimate_margin(int i)
         || i == NHTRACK_MARGIN_CHAT_ABOVE_C_L || i == NHTRACK_MARGIN_CHAT_BELOW_C_U;
 }
 
-/* 1 if every x[i] is finite: x * 0 is +-0 for a finite x and NaN for inf or NaN, so
- * the sum is 0 exactly when all are finite (two FPU operations per entry, no branch). */
-static int all_finite(const nhtrack_real *x, int n)
+/* The sum of x[0..n-1]: finite when every entry is (an inf or NaN entry makes it inf
+ * or NaN); four partial sums, so the loop costs little beside the additions. */
+static inline nhtrack_real sum_of(const nhtrack_real *x, int n)
 {
-    nhtrack_real z = 0;
+    nhtrack_real s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+    int i;
+    for (i = 0; i + 4 <= n; i += 4) {
+        s0 += x[i];
+        s1 += x[i + 1];
+        s2 += x[i + 2];
+        s3 += x[i + 3];
+    }
+    for (; i < n; ++i) {
+        s0 += x[i];
+    }
+    return (s0 + s1) + (s2 + s3);
+}
+
+/* 1 if every x[i] is finite, entry by entry: x * 0 is +-0 for a finite x and NaN for
+ * inf or NaN. Only where a sum_of() was not finite (an inf or NaN entry, or finite
+ * entries whose sum overflowed). */
+static int each_finite(const nhtrack_real *x, int n)
+{
     int i;
     for (i = 0; i < n; ++i) {
-        z += x[i] * 0;
+        if (!(x[i] * 0 == 0)) {
+            return 0;
+        }
     }
-    return z == 0;
+    return 1;
 }
+
+/* x - x is 0 exactly for a finite x (-ffinite-math-only is refused above). */
+#define NHTRACK_FINITE(x) ((x) - (x) == 0)
+
+/* The first entry of a struct that is a run of nhtrack_real (asserted above). */
+#define NHTRACK_REALS(p) ((const nhtrack_real *)(const void *)(p))
 
 static void pack_params(const nhtrack_params *prm, nhtrack_real p[NHTRACK_SIZE_P])
 {
@@ -125,45 +200,14 @@ static void pack_params(const nhtrack_params *prm, nhtrack_real p[NHTRACK_SIZE_P
 #undef NHTRACK_PACK
 }
 
-static void unpack_diag(const nhtrack_real g[NHTRACK_SIZE_DIAG], nhtrack_diagnostics *d)
-{
-    d->z2 = g[NHTRACK_DIAG_Z2];
-    d->z3 = g[NHTRACK_DIAG_Z3];
-    d->z4 = g[NHTRACK_DIAG_Z4];
-    d->alpha5 = g[NHTRACK_DIAG_ALPHA5];
-    d->u1 = g[NHTRACK_DIAG_U1];
-    d->u_tilde1 = g[NHTRACK_DIAG_U_TILDE1];
-    d->u_tilde2 = g[NHTRACK_DIAG_U_TILDE2];
-    d->chi = g[NHTRACK_DIAG_CHI];
-    d->V_known = g[NHTRACK_DIAG_V_KNOWN];
-    d->Pi = g[NHTRACK_DIAG_PI];
-    d->zeta2 = g[NHTRACK_DIAG_ZETA2];
-    d->Lambda1 = g[NHTRACK_DIAG_LAMBDA1];
-    d->Lambda2 = g[NHTRACK_DIAG_LAMBDA2];
-    d->Delta1 = g[NHTRACK_DIAG_DELTA1];
-    d->Delta2 = g[NHTRACK_DIAG_DELTA2];
-    d->eta_dot_bound = g[NHTRACK_DIAG_ETA_DOT_BOUND];
-    d->psi_dot_bound = g[NHTRACK_DIAG_PSI_DOT_BOUND];
-    d->bhat_cut = g[NHTRACK_DIAG_BHAT_CUT];
-    d->chat_cut = g[NHTRACK_DIAG_CHAT_CUT];
-    d->tau_raw1 = g[NHTRACK_DIAG_TAU_RAW1];
-    d->tau_raw2 = g[NHTRACK_DIAG_TAU_RAW2];
-    d->limited1 = g[NHTRACK_DIAG_LIMITED1];
-    d->limited2 = g[NHTRACK_DIAG_LIMITED2];
-    d->implausible = g[NHTRACK_DIAG_IMPLAUSIBLE];
-    d->delta2_eff1 = g[NHTRACK_DIAG_DELTA2_EFF1];
-    d->delta2_eff2 = g[NHTRACK_DIAG_DELTA2_EFF2];
-    d->damping_b = g[NHTRACK_DIAG_DAMPING_B];
-}
-
 /* The limit and plausibility flags of the generated law as NHTRACK_FLAG_* bits: the
  * limits themselves and the held update laws are the generated law's (one definition,
  * shared with the Python runtime). */
-static unsigned law_flags(const nhtrack_real g[NHTRACK_SIZE_DIAG])
+static unsigned law_flags(const nhtrack_diagnostics *g)
 {
-    return (g[NHTRACK_DIAG_LIMITED1] != 0 ? NHTRACK_FLAG_TAU1_LIMITED : 0u)
-         | (g[NHTRACK_DIAG_LIMITED2] != 0 ? NHTRACK_FLAG_TAU2_LIMITED : 0u)
-         | (g[NHTRACK_DIAG_IMPLAUSIBLE] != 0 ? NHTRACK_FLAG_IMPLAUSIBLE : 0u);
+    return (g->limited1 != 0 ? NHTRACK_FLAG_TAU1_LIMITED : 0u)
+         | (g->limited2 != 0 ? NHTRACK_FLAG_TAU2_LIMITED : 0u)
+         | (g->implausible != 0 ? NHTRACK_FLAG_IMPLAUSIBLE : 0u);
 }
 
 /* Safe output: zero torques and rates, estimates held, diagnostics zero, no flags. */
@@ -357,22 +401,19 @@ nhtrack_status nhtrack_init(nhtrack_state *state, const nhtrack_params *params)
     return NHTRACK_OK;
 }
 
-/* The common body of step and evaluate. `enforce_estimates`: check margins 5-8. */
+/* The common body of step and evaluate. `enforce_estimates`: check the estimate
+ * margins too. Inlined into each caller with a constant `enforce_estimates`. */
 static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_config *cfg,
                               const nhtrack_measurement *meas, const nhtrack_reference *ref,
-                              const nhtrack_path_sample *path, nhtrack_real Ts,
+                              const nhtrack_path_sample *path, const nhtrack_real *Ts,
                               int enforce_estimates, nhtrack_output *out)
 {
-    nhtrack_real q[NHTRACK_SIZE_Q], v[NHTRACK_SIZE_V], e[NHTRACK_SIZE_EST];
-    nhtrack_real r[NHTRACK_SIZE_REF], c[NHTRACK_SIZE_PATH];
-    nhtrack_real tau[NHTRACK_SIZE_TAU], est_dot[NHTRACK_SIZE_EST_DOT];
-    nhtrack_real est_next[NHTRACK_SIZE_EST_NEXT], diag[NHTRACK_SIZE_DIAG];
     const generated_real *arg[LAW_SZ_ARG > DOM_SZ_ARG ? LAW_SZ_ARG : DOM_SZ_ARG];
     generated_real *res[LAW_SZ_RES > DOM_SZ_RES ? LAW_SZ_RES : DOM_SZ_RES];
     /* CasADi work vectors, sized by the generated constants (+1: no zero-length arrays). */
     casadi_int iw[(LAW_SZ_IW > DOM_SZ_IW ? LAW_SZ_IW : DOM_SZ_IW) + 1];
     generated_real w[(LAW_SZ_W > DOM_SZ_W ? LAW_SZ_W : DOM_SZ_W) + 1];
-    int i;
+    nhtrack_real sum;
 
     if (out == NULL) {
         return NHTRACK_ERR_NULL_POINTER;
@@ -385,78 +426,66 @@ static nhtrack_status run_law(const nhtrack_state *est, const nhtrack_config *cf
         safe_output(out, est, 0);
         return NHTRACK_ERR_INVALID_PARAMS;
     }
-    if (!(isfinite(Ts) && Ts >= 0)) {
+    if (!(isfinite(*Ts) && *Ts >= 0)) {
         safe_output(out, est, 0);
         return NHTRACK_ERR_INVALID_SAMPLE_TIME;
     }
-    q[NHTRACK_Q_S] = meas->s;
-    q[NHTRACK_Q_D] = meas->d;
-    q[NHTRACK_Q_THETA] = meas->theta;
-    q[NHTRACK_Q_BETA] = meas->beta;
-    v[NHTRACK_V_V1] = meas->v1;
-    v[NHTRACK_V_V2] = meas->v2;
-    e[NHTRACK_EST_BHAT] = est->bhat;
-    e[NHTRACK_EST_CHAT] = est->chat;
-    r[NHTRACK_REF_V1_REF] = ref->v1;
-    r[NHTRACK_REF_V1_REF_DOT] = ref->v1_dot;
-    c[NHTRACK_PATH_CURV0] = path->curv;
-    c[NHTRACK_PATH_CURV1] = path->curv_1;
-    c[NHTRACK_PATH_CURV2] = path->curv_2;
-    c[NHTRACK_PATH_CURV3] = path->curv_3;
-    if (!(all_finite(q, NHTRACK_SIZE_Q) && all_finite(v, NHTRACK_SIZE_V)
-          && all_finite(e, NHTRACK_SIZE_EST) && all_finite(r, NHTRACK_SIZE_REF)
-          && all_finite(c, NHTRACK_SIZE_PATH))) {
+    sum = sum_of(NHTRACK_REALS(meas), NHTRACK_SIZE_Q + NHTRACK_SIZE_V)
+        + sum_of(NHTRACK_REALS(est), NHTRACK_SIZE_EST) + sum_of(NHTRACK_REALS(ref), NHTRACK_SIZE_REF)
+        + sum_of(NHTRACK_REALS(path), NHTRACK_SIZE_PATH);
+    if (!NHTRACK_FINITE(sum)
+        && !(each_finite(NHTRACK_REALS(meas), NHTRACK_SIZE_Q + NHTRACK_SIZE_V)
+             && each_finite(NHTRACK_REALS(est), NHTRACK_SIZE_EST)
+             && each_finite(NHTRACK_REALS(ref), NHTRACK_SIZE_REF)
+             && each_finite(NHTRACK_REALS(path), NHTRACK_SIZE_PATH))) {
         safe_output(out, est, 0);
         return NHTRACK_ERR_NONFINITE_INPUT;
     }
 
     /* Domain margins from the generated domain function. */
-    arg[NHTRACK_DOMAIN_IN_Q] = q;
-    arg[NHTRACK_DOMAIN_IN_EST] = e;
-    arg[NHTRACK_DOMAIN_IN_REF] = r;
-    arg[NHTRACK_DOMAIN_IN_PATH] = c;
+    arg[NHTRACK_DOMAIN_IN_Q] = NHTRACK_REALS(meas);
+    arg[NHTRACK_DOMAIN_IN_EST] = NHTRACK_REALS(est);
+    arg[NHTRACK_DOMAIN_IN_REF] = NHTRACK_REALS(ref);
+    arg[NHTRACK_DOMAIN_IN_PATH] = NHTRACK_REALS(path);
     arg[NHTRACK_DOMAIN_IN_P] = cfg->p;
     res[0] = out->margin;
     if (DOM(arg, res, iw, w, 0) != 0) {
         safe_output(out, est, 0);
         return NHTRACK_ERR_NONFINITE_OUTPUT;
     }
-    for (i = 0; i < NHTRACK_N_MARGINS; ++i) {
-        const nhtrack_real m = out->margin[i];
-        const int ok = nhtrack_margin_is_strict(i) ? m > 0 : m >= 0;
-        if (!ok && (enforce_estimates || !is_estimate_margin(i))) {
-            safe_output(out, est, 1);
-            return (nhtrack_status)(NHTRACK_ERR_D_WITHIN_R + i);
-        }
+    /* The first violated margin, in order (unrolled; the strictness is a constant). */
+#define NHTRACK_CHECK_MARGIN(INDEX, STRICT)                                               \
+    if (!((STRICT) ? out->margin[NHTRACK_MARGIN_##INDEX] > 0                              \
+                   : out->margin[NHTRACK_MARGIN_##INDEX] >= 0)                            \
+        && (enforce_estimates || !is_estimate_margin(NHTRACK_MARGIN_##INDEX))) {          \
+        safe_output(out, est, 1);                                                         \
+        return (nhtrack_status)(NHTRACK_ERR_D_WITHIN_R + NHTRACK_MARGIN_##INDEX);         \
     }
+    NHTRACK_MARGIN_LIST(NHTRACK_CHECK_MARGIN)
+#undef NHTRACK_CHECK_MARGIN
 
-    /* The control law. */
-    arg[NHTRACK_IN_Q] = q;
-    arg[NHTRACK_IN_V] = v;
-    arg[NHTRACK_IN_EST] = e;
-    arg[NHTRACK_IN_REF] = r;
-    arg[NHTRACK_IN_PATH] = c;
+    /* The control law, reading the caller's structs and writing into *out. */
+    arg[NHTRACK_IN_Q] = NHTRACK_REALS(meas);
+    arg[NHTRACK_IN_V] = NHTRACK_REALS(meas) + NHTRACK_SIZE_Q;
+    arg[NHTRACK_IN_EST] = NHTRACK_REALS(est);
+    arg[NHTRACK_IN_REF] = NHTRACK_REALS(ref);
+    arg[NHTRACK_IN_PATH] = NHTRACK_REALS(path);
     arg[NHTRACK_IN_P] = cfg->p;
-    arg[NHTRACK_IN_TS] = &Ts;
-    res[NHTRACK_OUT_TAU] = tau;
-    res[NHTRACK_OUT_EST_DOT] = est_dot;
-    res[NHTRACK_OUT_EST_NEXT] = est_next;
-    res[NHTRACK_OUT_DIAG] = diag;
-    if (LAW(arg, res, iw, w, 0) != 0
-        || !(all_finite(tau, NHTRACK_SIZE_TAU) && all_finite(est_dot, NHTRACK_SIZE_EST_DOT)
-             && all_finite(est_next, NHTRACK_SIZE_EST_NEXT)
-             && all_finite(diag, NHTRACK_SIZE_DIAG))) {
+    arg[NHTRACK_IN_TS] = Ts;
+    res[NHTRACK_OUT_TAU] = &out->tau1;
+    res[NHTRACK_OUT_EST_DOT] = &out->bhat_dot;
+    res[NHTRACK_OUT_EST_NEXT] = &out->bhat_next;
+    res[NHTRACK_OUT_DIAG] = (nhtrack_real *)(void *)&out->diag;
+    if (LAW(arg, res, iw, w, 0) != 0) {
         safe_output(out, est, 1);
         return NHTRACK_ERR_NONFINITE_OUTPUT;
     }
-    out->tau1 = tau[NHTRACK_TAU_TAU1];
-    out->tau2 = tau[NHTRACK_TAU_TAU2];
-    out->bhat_dot = est_dot[NHTRACK_EST_DOT_BHAT_DOT];
-    out->chat_dot = est_dot[NHTRACK_EST_DOT_CHAT_DOT];
-    out->bhat_next = est_next[NHTRACK_EST_NEXT_BHAT_NEXT];
-    out->chat_next = est_next[NHTRACK_EST_NEXT_CHAT_NEXT];
-    unpack_diag(diag, &out->diag);
-    out->flags = law_flags(diag);
+    sum = sum_of(&out->tau1, NHTRACK_N_LAW_OUT);
+    if (!NHTRACK_FINITE(sum) && !each_finite(&out->tau1, NHTRACK_N_LAW_OUT)) {
+        safe_output(out, est, 1);
+        return NHTRACK_ERR_NONFINITE_OUTPUT;
+    }
+    out->flags = law_flags(&out->diag);
     return NHTRACK_OK;
 }
 
@@ -466,7 +495,7 @@ nhtrack_status nhtrack_step_validated(nhtrack_state *state, const nhtrack_config
                                       const nhtrack_path_sample *path, nhtrack_real Ts,
                                       nhtrack_output *out)
 {
-    const nhtrack_status st = run_law(state, cfg, meas, ref, path, Ts, 1, out);
+    const nhtrack_status st = run_law(state, cfg, meas, ref, path, &Ts, 1, out);
     if (st == NHTRACK_OK) {
         state->bhat = out->bhat_next;
         state->chat = out->chat_next;
@@ -480,7 +509,8 @@ nhtrack_status nhtrack_evaluate_validated(const nhtrack_state *est, const nhtrac
                                           const nhtrack_path_sample *path,
                                           nhtrack_output *out)
 {
-    return run_law(est, cfg, meas, ref, path, NHTRACK_R(0.0), 0, out);
+    static const nhtrack_real zero = NHTRACK_R(0.0);
+    return run_law(est, cfg, meas, ref, path, &zero, 0, out);
 }
 
 /* The checked calls: validate into a handle on the stack, then the same body.

@@ -31,11 +31,15 @@
 #include "nhtrack_controller_f32.h"
 #define LAW nhtrack_controller_f32
 #define DOM nhtrack_controller_domain_f32
+#define LAW_SZ_IW nhtrack_controller_f32_SZ_IW
+#define LAW_SZ_W nhtrack_controller_f32_SZ_W
 typedef casadi_real_f32 gen_real;
 #else
 #include "nhtrack_controller.h"
 #define LAW nhtrack_controller
 #define DOM nhtrack_controller_domain
+#define LAW_SZ_IW nhtrack_controller_SZ_IW
+#define LAW_SZ_W nhtrack_controller_SZ_W
 typedef casadi_real gen_real;
 #endif
 
@@ -221,6 +225,9 @@ static void measure_point(const point *pt, stats *s, const nhtrack_config *cfg)
     nhtrack_real tau[2], est_dot[2], est_next[2], diag[NHTRACK_SIZE_DIAG];
     const gen_real *arg[8];
     gen_real *res[4];
+    /* The work vectors CasADi's calling convention asks for (the law's is the larger). */
+    casadi_int iw[LAW_SZ_IW + 1];
+    gen_real w[LAW_SZ_W + 1];
     int ret = 0;
 
     MEASURE(&s[0], status = nhtrack_step(&st, bench_prm, &pt->m, &pt->r, &pt->c, bench_ts, &out));
@@ -238,16 +245,17 @@ static void measure_point(const point *pt, stats *s, const nhtrack_config *cfg)
     law_args(pt, q, v, e, r, c);
     arg[0] = q; arg[1] = e; arg[2] = r; arg[3] = c; arg[4] = p;
     res[0] = margin;
-    MEASURE(&s[2], ret = DOM(arg, res, NULL, NULL, 0));
+    MEASURE(&s[2], ret = DOM(arg, res, iw, w, 0));
     arg[0] = q; arg[1] = v; arg[2] = e; arg[3] = r; arg[4] = c; arg[5] = p; arg[6] = &bench_ts;
     res[0] = tau; res[1] = est_dot; res[2] = est_next; res[3] = diag;
-    MEASURE(&s[3], ret = LAW(arg, res, NULL, NULL, 0));
+    MEASURE(&s[3], ret = LAW(arg, res, iw, w, 0));
     sink = tau[0] + (nhtrack_real)ret + (nhtrack_real)status;
 }
 
 
-/* Trace build: one nhtrack_step between two marker calls, at the state of the
- * paper trajectory at t = 10 s (QEMU -singlestep -d exec; tools/trace_mix.awk). */
+/* Trace build: one nhtrack_step_validated (the firmware call) between two marker
+ * calls, at the state of the paper trajectory at t = 10 s (QEMU -singlestep -d exec;
+ * tools/trace_mix.awk). */
 void nhtrack_bench_mark(int k);
 __attribute__((noinline)) void nhtrack_bench_mark(int k)
 {
@@ -257,15 +265,20 @@ __attribute__((noinline)) void nhtrack_bench_mark(int k)
 static int trace_one(void)
 {
     nhtrack_params prm;
+    nhtrack_config cfg;
     nhtrack_output out;
     point pt;
     nhtrack_status st;
     paper_params(&prm);
+    if (nhtrack_configure(&cfg, &prm, NULL) != NHTRACK_OK) {
+        printf("# invalid parameters\n");
+        return 1;
+    }
     paper_point(N_PAPER / 2, &pt);
     nhtrack_bench_mark(1);
-    st = nhtrack_step(&pt.st, &prm, &pt.m, &pt.r, &pt.c, bench_ts, &out);
+    st = nhtrack_step_validated(&pt.st, &cfg, &pt.m, &pt.r, &pt.c, bench_ts, &out);
     nhtrack_bench_mark(2);
-    printf("# traced one nhtrack_step: status %d\n", (int)st);
+    printf("# traced one nhtrack_step_validated: status %d\n", (int)st);
     return 0;
 }
 int main(void)

@@ -1,7 +1,7 @@
 # Instruction mix of one traced call, and a cycle estimate from an instruction-class model.
 #   awk -v cfg=m7-O2 -v mark=nhtrack_bench_mark -f trace_mix.awk groups.txt disasm.txt trace.log
-# groups.txt: "GROUP SYMBOL" lines (api: nhtrack.c, law: the generated controller;
-#   any other function is counted as "libm").
+# groups.txt: "GROUP SYMBOL" lines (api: nhtrack.c, law: the generated controller,
+#   domain: the generated domain function; any other function is counted as "libm").
 # disasm.txt: arm-none-eabi-objdump -d of the traced ELF (address -> mnemonic, size).
 # trace.log: qemu -singlestep -d exec,nochain: one "Trace" line per executed
 #   instruction, the PC second in the brackets. The call is the part between the
@@ -85,12 +85,14 @@ END {
         c = cycles(k, nreg, taken, core)
         g = (fn in group) ? group[fn] : "libm"
         total++; by_class[k]++; cyc_class[k] += c; by_group[g]++; cyc += c; by_func[fn]++
+        if (k ~ /^v(div|sqrt)/) { split(k, kk, "."); by_group_div[g " " kk[1]]++ }
         if (k == "branch" && taken) taken_n++
     }
     printf "mix %s instructions %d unknown %d\n", cfg, total, unknown + 0
     for (g in by_group) printf "group %s %d\n", g, by_group[g]
     for (k in by_class) printf "class %s|%d|%d\n", k, by_class[k], cyc_class[k]
     for (f in by_func) printf "func %s %d\n", f, by_func[f]
+    for (gd in by_group_div) printf "divsqrt %s %d\n", gd, by_group_div[gd]
     printf "taken_branches %d\n", taken_n
     printf "cycles_estimate %s %d\n", core, cyc
 }

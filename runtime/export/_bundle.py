@@ -142,6 +142,23 @@ def layout_header(man: dict) -> str:
     lines.append(f"#define NHTRACK_MARGIN_STRICT_INIT {{{strict}}}")
     violated = ", ".join(_c_string(m["condition"] + " violated") for m in margins)
     lines.append(f"#define NHTRACK_MARGIN_VIOLATED_INIT {{{violated}}}")
+    lines += [
+        "/* X(INDEX, STRICT) for every margin, in order (nhtrack.c checks them unrolled). */",
+        "#define NHTRACK_MARGIN_LIST(X) \\",
+        *[f"    X({c_ident(m['name'])}, {1 if m['strict'] else 0}) \\" for m in margins],
+    ]
+    lines[-1] = lines[-1][:-2]
+    diag = next(b for b in law["outputs"] if b["name"] == "diag")["entries"]
+    if any(not re.fullmatch(r"[A-Za-z_]\w*", e) for e in diag):
+        raise ExportError(f"diag entries {diag} are not all C identifiers")
+    lines += [
+        "",
+        "/* X(field, INDEX) for every diag entry, in order: nhtrack_diagnostics has one",
+        " * field per entry at its index (nhtrack.c asserts it, field by field). */",
+        "#define NHTRACK_DIAG_LIST(X) \\",
+        *[f"    X({e}, {c_ident(e)}) \\" for e in diag],
+    ]
+    lines[-1] = lines[-1][:-2]
     lines += ["", "#endif /* NHTRACK_LAYOUT_H */", ""]
     return "\n".join(lines)
 
