@@ -12,7 +12,6 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import time
 import timeit
@@ -20,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench import call_overhead, rollout_profile, sympy_baselines, user_path
+from bench import call_overhead, derive_time, mcu, rollout_profile, sympy_baselines, user_path
 from runtime import ControllerParams
 from runtime.control import build
 
@@ -71,34 +70,6 @@ def versions() -> dict:
     except build.BuildError as exc:
         out["cc"] = f"unavailable: {exc}"
     return out
-
-
-_DERIVE_CHILD = """
-import sys, tempfile, time
-from pathlib import Path
-t0 = time.perf_counter()
-from derive.emit import generate
-t1 = time.perf_counter()
-with tempfile.TemporaryDirectory(prefix="nhtrack-derive-") as tmp:
-    generate(Path(tmp) / "generated")
-print(time.perf_counter() - t1, t1 - t0)
-"""
-
-
-def bench_derive(repeat: int) -> dict:
-    """``derive.emit.generate`` into a temporary directory, each time in a fresh
-    interpreter (the derivation caches within a process)."""
-    gen, imp, wall = [], [], []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = subprocess.run([sys.executable, "-c", _DERIVE_CHILD], check=True,
-                             capture_output=True, text=True, cwd=Path(__file__).parent.parent)
-        wall.append(time.perf_counter() - t0)
-        g, i = (float(x) for x in out.stdout.split())
-        gen.append(g)
-        imp.append(i)
-    return {"derive_s": statistics.median(gen), "derive_import_s": statistics.median(imp),
-            "derive_process_wall_s": statistics.median(wall)}
 
 
 def bench_sympy(repeat: int) -> dict:
@@ -258,7 +229,8 @@ TARGETS = (
      ">=", 1e6),
     ("loop_python_steps_per_s >= 1e5", lambda r: r["loop_python_steps_per_s"], ">=", 1e5),
     ("monte_carlo_1000_s <= 10", lambda r: r["monte_carlo_1000_s"], "<=", 10.0),
-    ("derive_s <= 15", lambda r: r["derive_s"], "<=", 15.0),
+    ("derive_s <= 10", lambda r: r["derive_s"], "<=", 10.0),
+    *mcu.BENCH_TARGETS,
     ("sim_section_v_s <= 0.5", lambda r: r["sim_section_v_s"], "<=", 0.5),
     ("sim_lap_1km_s <= 2", lambda r: r["sim_lap_1km_s"], "<=", 2.0),
     ("path_csv_5000_cold_build_s <= 1", lambda r: r["path_csv_5000_cold_build_s"], "<=", 1.0),
@@ -286,7 +258,8 @@ def evaluate_targets(r: dict) -> list[dict]:
 
 def table(r: dict) -> str:
     rows = [
-        ("derive_s", "s", "derivation (derive.emit.generate)"),
+        ("derive_s", "s", "warm `make derive` (python -m derive, wall)"),
+        *mcu.TABLE_ROWS,
         ("kernel_ns", "ns", "generated law, C loop, paper's initial state"),
         ("kernel_random_points_ns", "ns", "  the same over the batch's random points"),
         ("kernel_sympy_ccode_ns", "ns", "sympy.ccode of the same law, C loop"),
@@ -319,7 +292,8 @@ def table(r: dict) -> str:
     lines = [f"{'key':<38} {'value':>12}  what", "-" * 90]
     for key, unit, what in rows:
         v = r.get(key)
-        text = "n/a" if v is None else (f"{v:,.0f}" if unit == "1/s" else f"{v:.3f}")
+        text = "n/a" if v is None else (f"{v:,.0f}" if unit in ("1/s", "instr", "cycles")
+                                         else f"{v:.3f}")
         lines.append(f"{key:<38} {text:>12} {unit:<4} {what}")
     if prof:
         lines.append(f"{'rollout step breakdown (C loop)':<38} step {prof['step_ns']:.0f} ns = "
@@ -352,7 +326,8 @@ def main(argv=None) -> int:
         print(f"bench: {name} done in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         return out
 
-    r.update(stage("derive", lambda: bench_derive(args.slow_repeat)))
+    r.update(stage("derive", lambda: derive_time.measure(args.slow_repeat)))
+    r.update(stage("mcu", mcu.measure))
     co = stage("call overhead", lambda: call_overhead.measure(n_batch=100_000,
                                                               repeat=args.repeat))
     r["call_overhead"] = co
