@@ -144,27 +144,30 @@ class Variant:
     arm_gen_flags: str = ""
 
 
-NONE = {"share_trig": False, "share_reciprocals": False, "hoist_pointer_tests": False}
-ALL = {"share_trig": True, "share_reciprocals": True, "hoist_pointer_tests": True}
+NONE = {"share_trig": False, "share_reciprocals": False, "larger_operand_first": False,
+        "hoist_pointer_tests": False}
+ALL = {k: True for k in NONE}
 VARIANTS = (
     Variant("derived", "the law as derived, CasADi's C as written", NONE),
     Variant("hoist_pointer_tests", "each pointer tested once (C text)",
             {**NONE, "hoist_pointer_tests": True}),
+    Variant("larger_operand_first", "Sethi-Ullman order of the C statements",
+            {**NONE, "larger_operand_first": True}),
     Variant("share_trig", "tan(x) = sin(x)/cos(x) where cos(x) is needed",
             {**NONE, "share_trig": True}),
     Variant("share_reciprocals", "each repeated divisor's reciprocal once",
             {**NONE, "share_reciprocals": True}),
-    Variant("all", "all three (the committed generated/)", ALL),
-    Variant("all_no_sched1", "all three, generated file with -fno-schedule-insns", ALL,
+    Variant("all", "all four (the committed generated/)", ALL),
+    Variant("all_no_sched1", "all four, generated file with -fno-schedule-insns", ALL,
             "-fno-schedule-insns"),
+    Variant("all_gen_Os", "all four, generated file at -Os (the API at -O2)", ALL, "-Os"),
 )
 
 
 def _variant_generated(tmp: Path, v: Variant) -> Path:
     """``python -m derive`` with the variant's passes, in a fresh interpreter."""
     out = tmp / f"generated-{v.name}"
-    flags = {"share_trig": "--no-share-trig", "share_reciprocals": "--no-share-reciprocals",
-             "hoist_pointer_tests": "--no-hoist-pointer-tests"}
+    flags = {k: "--no-" + k.replace("_", "-") for k in NONE}
     cmd = [sys.executable, "-m", "derive", "--out", str(out),
            *[flags[k] for k, on in v.emission.items() if not on]]
     subprocess.run(cmd, check=True, cwd=REPO, capture_output=True, text=True)

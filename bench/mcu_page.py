@@ -30,11 +30,19 @@ The passes:
 - `share_reciprocals`: each divisor used more than once gets its reciprocal computed
   once; the divisions become multiplications. Fewer cycles (a division is 14-30
   cycles), about the same number of instructions.
+- `larger_operand_first`: the C statements in Sethi-Ullman order (depth first from
+  each output, the operand with the larger subexpression first) instead of CasADi's;
+  the same statements, so the same values bit for bit.
 
-`all_no_sched1` compiles the generated file with `-fno-schedule-insns` (via the bundle
-Makefile's `ARM_GEN_FLAGS`): GCC's first scheduling pass moves loads early in the
-law's one basic block of about 1,500 operations, which raises the register pressure
-that already spills most of the law's temporaries.
+The law is one basic block of about 1,500 operations: d(alpha5)/dt by reverse-mode AD
+keeps the forward sweep's values alive until the backward sweep reads them, a few
+hundred temporaries against 16 double or 32 single registers, so most `vldr`/`vstr`
+are spills; on the Cortex-M7 the spill area is larger than a `vldr` offset reaches
+and GCC adds an `add` per far access. `all_no_sched1` compiles the generated file
+with `-fno-schedule-insns` (via the bundle Makefile's `ARM_GEN_FLAGS`): GCC's first
+scheduling pass moves loads early in that block, which raises the register pressure;
+`all_gen_Os` compiles it at `-Os`, which does not run that pass either. The keys of
+`make bench` are the `all` row: plain `-O2`.
 """
 
 

@@ -75,6 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-share-trig", dest="share_trig", action="store_false",
                     help="call tan(x) instead of dividing sin(x) by a needed cos(x) "
                     "(derive/trig.py)")
+    ap.add_argument("--no-larger-operand-first", dest="larger_operand_first",
+                    action="store_false", help="keep CasADi's evaluation order of the C "
+                    "statements (derive/c_order.py)")
     ap.add_argument("--no-hoist-pointer-tests", dest="hoist_pointer_tests",
                     action="store_false", help="test the C's argument and result pointers at "
                     "every entry, as CasADi writes it (derive/c_postprocess.py)")
@@ -92,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     man = generate(args.out, emission=Emission(
         share_trig=args.share_trig, share_reciprocals=args.share_reciprocals,
+        larger_operand_first=args.larger_operand_first,
         hoist_pointer_tests=args.hoist_pointer_tests))
     dt = time.perf_counter() - t0
     for name, f in sorted(man["functions"].items()):

@@ -20,6 +20,8 @@ their own flags, so :func:`postprocess_c` and :func:`postprocess_h` fix the text
 - the marker ``r=copysign(r,b);`` of a shared reciprocal (derive/reciprocals.py) is
   printed as the reciprocal itself (the same value);
 - the header gets an include guard;
+- the statements of an SX function body are put in the larger-operand-first
+  evaluation order of derive/c_order.py (fewer spills; the same statements);
 - in the body of an SX function, CasADi tests the argument (or result) pointer for
   NULL at every entry it reads (or writes): ``a=arg[5]? arg[5][23] : 0;``,
   ``if (res[3]!=0) res[3][9]=a;``. :func:`hoist_pointer_tests` tests each pointer
@@ -36,6 +38,8 @@ it applies to the double and (before the float rewrite of
 from __future__ import annotations
 
 import re
+
+from derive import c_order
 
 #: Canonical bodies of CasADi's scalar helpers: ``x > y ? x : y`` instead of ``fmax``.
 HELPERS = {
@@ -227,12 +231,18 @@ def hoist_pointer_tests(text: str) -> str:
     return text
 
 
-def postprocess_c(text: str, header: str, *, hoist: bool = True) -> str:
+def postprocess_c(text: str, header: str, *, hoist: bool = True,
+                  larger_operand_first: bool = True) -> str:
     """The CasADi ``.c`` text made strict-clean; ``header`` is its own header's file name.
 
-    ``hoist``: test each pointer of an SX function once (:func:`hoist_pointer_tests`).
+    ``hoist``: test each pointer of an SX function once (:func:`hoist_pointer_tests`);
+    ``larger_operand_first``: SX function bodies in that evaluation order
+    (derive/c_order.py).
     """
     text = _unmark_reciprocals(text)
+    if larger_operand_first:
+        lines = text.split("\n")
+        text = "\n".join(c_order.larger_operand_first(lines, _split_functions(lines)))
     if hoist:
         text = hoist_pointer_tests(text)
     if _INSERT_INCLUDE_BEFORE not in text:

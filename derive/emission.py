@@ -1,16 +1,19 @@
 """How the derived functions are emitted: the same values, computed the way an MCU prefers.
 
-Three passes, each optional (``Emission``), all on for the committed ``generated/``:
+Four passes, each optional (``Emission``), all on for the committed ``generated/``:
 
 - ``share_trig`` (derive/trig.py): tan(x) as sin(x)/cos(x) where cos(x) is needed too;
 - ``share_reciprocals`` (derive/reciprocals.py): each repeated divisor's reciprocal once;
+- ``larger_operand_first`` (derive/c_order.py): the C statements of an SX function in
+  Sethi-Ullman evaluation order (fewer temporaries live at once);
 - ``hoist_pointer_tests`` (derive/c_postprocess.py): each argument and result pointer
   of the C tested for NULL once, not at every entry.
 
 The first two rewrite the SX graph before anything is made from it (C, serialized
 functions, compiled rollout), in that order, so a new division by cos(x) joins the
 shared reciprocal of cos(x). They change how the law rounds (an ulp or two where an
-operation was rewritten), not what it computes. The third changes only the C text.
+operation was rewritten), not what it computes. The last two change only the C text:
+the same statements, in another order and with the pointer tests moved.
 What each costs or saves on a Cortex-M: docs/embedded-cost.md (``make mcu-levers``).
 """
 
@@ -30,10 +33,11 @@ class Emission:
 
     share_trig: bool = True
     share_reciprocals: bool = True
+    larger_operand_first: bool = True
     hoist_pointer_tests: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("share_trig", "share_reciprocals", "hoist_pointer_tests"):
+        for name in PASSES:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"Emission.{name}={getattr(self, name)!r}: must be True or "
                                  "False")
@@ -46,6 +50,14 @@ class Emission:
             f = share_reciprocals(f)
         return f
 
+    def c_text(self) -> dict[str, bool]:
+        """The keyword arguments of ``c_postprocess.postprocess_c`` for the C passes."""
+        return {"hoist": self.hoist_pointer_tests,
+                "larger_operand_first": self.larger_operand_first}
+
     def as_dict(self) -> dict[str, bool]:
-        return {"share_trig": self.share_trig, "share_reciprocals": self.share_reciprocals,
-                "hoist_pointer_tests": self.hoist_pointer_tests}
+        return {name: getattr(self, name) for name in PASSES}
+
+
+#: The passes, in the order they run.
+PASSES = ("share_trig", "share_reciprocals", "larger_operand_first", "hoist_pointer_tests")

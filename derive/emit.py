@@ -105,14 +105,14 @@ def manifest(builds: dict[HFunction, ControllerBuild], c_files: Sequence[CFile],
     }
 
 
-def _write_c(tmp: Path, cf: CFile, stamp: str, *, hoist: bool = True) -> None:
+def _write_c(tmp: Path, cf: CFile, stamp: str, **c_text: bool) -> None:
     cg = ca.CodeGenerator(f"{cf.stem}.c", C_OPTIONS)
     for f in cf.functions:
         cg.add(f)
     cg.generate(str(tmp) + os.sep)
     c_path, h_path = tmp / f"{cf.stem}.c", tmp / f"{cf.stem}.h"
     c_path.write_text(f"/* {stamp} */\n"
-                      + postprocess_c(c_path.read_text(), h_path.name, hoist=hoist))
+                      + postprocess_c(c_path.read_text(), h_path.name, **c_text))
     h_path.write_text(f"/* {stamp} */\n" + postprocess_h(h_path.read_text(), h_path.name))
 
 
@@ -153,12 +153,11 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None, *,
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out_dir.parent, prefix=".derive-") as tmp_s:
         tmp = Path(tmp_s)
-        hoist = emission.hoist_pointer_tests
         for cf in c_files:
-            _write_c(tmp, cf, stamp, hoist=hoist)
+            _write_c(tmp, cf, stamp, **emission.c_text())
         # Float build of the controller for single-precision FPUs (Cortex-M4F).
         f32_stem = f"{cfg.name}{SUFFIX}"
-        write_float_c(tmp, f32_stem, c_files[0].functions, stamp, hoist=hoist)
+        write_float_c(tmp, f32_stem, c_files[0].functions, stamp, **emission.c_text())
         serialized = {f.name(): f.serialize() for cf in c_files for f in cf.functions}
         (tmp / "functions.casadi.json").write_text(
             json.dumps({"_stamp": stamp, "functions": serialized}, indent=1, sort_keys=True)

@@ -107,17 +107,17 @@ def check_single_precision(text: str) -> None:
 
 
 def write_float_c(out_dir: Path, stem: str, functions: Iterable[ca.Function],
-                  stamp: str, *, hoist: bool = True) -> tuple[str, str]:
+                  stamp: str, **c_text: bool) -> tuple[str, str]:
     """Generate ``<stem>.c/.h`` in single precision into ``out_dir``; return the names.
 
-    ``hoist``: test each pointer once (derive/c_postprocess.py, as the double build).
+    ``c_text``: the options of ``postprocess_c`` (derive/emission.py), as the double build.
     """
     cg = ca.CodeGenerator(f"{stem}.c", FLOAT_OPTIONS)
     for f in float_functions(functions):
         cg.add(f)
     cg.generate(str(out_dir) + os.sep)
     names = (f"{stem}.c", f"{stem}.h")
-    fixes = (lambda text, h: postprocess_c(text, h, hoist=hoist), postprocess_h)
+    fixes = (lambda text, h: postprocess_c(text, h, **c_text), postprocess_h)
     for name, fix in zip(names, fixes, strict=True):
         p = Path(out_dir) / name
         # Strict-flag fixes first: the float rewrite then covers the text they add.

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -137,3 +138,40 @@ def test_hoisted_c_keeps_the_null_conventions(tmp_path):
     assert call([2, 3, 4], None) == ([0.0, 5.0], [3.0])
     assert call([2, 3, 4], [5, 6], want0=False) == ([7.0, 7.0], [-2.0])  # NULL: not written
     assert call([2, 3, 4], [5, 6], want1=False) == ([12.0, 5.0], [7.0])
+
+
+def test_larger_operand_first_keeps_every_statement():
+    from derive.c_order import reorder_body
+
+    body = ["  casadi_real a0, a1, a2;",
+            "  a0=arg[0]? arg[0][0] : 0;", "  a1=arg[0]? arg[0][1] : 0;",
+            "  a2=(a0*a1);", "  a0=(a0+a2);", "  a1=casadi_sq(a2);",
+            "  if (res[0]!=0) res[0][0]=a1;", "  a0=(a0-a1);",
+            "  if (res[0]!=0) res[0][1]=a0;", "  return 0;"]
+    new = reorder_body(body)
+    strip = [re.sub(r"\ba\d+\b", "a", line) for line in new[1:]]
+    assert sorted(strip) == sorted(re.sub(r"\ba\d+\b", "a", line) for line in body[1:])
+    assert new != body and new[-1] == "  return 0;"
+    # A body with a statement of another form is left alone.
+    other = body[:3] + ["  casadi_copy(arg[1], 2, w0);"] + body[3:]
+    assert reorder_body(other) == other
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
+def test_committed_c_is_the_serialized_law_bit_for_bit(tmp_path):
+    """The C passes (order, hoisting) change no value: the committed C against CasADi's
+    virtual machine on the serialized function, at random points in and out of the
+    domain, bit for bit."""
+    lib = tmp_path / "law.so"
+    subprocess.run(["cc", "-std=c99", "-O2", "-ffp-contract=off", "-shared", "-fPIC",
+                    str(GENERATED / "nhtrack_controller.c"), "-o", str(lib), "-lm"], check=True)
+    f = ca.Function.deserialize(json.loads(
+        (GENERATED / "functions.casadi.json").read_text())["functions"]["nhtrack_controller"])
+    ext = ca.external("nhtrack_controller", str(lib))
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        args = [rng.normal(0, 2, f.nnz_in(i)) for i in range(f.n_in())]
+        for a, b in zip(f.call(args), ext.call(args), strict=True):
+            a, b = np.array(a).ravel(), np.array(b).ravel()
+            assert np.array_equal(a.view(np.int64), b.view(np.int64)) or np.array_equal(
+                a, b, equal_nan=True)
