@@ -111,7 +111,8 @@ def test_float_objects_have_no_double_arithmetic(checked):
     double = {s for s in undefined if s.startswith("__aeabi_d") or s in {
         "sin", "cos", "tan", "tanh", "sqrt", "fabs", "fmax", "fmin", "pow", "exp", "log"}}
     assert not double, sorted(double)
-    assert {"sinf", "cosf", "tanf"} <= undefined
+    # The law's trigonometry in float (tan is sin/cos since derive/trig.py).
+    assert {"sinf", "cosf"} <= undefined
 
 
 def test_bench_table_in_readme(checked):
@@ -119,7 +120,9 @@ def test_bench_table_in_readme(checked):
     dest, _ = checked
     readme = (dest / "README.md").read_text()
     assert "Not measured at export: run `make bench`" not in readme
-    rows = [r for r in readme.splitlines() if r.startswith("| Cortex-M") and " / " in r]
+    # The first table: min / mean / max of each call, one row per build.
+    rows = [r for r in readme.splitlines() if r.startswith("| Cortex-M")
+            and re.fullmatch(r" \d+ / \d+ / \d+ ", r.split("|")[3])]
     assert len(rows) == 4, readme
     for c in CONFIGS:
         text = (dest / "build" / "bench" / f"{c}.txt").read_text()
@@ -135,6 +138,16 @@ def test_bench_table_in_readme(checked):
         # The handle saves the validation: about what nhtrack_validate costs alone.
         saving = step[1] - validated[1]
         assert 0.5 * bench["validate_paper"][1] < saving < 2 * bench["validate_paper"][1]
+        # The trace is one nhtrack_step_validated, the firmware call.
         mix = (dest / "build" / "bench" / f"{c}-mix.txt").read_text()
         total = int(re.search(r"^mix \S+ instructions (\d+) unknown 0$", mix, re.M).group(1))
-        assert abs(total - step[1]) < 0.05 * step[1], (total, step)
+        assert abs(total - validated[1]) < 0.05 * validated[1], (total, validated)
+        groups = dict(re.findall(r"^group (\S+) (\d+)$", mix, re.M))
+        assert set(groups) == {"api", "law", "domain", "libm"}, groups
+        # Divisions and square roots counted per group from the trace.
+        div = {(g, k): int(n) for g, k, n in re.findall(r"^divsqrt (\S+) (\S+) (\d+)$", mix,
+                                                          re.M)}
+        # (at -Os GCC calls libm's sqrt, where -O2 inlines vsqrt)
+        assert sum(n for (_, k), n in div.items() if k == "vsqrt") >= 1, div
+        assert div[("domain", "vdiv")] >= 1, div
+        assert div.get(("api", "vdiv"), 0) == 0, div  # the handle: no division per step

@@ -73,9 +73,12 @@ def test_stopped_run_exits_1_and_still_writes(tmp_path, capsys):
 
 
 def test_coarse_step_is_reported_unresolved(tmp_path, capsys):
-    assert sim.main(["paper", "--out", str(tmp_path), "--t-final", "3", "--dt", "1e-3",
+    # 0.2 ms, 5x the step the robust term needs: the run completes, unresolved. (At 1 ms
+    # whether RK4 completes or leaves the domain at t ~ 0.35 s is decided by rounding:
+    # moving d(0) by one to six ulps flips it either way, with any build of the law.)
+    assert sim.main(["paper", "--out", str(tmp_path), "--t-final", "3", "--dt", "2e-4",
                      "--solver", "rk4", "--no-progress"]) == 3
-    assert "unresolved: dt = 0.001 s does not resolve the robust term" in capsys.readouterr().err
+    assert "unresolved: dt = 0.0002 s does not resolve the robust term" in capsys.readouterr().err
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["status"] == "completed" and s["resolved"] is False
     assert 1e-5 < s["stiffness"]["step_limit"] < 1e-4

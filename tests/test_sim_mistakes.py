@@ -126,10 +126,12 @@ def test_zero_sample_summary_from_the_api(tmp_path):
 
 
 def test_unresolved_step_exit_3(tmp_path):
-    # The RK4 loop at a given 1 ms step (CVODES, the default here, chooses its own).
-    f = scenario(tmp_path, PAPER.replace("dt = 2e-5", "dt = 1e-3\nsolver = \"rk4\"").replace(
+    # The RK4 loop at a given 0.2 ms step (CVODES, the default here, chooses its own): 5x
+    # what the robust term needs, completes unresolved (at 1 ms completing or leaving the
+    # domain is a matter of rounding, see test_sim_cli.test_coarse_step_is_reported_unresolved).
+    f = scenario(tmp_path, PAPER.replace("dt = 2e-5", "dt = 2e-4\nsolver = \"rk4\"").replace(
         "t_final = 20.0", "t_final = 3.0"))
     res = cli("run", str(f), "--out", str(tmp_path / "o"), "--no-progress")
     assert res.returncode == 3, res.stderr
-    assert res.stderr.strip().startswith("nhtrack-sim: unresolved: dt = 0.001 s")
+    assert res.stderr.strip().startswith("nhtrack-sim: unresolved: dt = 0.0002 s")
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["resolved"] is False
