@@ -35,9 +35,9 @@ The passes:
   the same statements, so the same values bit for bit.
 
 The law is one basic block (its operations are the table's CasADi instructions), and
-its d(alpha5)/dt by reverse-mode AD keeps the forward sweep's values alive until the backward sweep reads them, a few
-hundred temporaries against 16 double or 32 single registers, so most `vldr`/`vstr`
-are spills; on the Cortex-M7 the spill area is larger than a `vldr` offset reaches
+its d(alpha5)/dt by reverse-mode AD keeps the forward sweep's values alive until the
+backward sweep reads them: a few hundred temporaries against 16 double or 32 single
+registers, so most `vldr`/`vstr` are spills; on the Cortex-M7 the spill area is larger than a `vldr` offset reaches
 and GCC adds an `add` per far access. `all_no_sched1` compiles the generated file
 with `-fno-schedule-insns` (via the bundle Makefile's `ARM_GEN_FLAGS`): GCC's first
 scheduling pass moves loads early in that block, which raises the register pressure
