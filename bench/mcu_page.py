@@ -37,15 +37,15 @@ The passes:
 The law is one basic block (its operations are the table's CasADi instructions), and
 its d(alpha5)/dt by reverse-mode AD keeps the forward sweep's values alive until the
 backward sweep reads them: a few hundred temporaries against 16 double or 32 single
-registers, so most `vldr`/`vstr` are spills; on the Cortex-M7 the spill area is larger than a `vldr` offset reaches
-and GCC adds an `add` per far access. `all_no_sched1` compiles the generated file
-with `-fno-schedule-insns` (via the bundle Makefile's `ARM_GEN_FLAGS`): GCC's first
-scheduling pass moves loads early in that block, which raises the register pressure
-(it helps the Cortex-M4F build a little and hurts the Cortex-M7's);
-`all_gen_Os` compiles it at `-Os`, which does not run that pass either: fewer
-instructions on the Cortex-M4F but more estimated cycles (at `-Os` the compiled law
-executes more divisions than the C writes: see its vdiv column). An instruction count is not a cycle
-count: the keys of `make bench` are the `all` row, plain `-O2`.
+registers, so most `vldr`/`vstr` are spills; on the Cortex-M7 the spill area is larger
+than a `vldr` offset reaches and GCC adds an `add` per far access. `all_no_sched1`
+compiles the generated file with `-fno-schedule-insns` (via the bundle Makefile's
+`ARM_GEN_FLAGS`): GCC's first scheduling pass moves loads early in that block, which
+raises the register pressure (it helps the Cortex-M4F build a little and hurts the
+Cortex-M7's); `all_gen_Os` compiles it at `-Os`, which does not run that pass either:
+fewer instructions on the Cortex-M4F but more estimated cycles (at `-Os` the compiled
+law executes more divisions than the C writes: see its vdiv column). An instruction
+count is not a cycle count: the keys of `make bench` are the `all` row, plain `-O2`.
 """
 
 
