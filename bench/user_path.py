@@ -58,7 +58,10 @@ def measure(repeat: int) -> dict:
         tracemalloc.stop()
     res["path_csv_5000_build_s"] = statistics.median(walls)  # under tracemalloc
     res["path_csv_5000_peak_mb"] = max(peaks)
-    long = paths.SplinePath(paths.sample_track(5000, 1080.0), closed=True, min_radius=0.5)
+    long = paths.SplinePath(paths.sample_track(5000, 1080.0), closed=True, min_radius=0.5,
+                           # a table size: 5,000 points 1.4 m apart on a 1 m bend leave
+                           # the fit 0.5 m off at the dent, beyond the default limit
+                           max_deviation=None)
     res["path_7km_length_m"] = long.length
     res["path_7km_table_mb"] = long.nbytes / 1e6
 

@@ -51,7 +51,7 @@ def main() -> None:
     info = track.describe()
     print(f"track: {info['points']} points, {track.length:.1f} m, closed, R = {track.R:.2f} m, "
           f"max|curv'''| = {info['max_abs_curv'][3]:.3g} 1/m^4, rms deviation from the points "
-          f"{100 * info['rms_deviation']:.2f} cm (built in {build:.2f} s)")
+          f"{100 * info['fit_deviation_rms']:.2f} cm (built in {build:.2f} s)")
 
     # The scenario file's settings (paper gains, q0 = [0, 0.5, 0.1, 0]) for one lap.
     sc = load_scenario(HERE.parent / "scenarios" / "csv_track.toml")

@@ -34,13 +34,16 @@ def test_paper_writes_figures_summary_and_animation(tmp_path, capsys):
     with Image.open(tmp_path / "animation.gif") as im:
         assert getattr(im, "n_frames", 1) > 2
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["t_final"] == pytest.approx(0.3) and s["dt"] is None and s["steps"] > 0
+    assert s["t_final"] == pytest.approx(0.3) and "dt" not in s and s["steps"] > 0
     integ = s["integrator"]
     assert integ["name"] == "cvodes" and integ["rtol"] == 1e-10 and integ["atol"] == 1e-12
     assert integ["steps"] == s["steps"] and integ["rhs_evaluations"] >= integ["steps"]
     assert set(s["final"]) == {"d", "theta", "beta", "v1_error"}
     assert {"min", "max"} <= set(s["bhat"]) and {"min", "max"} <= set(s["chat"])
-    assert len(s["tau_max_abs"]) == 2 and s["wall_time_total_s"] > 0
+    assert len(s["tau_max_abs"]) == 2
+    timing = s["timing"]  # each wall time named for what it measures, and described
+    assert 0 < timing["solve_s"] <= timing["simulate_s"] < timing["command_s"]
+    assert set(timing["what"]) == set(timing) - {"what", "steps_per_s"}
     out = capsys.readouterr()
     assert "paper: completed" in out.out
 

@@ -136,7 +136,8 @@ def test_world_and_path_frames_agree(world, ref):
 
 
 def test_stiffness_diagnostic(ref):
-    """The implicit solver is not step-limited; the estimate still says what RK4 needs."""
+    """The implicit solver is not step-limited: the estimate carries the stiffness, and no
+    field of a fixed step (those are an RK4 run's)."""
     s = ref.metadata["stiffness"]
-    assert s["resolved"] and 10.0 < s["chi_max_late"] < 30.0
-    assert 2e-5 < s["rk4_dt_limit"] < 1e-3
+    assert s["resolved"] and 10.0 < s["chi_max_late"] < 30.0 and s["rate_estimate"] > 1e3
+    assert not {"step", "step_value", "step_limit", "rk4_dt_limit"} & set(s)

@@ -34,9 +34,9 @@ def test_every_channel_is_recorded(short_run):
 
 def test_summary_has_the_paper_fields(short_run):
     s = short_run.summary()
-    for key in ("t_final", "dt", "steps", "final", "bhat", "chat", "tau_max_abs",
-                "wall_time_s", "steps_per_s"):
+    for key in ("t_final", "dt", "steps", "final", "bhat", "chat", "tau_max_abs", "timing"):
         assert key in s
+    assert s["timing"]["solve_s"] > 0 and s["timing"]["steps_per_s"] > 0
     assert set(s["final"]) == {"d", "theta", "beta", "v1_error"}
     assert s["steps"] == 2000 and s["dt"] == 1e-4
     assert s["bhat"]["interval"] == pytest.approx([1 / 1.4, 1 / 0.8])

@@ -34,7 +34,7 @@ def test_csv_track_is_a_smooth_closed_path(track):
     assert 3.0 < track.R < 5.0
     # curv''' is bounded by the smoothing (1 m); interpolating the noise would give ~1e6.
     assert d["max_abs_curv"][3] < 1.0
-    assert d["rms_deviation"] < 0.02 and d["max_deviation"] < 0.15
+    assert d["fit_deviation_rms"] < 0.02 and d["fit_deviation_max"] < 0.15
 
 
 def test_table_geometry_is_consistent(track):
@@ -89,7 +89,10 @@ def test_5000_point_path_builds_small_and_7_km_table_stays_small():
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak < 100e6 and p.closed
-    long = paths.SplinePath(paths.sample_track(5000, 1080.0), closed=True, min_radius=0.5)
+    long = paths.SplinePath(paths.sample_track(5000, 1080.0), closed=True, min_radius=0.5,
+                           # a table size: 5,000 points 1.4 m apart on a 1 m bend leave
+                           # the fit 0.5 m off at the dent, beyond the default limit
+                           max_deviation=None)
     assert 6500 < long.length < 7500 and long.nbytes < 200e6
 
 

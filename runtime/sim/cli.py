@@ -25,6 +25,7 @@ from pathlib import Path
 
 from runtime._version import __version__
 from runtime.control.params import LawVariant
+from runtime.sim.result import TIMING_KEYS
 from runtime.sim.scenario import Frame, Mode, Scenario, Solver, load_scenario
 
 EXIT_OK, EXIT_STOPPED, EXIT_INPUT, EXIT_UNRESOLVED = 0, 1, 2, 3
@@ -49,6 +50,9 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument("--no-progress", action="store_true", help="no progress bar")
     common.add_argument("--dt", type=float, help="override integration.dt [s]")
     common.add_argument("--t-final", type=float, help="override integration.t_final [s]")
+    common.add_argument("--laps", type=float,
+                        help="override the horizon: this many laps of a closed path at the "
+                             "reference speed")
     common.add_argument("--frame", choices=[f.value for f in Frame],
                         help="override integration.frame")
     common.add_argument("--solver", choices=[s.value for s in Solver],
@@ -72,8 +76,12 @@ def _scenario(args) -> Scenario:
     if args.dt is not None:
         changes["dt"] = args.dt
         changes["record_interval"] = None  # re-derived from the new step
+    if args.t_final is not None and args.laps is not None:
+        raise ValueError("--t-final and --laps: give one of them")
     if args.t_final is not None:
         changes["t_final"] = args.t_final
+    if args.laps is not None:
+        changes["laps"] = args.laps
     for key in ("frame", "solver", "rtol", "atol"):
         if getattr(args, key) is not None:
             changes[key] = getattr(args, key)
@@ -116,8 +124,9 @@ def run(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         return _fail(f"--out {out}: cannot create the folder ({exc.strerror})")
+    print(path_line(sc), flush=True)
     result = simulate(sc, progress=not args.no_progress)
-    sim_wall = time.perf_counter() - start
+    t_fig = time.perf_counter()
     result.save(out / "result.npz")
     if args.csv:
         result.save(out / "result.csv")
@@ -126,8 +135,9 @@ def run(args) -> int:
         files["animation"] = figures.animate(result, sc.path.path, out / "animation.gif")
     summary = result.summary()
     summary["files"] = sorted(p.name for p in files.values())
-    summary["simulation_wall_time_s"] = sim_wall
-    summary["wall_time_total_s"] = time.perf_counter() - start
+    summary["timing"]["figures_s"] = time.perf_counter() - t_fig
+    summary["timing"]["command_s"] = time.perf_counter() - start
+    summary["timing"]["what"] = {k: v for k, v in TIMING_KEYS.items() if k in summary["timing"]}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     _report(sc, result, summary, out)
 
@@ -161,7 +171,7 @@ def _report(sc: Scenario, result, summary: dict, out: Path) -> None:
         auto = " (automatic)" if sc.integration.dt_auto else ""
         how = (f"{summary['steps']} RK4 steps of "
                f"{result.metadata.get('dt', sc.integration.dt):g} s{auto} "
-               f"({_num(summary['steps_per_s'], '.3g')} steps/s)")
+               f"({_num(summary['timing']['steps_per_s'], '.3g')} steps/s)")
         if integ.get("why"):
             how += f" (not cvodes: {integ['why']})"
     else:
@@ -178,18 +188,31 @@ def _report(sc: Scenario, result, summary: dict, out: Path) -> None:
               f"[{_num(summary['chat']['min'], '.4g')}, {_num(summary['chat']['max'], '.4g')}], "
               f"|tau| max = [{_num(summary['tau_max_abs'][0], '.4g')}, "
               f"{_num(summary['tau_max_abs'][1], '.4g')}] N m")
-    path = summary.get("path", {})
-    if path.get("kind") == "spline":
-        k = path["max_abs_curv"]
-        print(f"  path: {path['points']} points, {path['length']:.6g} m, "
-              f"{'closed' if path['closed'] else 'open'}, R = {path['R']:.4g} m, "
-              f"max |curv'|, |curv''|, |curv'''| = {k[1]:.3g}, {k[2]:.3g}, {k[3]:.3g}, "
-              f"rms deviation {path['rms_deviation']:.3g} m")
     stiff = summary["stiffness"]
     if stiff and not stiff.get("assessable", True):
         print(f"  step resolution not assessed: {stiff['why']}")
     print(f"  wrote {out}/ ({', '.join(summary['files'] + ['summary.json', 'result.npz'])}) "
-          f"in {summary['wall_time_total_s']:.1f} s")
+          f"in {summary['timing']['command_s']:.1f} s")
+
+
+def path_line(sc: Scenario) -> str:
+    """The path as the run will follow it, printed before the run: kind, length, open or
+    closed (and why, for a user's line), the tightest radius, the fit's deviation."""
+    d = sc.path.describe()
+    length = "unbounded" if d["length"] == float("inf") else f"{d['length']:.6g} m"
+    radius = "no curvature" if d["R"] == float("inf") else f"tightest radius {d['R']:.4g} m"
+    if d.get("kind") != "spline":
+        return (f"path: {d['kind']}, {length}, {'closed' if d['closed'] else 'open'}, "
+                f"{radius}")
+    x, y = d["R_at_xy"]
+    limit = ("no limit" if d["deviation_limit"] is None
+             else f"limit {d['deviation_limit']:.3g} m, {d['deviation_limit_why']}")
+    ignored = d.get("csv", {}).get("columns_ignored")
+    cols = f"; columns ignored: {', '.join(ignored)}" if ignored else ""
+    return (f"path: {d['points']} points, {length}, {d['closed_why']}\n"
+            f"  {radius} at s = {d['R_at_s']:.4g} m (x, y = {x:.4g}, {y:.4g}), fit deviation "
+            f"max {d['fit_deviation_max']:.3g} m, rms {d['fit_deviation_rms']:.3g} m ({limit}), "
+            f"smoothing {d['smoothing']:g} m{cols}")
 
 
 def _num(x, fmt: str = ".6g") -> str:

@@ -41,8 +41,10 @@ PAPER_NUMBERS = {"d": "Fig. 2", "theta": "Fig. 3", "beta": "Fig. 4", "v1_error":
                  "bhat": "Fig. 5", "chat": "Fig. 6", "xy": "Fig. 7"}
 DPI = 150
 FORMATS = ("png", "pdf", "svg")
-_SAMPLE = dict(color="0.6", lw=0.6)
-_AVERAGE = dict(color="C0", lw=1.4)
+# The samples drawn above the mean, thin and dark: where they chatter they are the
+# figure's point, where they do not they lie on the mean and still show.
+_SAMPLE = dict(color="0.15", lw=0.5, zorder=3)
+_AVERAGE = dict(color="C0", lw=2.2, alpha=0.55, zorder=2)
 
 
 class _Style:
@@ -108,7 +110,7 @@ def _time_plot(t, y, *, key: str, ylabel: str, unit: str, what: str, style: _Sty
 def _estimate_plot(t, y, *, key: str, symbol: str, of: str, interval,
                    true_value: float | None, center: float, style: _Style) -> Path:
     lo, hi = interval
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(7.5, 5))
     ax.axhspan(lo, hi, color="C2", alpha=0.08, label="projection interval")
     ax.axhline(lo, color="C2", lw=1.2, ls="--", label=f"bounds [{lo:.4g}, {hi:.4g}] 1/m")
     ax.axhline(hi, color="C2", lw=1.2, ls="--")
@@ -123,7 +125,9 @@ def _estimate_plot(t, y, *, key: str, symbol: str, of: str, interval,
     ax.set_ylabel(f"${symbol}$ [1/m]")
     ax.set_title(style.title(key, f"estimate ${symbol}$ of ${of}$"))
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    # Under the axes: inside, the legend covered a bound or the estimate.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=8,
+              frameon=False)
     fig.tight_layout()
     return style.save(fig, key)
 
@@ -148,14 +152,63 @@ def _nice_step(span: float, n: int) -> float:
     return next(m * mag for m in (1, 2, 5, 10) if m * mag >= raw)
 
 
+def _worst_d(result: SimResult) -> tuple[int, str]:
+    """Index of the largest |d| after the initial transient (of the whole run if it never
+    ends) and how to label it."""
+    t, d = result.t, np.abs(result["d"])
+    t_tr = result.metadata.get("stiffness", {}).get("transient_end")
+    late = (t >= t_tr) if isinstance(t_tr, (int, float)) and math.isfinite(t_tr) else None
+    if late is not None and np.count_nonzero(late) > 1:
+        j = int(np.flatnonzero(late)[np.argmax(d[late])])
+        return j, f"largest $|d|$ after the transient: {_length(d[j])} at {t[j]:.3g} s"
+    j = int(np.argmax(d))
+    return j, f"largest $|d|$: {_length(d[j])} at {t[j]:.3g} s"
+
+
+def _length(x: float) -> str:
+    return f"{1e3 * x:.3g} mm" if x < 0.1 else f"{x:.3g} m"
+
+
+def _direction_marks(ax, px, py, n: int = 6) -> None:
+    """Arrow heads on the path, pointing along it: a rotated triangle centred on a point
+    of the path (no shaft, so nothing sticks off the path at a tight corner)."""
+    tx, ty = np.gradient(px), np.gradient(py)
+    for k, i in enumerate(np.linspace(0, len(px) - 1, n + 2)[1:-1].astype(int)):
+        if math.hypot(tx[i], ty[i]) == 0.0:
+            continue
+        a = math.atan2(ty[i], tx[i])
+        c, s_ = math.cos(a), math.sin(a)
+        # A narrow arrow head pointing along +x, turned to the tangent (an equilateral
+        # triangle would not say which way it points).
+        head = [(1.0, 0.0), (-0.7, 0.55), (-0.3, 0.0), (-0.7, -0.55), (1.0, 0.0)]
+        verts = [(c * hx - s_ * hy, s_ * hx + c * hy) for hx, hy in head]
+        ax.plot([px[i]], [py[i]], marker=verts, ms=11, color="k", ls="none",
+                zorder=4, label="direction of the path" if k == 0 else None)
+
+
+def _source_points(path: paths.Path, px, py):
+    """The points a path was fitted to (CSV points, waypoints), near the drawn part."""
+    pts = getattr(path, "source_points", None)
+    if pts is None or len(pts) == 0:
+        return None
+    pad = 0.05 * max(float(np.ptp(px)), float(np.ptp(py)), 1e-9)
+    inside = ((pts[:, 0] >= np.min(px) - pad) & (pts[:, 0] <= np.max(px) + pad)
+              & (pts[:, 1] >= np.min(py) - pad) & (pts[:, 1] <= np.max(py) + pad))
+    return pts[inside] if np.any(inside) else None
+
+
 def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
             style: _Style | None = None) -> Path:
-    """Reference path (above) and the robot's path (point P) in the X-Y plane, with the
-    direction of the path and time marks along the robot's path."""
+    """Reference path and the robot's path (point P) in the X-Y plane: the points the path
+    was fitted to (a CSV's, waypoints), the path with its direction, the robot's trace
+    coloured by |d| with its worst point (after the transient) marked, time marks."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import LogNorm
+
     if style is None:
         style = _Style(Path(file).parent, Path(file).suffix[1:] or "png", DPI, "")
     t, x, y = result.t, result["x"], result["y"]
-    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    fig, ax = plt.subplots(figsize=(7.0, 7.4))
     if len(t):
         s = result["s"]
         margin = max(2.0, 0.2 * float(np.ptp(s)))
@@ -165,26 +218,33 @@ def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
         L = path.length if math.isfinite(path.length) else 20.0
         s_ref, (px, py) = _path_samples(path, 0.0, L)
     px, py = np.asarray(px), np.asarray(py)
-    ax.plot(x, y, color="C1", lw=3.0, alpha=0.55, solid_capstyle="round", zorder=2,
-            label="robot (point $P$)")
+    raw = _source_points(path, px, py)
+    if raw is not None:
+        what = "CSV points" if isinstance(path, paths.SplinePath) else "waypoints"
+        ax.plot(raw[:, 0], raw[:, 1], ".", ms=2.5 if len(raw) > 200 else 6, color="C2",
+                zorder=1, label=f"{what} (before smoothing)")
     ax.plot(px, py, color="k", lw=1.0, zorder=3, label="reference path")
-    # Direction of the reference path: arrows at a few arc lengths, tangent to it and
-    # 14 points long whatever the scale (equal aspect: data and display directions
-    # agree). No shrink: matplotlib shortens an arrow by 2 points at each end by default.
-    tx, ty = np.gradient(px), np.gradient(py)
-    for i in np.linspace(0, len(px) - 1, 7)[1:-1].astype(int):
-        norm = math.hypot(tx[i], ty[i])
-        if norm == 0.0:
-            continue
-        ax.annotate("", xy=(px[i], py[i]), xytext=(-14 * tx[i] / norm, -14 * ty[i] / norm),
-                    textcoords="offset points", zorder=4,
-                    arrowprops=dict(arrowstyle="-|>", color="k", lw=1.0, mutation_scale=14,
-                                    shrinkA=0, shrinkB=0))
+    _direction_marks(ax, px, py)
     if len(t) > 1:
+        d = np.abs(result["d"])
+        seg = np.stack([np.column_stack([x[:-1], y[:-1]]), np.column_stack([x[1:], y[1:]])],
+                       axis=1)
+        top = max(float(np.max(d)), 1e-9)
+        norm = LogNorm(vmin=max(float(np.min(d[d > 0])) if np.any(d > 0) else top * 1e-3,
+                                top * 1e-4), vmax=top)
+        lc = LineCollection(seg, cmap="viridis", norm=norm, lw=3.0, zorder=2,
+                            capstyle="round")
+        lc.set_array(np.maximum(0.5 * (d[:-1] + d[1:]), norm.vmin))
+        ax.add_collection(lc)
+        bar = fig.colorbar(lc, ax=ax, shrink=0.7, pad=0.02)
+        bar.set_label("robot (point $P$): $|d|$ [m]")
+        j, label = _worst_d(result)
+        ax.plot([x[j]], [y[j]], marker="X", ms=10, color="C3", mec="k", mew=0.6, ls="none",
+                zorder=7, label=label)
         step = _nice_step(t[-1] - t[0], 8)
         marks = np.arange(math.ceil(t[0] / step) * step, t[-1] + 1e-9, step)
         idx = np.unique(np.searchsorted(t, marks).clip(0, len(t) - 1))
-        ax.plot(x[idx], y[idx], "o", ms=4, color="C1", mec="k", mew=0.5, zorder=5,
+        ax.plot(x[idx], y[idx], "o", ms=4, color="w", mec="k", mew=0.6, zorder=5, ls="none",
                 label=f"robot every {step:g} s")
         # Label the marks that stand apart (2.5 % of the drawing's extent or more).
         span = max(float(np.ptp(np.concatenate([x, px]))),
@@ -197,8 +257,8 @@ def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
                         xytext=(4, 4), fontsize=7, zorder=6)
             last = i
     if len(t):
-        ax.plot(x[:1], y[:1], "o", color="C3", ms=7, zorder=6, label="start")
-        ax.plot(x[-1:], y[-1:], "s", color="C2", ms=6, zorder=6, label="end")
+        ax.plot(x[:1], y[:1], "o", color="C3", ms=7, zorder=6, ls="none", label="start")
+        ax.plot(x[-1:], y[-1:], "s", color="C1", ms=6, zorder=6, ls="none", label="end")
     else:
         ax.text(0.5, 0.5, "the run stopped before its first sample:\n"
                 + textwrap.fill(result.reason, 60), transform=ax.transAxes, ha="center",
@@ -208,7 +268,9 @@ def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
     ax.set_ylabel("$Y$ [m]")
     ax.set_title(style.title("xy", "reference and robot path"))
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    # Below the axes: a legend inside would cover part of the path or the trace.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, fontsize=8,
+              frameon=False)
     fig.tight_layout()
     return style.save(fig, "xy")
 
@@ -251,12 +313,21 @@ def torque_plot(result: SimResult, file: Path | None = None, *,
         if pk:  # the reference integrator's extrema, located between the samples
             for tk, xk in ((pk["t_max"], pk["max"]), (pk["t_min"], pk["min"])):
                 ax = axes[row, 0 if tk <= t_tr else 1]
-                ax.plot([tk], [xk], "v", ms=5, color="C3",
-                        label=None if tk != pk["t_max"] else
-                        f"extrema {pk['min']:.4g} / {pk['max']:.4g} N m")
-        axes[row, 0].legend(loc="best", fontsize=7)
+                ax.plot([tk], [xk], "v", ms=5, color="C3", zorder=4)
+            axes[row, 0].text(0.98, 0.95, f"extrema {pk['min']:.4g} / {pk['max']:.4g} N m",
+                              transform=axes[row, 0].transAxes, ha="right", va="top",
+                              fontsize=7, color="C3",
+                              bbox=dict(fc="w", ec="none", alpha=0.8, pad=1))
+    handles = [plt.Line2D([], [], **_SAMPLE, label="sample"),
+               plt.Line2D([], [], **_AVERAGE, label=f"mean over each {1000 * period:.3g} ms")]
+    if peaks.get("tau1") or peaks.get("tau2"):
+        handles.append(plt.Line2D([], [], marker="v", ms=5, color="C3", ls="none",
+                                  label="extrema between the samples (reference integrator)"))
     fig.suptitle(style.title("torques", "control inputs (13)"), fontsize=11)
-    fig.tight_layout()
+    # One legend for the figure, under the axes: inside, it covered the transient.
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     return style.save(fig, "torques")
 
 

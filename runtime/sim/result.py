@@ -57,6 +57,35 @@ class RunStatus(enum.Enum):
         return self in (RunStatus.COMPLETED, RunStatus.END_OF_PATH)
 
 
+#: What each key of ``summary()["timing"]`` measures (wall-clock seconds).
+TIMING_KEYS = {
+    "solve_s": "the integration: closed loop built or taken from the cache, the solver "
+               "(or the RK4 loop), the law on the output grid",
+    "refine_peaks_s": "the reference integrator's location of the torque extrema between "
+                      "the samples, and the channels",
+    "simulate_s": "the whole simulate() call: the controller (and its build cache), every "
+                  "attempt of an automatic step, solve_s and refine_peaks_s",
+    "figures_s": "the command line only: writing result.npz and the figures",
+    "command_s": "the command line only: from its start (imports, scenario) to "
+                 "summary.json",
+}
+
+
+def timing(meta: dict) -> dict[str, Any]:
+    """``summary()["timing"]`` from a result's metadata (:data:`TIMING_KEYS`)."""
+    out: dict[str, Any] = {}
+    if meta.get("integrator", {}).get("name", "rk4") == "rk4":
+        out["solve_s"] = meta.get("wall_time_s")
+    else:  # the engine: wall_time_s includes the peak refinement
+        out["solve_s"] = meta.get("simulation_wall_time_s")
+        if meta.get("wall_time_s") is not None and out["solve_s"] is not None:
+            out["refine_peaks_s"] = meta["wall_time_s"] - out["solve_s"]
+    if "simulate_wall_s" in meta:
+        out["simulate_s"] = meta["simulate_wall_s"]
+    out["steps_per_s"] = meta.get("steps_per_s")
+    return out
+
+
 def _jsonable(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {str(k): _jsonable(v) for k, v in obj.items()}
@@ -170,6 +199,7 @@ class SimResult:
         """
         f = self.final()
         meta = self.metadata
+        rk4 = meta.get("integrator", {}).get("name", "rk4") == "rk4"
         out: dict[str, Any] = {
             "scenario": meta.get("scenario", {}).get("name", ""),
             "status": self.status.value,
@@ -177,7 +207,7 @@ class SimResult:
             "samples": len(self),
             "resolved": self.resolved,
             "t_final": f.get("t", math.nan),
-            "dt": meta.get("dt"),
+            **({"dt": meta.get("dt")} if rk4 else {}),
             "steps": meta.get("steps"),
             "mode": meta.get("mode"),
             "frame": meta.get("frame"),
@@ -187,8 +217,7 @@ class SimResult:
             "tau_max_abs": [max(abs(x) for x in self.extremum(n)) for n in ("tau1", "tau2")],
             "tau_avg_max_abs": [float(np.max(np.abs(self[n]))) if len(self) else math.nan
                                 for n in ("tau1_avg", "tau2_avg")],
-            "wall_time_s": meta.get("wall_time_s"),
-            "steps_per_s": meta.get("steps_per_s"),
+            "timing": timing(meta),
             "stiffness": meta.get("stiffness", {}),
             "path": meta.get("path", {}),
             "integrator": meta.get("integrator", {}),

@@ -56,7 +56,9 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
     integ = sc.integration
     sampled = integ.mode is Mode.SAMPLED
     step_name, step = ("Ts", integ.Ts) if sampled else ("dt", integ.dt)
-    base = {"step": step_name, "step_value": step}
+    variable = result.metadata.get("integrator", {}).get("name") in ("cvodes", "idas")
+    # A variable-step solver has no step to hold against the rate (only what applies).
+    base = {} if variable and not sampled else {"step": step_name, "step_value": step}
     if len(t) < 2 or "chi" not in result.channels:
         return {**base, "assessable": False, "resolved": None,
                 "why": f"{len(t)} recorded samples: nothing to assess"}
@@ -83,11 +85,9 @@ def stiffness(result: SimResult, sc: Scenario) -> dict[str, float]:
         # The held torque does not feed back within a sample: only Ts matters.
         out.update(zoh_Ts_limit=2.0 / rate, Ts_times_rate=integ.Ts * rate,
                    step_limit=2.0 / rate, resolved=bool(integ.Ts * rate < 2.0))
-    elif result.metadata.get("integrator", {}).get("name") in ("cvodes", "idas"):
-        # A variable-step implicit solver is not step-limited by the stiff term; the
-        # limit is what the RK4 cross-check would need.
-        out.update(rk4_dt_limit=RK4_STABILITY / rate, resolved=True,
-                   note="variable-step BDF (error-controlled): no step limit")
+    elif variable:
+        # A variable-step implicit solver is not step-limited by the stiff term.
+        out.update(resolved=True, note="variable-step BDF (error-controlled): no step limit")
     else:
         out.update(rk4_dt_limit=RK4_STABILITY / rate, dt_times_rate=integ.dt * rate,
                    step_limit=RK4_STABILITY / rate,

@@ -69,6 +69,15 @@ def simulate(scenario: Scenario, *, progress: bool = False, disturbance: Disturb
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario={scenario!r}: must be a Scenario")
+    t0 = time.perf_counter()
+    result = _simulate(scenario, progress, disturbance, controller, plant, backend, cache_dir)
+    # The whole call: the controller (and its build cache), every attempt of an
+    # automatic step, the integration, the law on the output grid, the peaks.
+    result.metadata["simulate_wall_s"] = time.perf_counter() - t0
+    return result
+
+
+def _simulate(scenario, progress, disturbance, controller, plant, backend, cache_dir):
     if controller is not None and (controller.params != scenario.controller
                                    or controller.h != scenario.h):
         raise ValueError("controller: its params/h differ from the scenario's")

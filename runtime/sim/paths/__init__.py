@@ -12,7 +12,8 @@ away :class:`PathProjectionError` is raised.
 Paths: :class:`Circle` (Section V), :class:`StraightLine`,
 :class:`SinusoidalCurvature`, :class:`WaypointPath` (a quintic through a few
 waypoints), :class:`SplinePath` (a user's centre line from x, y points or a CSV file:
-a smoothing quintic spline, open or closed) on :class:`TabulatedPath` (a path given
+a smoothing quintic spline, open or closed; the CSV format in ``_csv``, the open/closed
+decision and the deviation limit in ``_fitcheck``) on :class:`TabulatedPath` (a path given
 by Frenet jets at uniform arc length).  A path of one's own subclasses :class:`Path`
 (the interface is documented in ``_base``).  One private module per
 path kind (``_circle``, ``_line``, ``_sinusoidal``, ``_waypoints``), the interface
@@ -27,14 +28,15 @@ May import: numpy and scipy (the spline fit) only (no other part of ``runtime``)
 from runtime.sim.paths._base import Path
 from runtime.sim.paths._circle import Circle
 from runtime.sim.paths._common import wrap_angle
+from runtime.sim.paths._csv import TrackCsv, read_points_csv, read_track_csv
 from runtime.sim.paths._line import StraightLine
 from runtime.sim.paths._projection import PROJECTION_TOL, PathProjectionError
 from runtime.sim.paths._sample import sample_track
 from runtime.sim.paths._sinusoidal import SinusoidalCurvature
-from runtime.sim.paths._splinepath import SplinePath, read_points_csv
+from runtime.sim.paths._splinepath import SplinePath
 from runtime.sim.paths._table import TabulatedPath
 from runtime.sim.paths._waypoints import WaypointPath
 
 __all__ = ["PROJECTION_TOL", "Circle", "Path", "PathProjectionError", "SinusoidalCurvature",
-           "SplinePath", "StraightLine", "TabulatedPath", "WaypointPath", "read_points_csv",
-           "sample_track", "wrap_angle"]
+           "SplinePath", "StraightLine", "TabulatedPath", "TrackCsv", "WaypointPath",
+           "read_points_csv", "read_track_csv", "sample_track", "wrap_angle"]

@@ -81,6 +81,8 @@ class SmoothingFit:
         self.U, self.closed, self.knot_spacing = U, closed, dk
         self.u_data, self.points = u_data, pts
         residual = np.hypot(*(self.spline(np.clip(u_data, 0, U)) - pts).T)
+        #: distance of each point from the fitted curve at its parameter [m]
+        self.residual = residual
         self.max_deviation = float(np.max(residual))
         self.rms_deviation = float(np.sqrt(np.mean(residual**2)))
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import math
 import warnings
 from pathlib import Path as FilePath
@@ -10,6 +9,8 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from runtime.sim.paths._common import _GL_W, _GL_X
+from runtime.sim.paths._csv import read_track_csv
+from runtime.sim.paths._fitcheck import check_deviation, decide_closed, deviation_limit
 from runtime.sim.paths._jet import _jet_deriv, _jet_div, _jet_mul, _jet_sqrt
 from runtime.sim.paths._smoothing import SmoothingFit
 from runtime.sim.paths._table import TABLE_SPACING, TabulatedPath
@@ -27,62 +28,29 @@ NEWTON_STEPS = 1
 DEFAULT_MIN_RADIUS = 1.0
 
 
-def read_points_csv(file: str | FilePath) -> np.ndarray:
-    """The x, y columns of a CSV file as an (n, 2) array.
-
-    Columns named ``x`` and ``y`` in a header line if there is one, else the first
-    two columns; ``#`` starts a comment line.  Raises ``ValueError`` naming the file
-    and the line of a value that is not a number.
-    """
-    file = FilePath(file)
-    try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ValueError(f"{file}: cannot read the points ({exc.strerror})") from None
-    rows = [(i, r) for i, r in enumerate(csv.reader(text.splitlines()), start=1)
-            if r and not r[0].lstrip().startswith("#")]
-    if not rows:
-        raise ValueError(f"{file}: no points")
-    ix, iy = 0, 1
-    first = [c.strip().lower() for c in rows[0][1]]
-    try:
-        [float(c) for c in first[:2]]
-    except ValueError:
-        if "x" in first and "y" in first:
-            ix, iy = first.index("x"), first.index("y")
-        rows = rows[1:]
-    pts = []
-    for line, r in rows:
-        try:
-            pts.append((float(r[ix]), float(r[iy])))
-        except (ValueError, IndexError):
-            raise ValueError(f"{file}:{line}: expected numbers x, y, got {','.join(r)!r}"
-                             ) from None
-    out = np.array(pts, dtype=float)
-    if not np.all(np.isfinite(out)):
-        raise ValueError(f"{file}: every coordinate must be finite")
-    return out
-
-
 class SplinePath(TabulatedPath):
     """Path through (near) x, y points: a smoothing quintic spline, tabulated by arc length.
 
     Parameters
     ----------
     points : array_like (n, 2)
-        The centre line [m] (after ``scale``), at least 6 points.
+        The centre line [m before ``scale``], at least 6 points.
     closed : bool or None
-        A closed loop (laps).  ``None``: closed if the first and last points coincide
-        (the repeated point is dropped).
+        A closed loop (laps).  ``None`` (auto): closed if the last point repeats the
+        first (it is dropped) or the ends are within a few point spacings and head the
+        same way (:func:`~runtime.sim.paths._fitcheck.decide_closed`); :meth:`describe`
+        says which and why (``closed_why``).
     scale : float
-        Factor on the coordinates (a track drawn in other units or sizes).
+        Factor on the coordinates and widths (a track drawn in other units or sizes).
+        Every length below is in metres *after* scaling.
     smoothing : float
-        Smoothing length ``L_s`` [m], >= 0: wiggles much shorter than ``2 pi L_s`` are
-        removed (``curv'''`` stays bounded), bends much longer kept.  0 fits the knots
-        by least squares (interpolates when ``spacing`` is the point spacing).
+        Smoothing length ``L_s`` [m, after scale], >= 0: wiggles much shorter than
+        ``2 pi L_s`` are removed (``curv'''`` stays bounded), bends much longer kept.
+        0 fits the knots by least squares (interpolates when ``spacing`` is the point
+        spacing).
     spacing : float, optional
-        Resampling: knot spacing of the spline [m] (default the median point spacing).
-        Fewer knots smooth too.
+        Resampling: knot spacing of the spline [m, after scale] (default the median
+        point spacing).  Fewer knots smooth too.
     min_radius : float
         Smallest curvature radius the path may have [m]; a tighter bend is a
         ``ValueError`` saying where (increase ``smoothing`` or check ``scale``).
@@ -90,6 +58,14 @@ class SplinePath(TabulatedPath):
         Arc-length spacing of the geometry table [m]; default a quarter of the knot
         spacing within [2 cm, 25 cm] (the Taylor series from the nearest node is exact
         to ~1e-12 m over half of it on a path whose radius is metres).
+    max_deviation : float, "auto" or None
+        How far the fitted line may leave any point [m, after scale].  ``"auto"``
+        (default): half the track's half-width where ``half_width`` is given (a CSV
+        with width columns), else 5 % of the fitted path's tightest radius; None: no
+        limit.  A fit beyond it is a ``ValueError`` naming the point and the largest
+        smoothing that stays within it.
+    half_width : array_like (n,), optional
+        The track's half-width at each point [m, before scale], as the CSV gives it.
 
     Notes
     -----
@@ -99,7 +75,8 @@ class SplinePath(TabulatedPath):
 
     def __init__(self, points, *, closed: bool | None = None, scale: float = 1.0,
                  smoothing: float = DEFAULT_SMOOTHING, spacing: float | None = None,
-                 min_radius: float = DEFAULT_MIN_RADIUS, table_spacing: float | None = None):
+                 min_radius: float = DEFAULT_MIN_RADIUS, table_spacing: float | None = None,
+                 max_deviation: float | str | None = "auto", half_width=None):
         for name, value, lo in (("scale", scale, 0.0), ("smoothing", smoothing, None),
                                 ("min_radius", min_radius, None),
                                 ("table_spacing", 1.0 if table_spacing is None
@@ -114,15 +91,25 @@ class SplinePath(TabulatedPath):
             raise ValueError(f"points: not an (n, 2) array of numbers ({exc})") from None
         if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
             raise ValueError(f"points: shape {pts.shape}, expected finite (n, 2)")
+        if max_deviation not in ("auto", None, "none") and (
+                isinstance(max_deviation, bool) or not isinstance(max_deviation, (int, float))
+                or not math.isfinite(max_deviation) or max_deviation <= 0):
+            raise ValueError(f"max_deviation={max_deviation!r}: must be a finite number > 0 "
+                             "[m], 'auto' or None (no limit)")
+        if half_width is not None:
+            half_width = np.asarray(half_width, dtype=float) * float(scale)
+            if half_width.shape != (len(pts),):
+                raise ValueError(f"half_width: {half_width.shape}, expected one per point "
+                                 f"({len(pts)})")
         size = max(1.0, float(np.max(np.abs(pts)))) if pts.size else 1.0
-        ends_meet = len(pts) > 2 and math.hypot(*(pts[-1] - pts[0])) <= 1e-9 * size
-        if closed is None:
-            closed = ends_meet
-        if closed and ends_meet:
+        closed, drop_last, closed_why = decide_closed(pts, closed, size)
+        if drop_last:
             pts = pts[:-1]
+            half_width = None if half_width is None else half_width[:-1]
         steps = np.hypot(*np.diff(pts, axis=0).T)
         keep = np.concatenate([[True], steps > 1e-9 * size])  # repeated points add nothing
         pts = pts[keep]
+        half_width = None if half_width is None else half_width[keep]
         if len(pts) < 6:
             raise ValueError(f"points: {len(pts)} distinct points, at least 6 are needed")
         steps = np.hypot(*np.diff(np.vstack([pts, pts[:1]]) if closed else pts, axis=0).T)
@@ -131,16 +118,28 @@ class SplinePath(TabulatedPath):
         elif isinstance(spacing, bool) or not isinstance(spacing, (int, float)) \
                 or not (math.isfinite(spacing) and spacing > 0):
             raise ValueError(f"spacing={spacing!r}: must be a finite number > 0")
+        def refit(smooth: float):
+            f = SmoothingFit(pts, closed=bool(closed), knot_spacing=float(spacing),
+                             smoothing=float(smooth))
+            return f, deviation_limit(max_deviation, half_width, f)[0]
+
         fit = SmoothingFit(pts, closed=bool(closed), knot_spacing=float(spacing),
                            smoothing=float(smoothing))
+        limit, limit_why = deviation_limit(max_deviation, half_width, fit)
+        check_deviation(fit, limit, limit_why, refit, float(smoothing), float(scale))
         if table_spacing is None:
             table_spacing = min(max(fit.knot_spacing / 4, TABLE_SPACING), 0.25)
         s_nodes, xy, phi, jets = _arc_length_table(fit, table_spacing)
         super().__init__(s_nodes[1] - s_nodes[0], xy, phi, jets, closed=bool(closed))
         self._fit = fit
         self._options = dict(closed=bool(closed), scale=float(scale), smoothing=float(smoothing),
-                             spacing=float(fit.knot_spacing), min_radius=float(min_radius))
+                             spacing=float(fit.knot_spacing), min_radius=float(min_radius),
+                             max_deviation=max_deviation)
         self._n_points = len(pts)
+        self._closed_why = closed_why
+        self._limit = None if limit is None else float(np.min(limit))
+        self._limit_why = limit_why
+        self._csv: dict = {}
         if self.R < min_radius:
             k = np.abs(self._nodes[:, 6])
             j = int(np.argmax(k))
@@ -160,8 +159,17 @@ class SplinePath(TabulatedPath):
 
     @classmethod
     def from_csv(cls, file: str | FilePath, **options) -> SplinePath:
-        """:func:`read_points_csv` then the constructor's ``options``."""
-        return cls(read_points_csv(file), **options)
+        """:func:`~runtime.sim.paths._csv.read_track_csv` (the format: docs/tracks.md),
+        then the constructor's ``options``; width columns give ``half_width``."""
+        track = read_track_csv(file)
+        path = cls(track.points, half_width=track.half_width, **options)
+        path._csv = {"file": str(file), **track.describe()}
+        return path
+
+    @property
+    def source_points(self) -> np.ndarray:
+        """The points the line was fitted to [m, after scale] (drawn beside it)."""
+        return self._fit.points
 
     @property
     def options(self) -> dict:
@@ -172,11 +180,17 @@ class SplinePath(TabulatedPath):
         deviation from the points [m], table size."""
         k = self._nodes[:, 6:10]
         j = int(np.argmax(np.abs(k[:, 0])))
+        worst = int(np.argmax(self._fit.residual))
         return {"kind": "spline", "points": self._n_points, **self._options,
+                "closed_why": self._closed_why,
                 "length": self.length, "R": self.R, "R_at_s": float(self._nodes[j, 0]),
+                "R_at_xy": [float(self._nodes[j, 1]), float(self._nodes[j, 2])],
                 "max_abs_curv": [float(v) for v in np.max(np.abs(k), axis=0)],
-                "max_deviation": self._fit.max_deviation,
-                "rms_deviation": self._fit.rms_deviation,
+                "fit_deviation_max": self._fit.max_deviation,
+                "fit_deviation_rms": self._fit.rms_deviation,
+                "fit_deviation_at_xy": [float(v) for v in self._fit.points[worst]],
+                "deviation_limit": self._limit, "deviation_limit_why": self._limit_why,
+                **({"csv": self._csv} if self._csv else {}),
                 "table_spacing": self.spacing, "table_bytes": self.nbytes}
 
     def __repr__(self) -> str:

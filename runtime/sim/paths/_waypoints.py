@@ -98,6 +98,11 @@ class WaypointPath(Path):
 
     # -- polynomial evaluation -------------------------------------------------
 
+    @property
+    def source_points(self) -> np.ndarray:
+        """The waypoints the spline passes through [m] (drawn beside it)."""
+        return np.asarray(self.points, dtype=float)
+
     def _taylor(self, seg, tau):
         """Taylor coefficients of r at tau: shape (6, N, 2), coefficient k = r^(k)/k!."""
         powers = np.asarray(tau, dtype=float)[:, None, None] ** _SHIFT   # (N, 6, 6)

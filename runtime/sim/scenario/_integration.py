@@ -64,7 +64,12 @@ class Integration:
     Parameters
     ----------
     t_final : float
-        Horizon [s], > 0.
+        Horizon [s], > 0.  Give it or ``laps``.
+    laps : float, optional
+        The run lasts this many laps of a closed path at the reference speed (> 0):
+        ``t_final`` becomes the time at which ``int v1* dt`` reaches ``laps`` times the
+        path's length (set by :class:`~runtime.sim.scenario.Scenario`, which knows the
+        path and the speed profile).
     dt : float or None
         RK4 step [s], in (0, 0.1].  In sampled mode the plant's step; with ``solver =
         cvodes/idas`` only the base of ``record_interval``.  ``None`` (or ``"auto"`` in
@@ -96,7 +101,8 @@ class Integration:
         [t_{k+n}, t_{k+n+1}] (zero torque before the first one arrives).
     """
 
-    t_final: float
+    t_final: float | None = None
+    laps: float | None = None
     dt: float | None = None
     mode: Mode = Mode.CONTINUOUS
     Ts: float | None = None
@@ -109,10 +115,24 @@ class Integration:
     #: True when ``dt`` was chosen (not given): set by ``dt = None``, kept by a
     #: ``replace`` that leaves ``dt`` alone (:meth:`Scenario.replace`).
     dt_auto: bool = dataclasses.field(default=False, repr=False)
+    #: True when ``t_final`` was computed from ``laps`` (by :class:`Scenario`).
+    t_from_laps: bool = dataclasses.field(default=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "t_final", _real("integration.t_final", self.t_final, lo=0,
-                                                  lo_open=True))
+        if self.laps is not None:
+            object.__setattr__(self, "laps", _real("integration.laps", self.laps, lo=0,
+                                                   lo_open=True))
+            if self.t_final is not None and not self.t_from_laps:
+                raise ValueError(f"integration.laps = {self.laps:g} and integration.t_final = "
+                                 f"{self.t_final!r}: give one of them (laps sets t_final)")
+        elif self.t_final is None:
+            raise ValueError("integration.t_final: required (horizon [s], > 0), or laps = N "
+                             "(N laps of a closed path at the reference speed)")
+        elif self.t_from_laps:
+            object.__setattr__(self, "t_from_laps", False)
+        if self.t_final is not None:
+            object.__setattr__(self, "t_final", _real("integration.t_final", self.t_final,
+                                                      lo=0, lo_open=True))
         object.__setattr__(self, "mode", _choice("integration.mode", self.mode, Mode))
         if self.dt is None or self.dt == "auto":
             object.__setattr__(self, "dt_auto", True)
@@ -147,7 +167,7 @@ class Integration:
             object.__setattr__(self, "record_interval", _real(
                 "integration.record_interval", self.record_interval, lo=0, lo_open=True))
             _steps("integration.record_interval", self.record_interval, base)
-        if self.t_final < self.dt:
+        if self.t_final is not None and self.t_final < self.dt:
             raise ValueError(f"integration.t_final = {self.t_final!r}: must be >= "
                              f"integration.dt = {self.dt!r}")
         if self.solver is not None:
@@ -178,7 +198,8 @@ class Integration:
         return _steps("integration.record_interval", self.record_interval, self.dt)
 
     def to_dict(self) -> dict[str, Any]:
-        out = {"t_final": self.t_final, "dt": "auto" if self.dt_auto else self.dt,
+        length = {"laps": self.laps} if self.laps is not None else {"t_final": self.t_final}
+        out = {**length, "dt": "auto" if self.dt_auto else self.dt,
                "mode": self.mode.value, "frame": self.frame.value,
                "record_interval": self.record_interval, "rtol": self.rtol, "atol": self.atol}
         if self.Ts is not None:

@@ -35,7 +35,8 @@ _PATH_KEYS: dict[PathKind, tuple[tuple[str, ...], dict[str, Any]]] = {
     PathKind.SINUSOIDAL: (("amplitude", "wavelength"), {"origin": (0.0, 0.0), "heading0": 0.0}),
     PathKind.WAYPOINTS: (("points",), {}),
     PathKind.CSV: (("file",), {"closed": "auto", "scale": 1.0, "smoothing": 1.0,
-                               "spacing": "auto", "min_radius": 1.0}),
+                               "spacing": "auto", "min_radius": 1.0,
+                               "max_deviation": "auto"}),
     PathKind.CUSTOM: ((), {}),
 }
 
@@ -51,9 +52,11 @@ class PathSpec:
         heading=0, R=inf), ``sinusoidal`` (amplitude [1/m], wavelength [m],
         origin=[0, 0], heading0=0: ``curv(s) = amplitude sin(2 pi s / wavelength)``)
         or ``waypoints`` (points = [[x, y], ...], at least 3) or ``csv`` (file = "x, y
-        points.csv", relative to the TOML file; closed = "auto" (first point = last) /
-        true / false, scale = 1, smoothing = 1 [m], spacing = "auto" (median point
-        spacing) [m], min_radius = 1 [m]: see :class:`runtime.sim.paths.SplinePath`), or
+        points.csv", relative to the TOML file, the format of docs/tracks.md; closed =
+        "auto" (the ends within a few spacings) / true / false, scale = 1, smoothing = 1
+        [m after scale], spacing = "auto" (median point spacing) [m], min_radius = 1 [m],
+        max_deviation = "auto" / a length [m] / "none": see
+        :class:`runtime.sim.paths.SplinePath`), or
         ``custom`` (a :class:`runtime.sim.paths.Path` object: :meth:`PathSpec.of`).
     options : mapping
         The options of that kind (missing optional ones get their defaults).
@@ -171,7 +174,16 @@ def _csv_path(o: dict[str, Any], base_dir: str | None) -> paths.Path:
         spacing = None
     else:
         spacing = _real("path.spacing", spacing, lo=0, lo_open=True)
+    dev = o["max_deviation"]
+    if dev == "none":
+        dev = None
+    elif isinstance(dev, str) and dev != "auto":
+        raise ValueError(f"path.max_deviation = {dev!r}: must be a length > 0 [m], 'auto' or "
+                         "'none'")
+    elif dev != "auto":
+        dev = _real("path.max_deviation", dev, lo=0, lo_open=True)
     kwargs = dict(closed=closed, scale=_real("path.scale", o["scale"], lo=0, lo_open=True),
                   smoothing=_real("path.smoothing", o["smoothing"], lo=0),
-                  spacing=spacing, min_radius=_real("path.min_radius", o["min_radius"], lo=0))
+                  spacing=spacing, min_radius=_real("path.min_radius", o["min_radius"], lo=0),
+                  max_deviation=dev)
     return _wrapped("path", lambda: paths.SplinePath.from_csv(full, **kwargs))

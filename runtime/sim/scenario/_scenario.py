@@ -16,6 +16,12 @@ from runtime.sim.scenario._path import PathKind, PathSpec
 from runtime.sim.scenario._sections import Friction, InitialState, SpeedProfile, TorqueDisturbance
 from runtime.sim.scenario._validate import _choice
 
+#: The sections :meth:`Scenario.replace` takes as a mapping, and their classes.
+_SECTIONS = {"path": PathSpec, "speed": SpeedProfile, "initial": InitialState,
+             "robot": RobotParams, "controller": ControllerParams, "integration": Integration,
+             "disturbance": TorqueDisturbance, "friction": Friction,
+             "noise": MeasurementNoise, "saturation": Saturation}
+
 #: Tube half-width for a path without curvature (a straight line): Section II, "choose R
 #: to be a very large constant if curv(s) = 0".
 LARGE_R = 1000.0
@@ -53,9 +59,22 @@ class Scenario:
             if getattr(self, name) is not None and not isinstance(getattr(self, name), cls):
                 raise ValueError(f"{name}: must be a {cls.__name__} or None")
         object.__setattr__(self, "h", _choice("controller.h", self.h, HFunction))
+        if self.integration.t_final is None:  # laps = N: the horizon from the path
+            object.__setattr__(self, "integration", self._laps_horizon())
         problems = self._problems()
         if problems:
             raise ValueError("\n".join(problems))
+
+    def _laps_horizon(self) -> Integration:
+        """``integration.laps`` as a horizon: the time the reference takes for that many
+        lengths of the (closed) path at the speed profile."""
+        integ, path = self.integration, self.path.path
+        if not path.closed or not math.isfinite(path.length):
+            raise ValueError(f"integration.laps = {integ.laps:g}: the path is not closed "
+                             f"({self.path.kind.value}: an open path ends with end_of_path); "
+                             "set integration.t_final")
+        t_final = self.speed.time_to_travel(integ.laps * path.length)
+        return dataclasses.replace(integ, t_final=t_final, t_from_laps=True)
 
     def _problems(self) -> list[str]:
         """Every inconsistency between the sections, each in the scenario's own keys."""
@@ -120,12 +139,20 @@ class Scenario:
         )
 
     def replace(self, **changes) -> Scenario:
-        """A copy with fields changed; ``integration=dict(...)`` updates the settings.
+        """A copy with fields changed.  Every section takes its object or a mapping of the
+        fields to change (the TOML keys): ``integration=dict(rtol=1e-11)``,
+        ``initial=dict(q=[0, 0.5, 0, 0])``, ``speed=dict(v=2)``,
+        ``controller=dict(k2=2)``, ``path=dict(smoothing=0.5)`` (``type`` in the mapping
+        starts a path of that kind), ``friction=dict(...)``.
 
-        ``path=`` takes a :class:`PathSpec` or any :class:`runtime.sim.paths.Path`; if the
-        controller's R was the old path's R (the default), it follows the new path's R
-        (capped at :data:`LARGE_R` for a straight line), as the TOML loader does.
+        ``path=`` also takes any :class:`runtime.sim.paths.Path`; if the controller's R
+        was the old path's R (the default), it follows the new path's R (capped at
+        :data:`LARGE_R` for a straight line), as the TOML loader does.  A horizon given
+        in laps follows a new path or speed.
         """
+        for name in _SECTIONS:
+            if isinstance(changes.get(name), Mapping):
+                changes[name] = self._section_from_mapping(name, dict(changes[name]))
         if "path" in changes:
             new = changes["path"]
             new = PathSpec.of(new) if isinstance(new, Path) else new
@@ -136,14 +163,50 @@ class Scenario:
                 R = new.path.R
                 changes["controller"] = dataclasses.replace(
                     c, R=R if math.isfinite(R) else LARGE_R)
-        if isinstance(changes.get("integration"), Mapping):
-            new = dict(changes["integration"])
-            if "dt" in new and "dt_auto" not in new:
-                new["dt_auto"] = new["dt"] is None  # a given step is no longer automatic
-            changes["integration"] = dataclasses.replace(self.integration, **new)
-        if isinstance(changes.get("controller"), Mapping):
-            changes["controller"] = dataclasses.replace(self.controller, **changes["controller"])
+        integ = changes.get("integration", self.integration)
+        if isinstance(integ, Integration) and integ.t_from_laps and (
+                "path" in changes or "speed" in changes):
+            changes["integration"] = dataclasses.replace(integ, t_final=None,
+                                                         t_from_laps=False)
         return dataclasses.replace(self, **changes)
+
+    def _section_from_mapping(self, name: str, new: dict[str, Any]):
+        """A section built from ``new``: the current one with those fields changed."""
+        old = getattr(self, name)
+        try:
+            if name == "path":
+                kind = new.pop("type", None)
+                if kind is None:
+                    if old.kind is PathKind.CUSTOM:
+                        raise ValueError("path: a Path object of one's own has no fields to "
+                                         "change; give path=dict(type=..., ...) or a Path")
+                    return PathSpec(old.kind, {**old.options, **new}, base_dir=old.base_dir)
+                return PathSpec(kind, new, base_dir=old.base_dir)
+            if name == "integration":
+                if "dt" in new and "dt_auto" not in new:
+                    new["dt_auto"] = new["dt"] is None  # a given step is no longer automatic
+                if "laps" in new and "t_final" not in new:
+                    new["t_final"], new["t_from_laps"] = None, False
+                elif "t_final" in new and "laps" not in new:
+                    new["laps"], new["t_from_laps"] = None, False
+            if name == "initial":  # q and pose exclude each other
+                if "q" in new:
+                    new.setdefault("pose", None)
+                    new.setdefault("beta", None)
+                elif "pose" in new:
+                    new.setdefault("q", None)
+            if name == "speed" and "profile" in new:
+                new["kind"] = new.pop("profile")
+                if new["kind"] != old.kind and new["kind"] != old.kind.value:
+                    return SpeedProfile(**new)
+            if name == "controller" and "variant" in new:
+                old = old.with_variant(new.pop("variant"))
+            if old is None:
+                return _SECTIONS[name](**new)
+            return dataclasses.replace(old, **new)
+        except TypeError as exc:  # a field the section does not have
+            fields = [f.name for f in dataclasses.fields(_SECTIONS[name]) if f.init]
+            raise ValueError(f"{name}: {exc}; the fields are {', '.join(fields)}") from None
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as the nested dict of its TOML form (also the results' metadata)."""

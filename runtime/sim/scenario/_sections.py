@@ -99,6 +99,34 @@ class SpeedProfile:
         w = 2 * math.pi / self.period
         return self.v + self.amplitude * math.sin(w * t), self.amplitude * w * math.cos(w * t)
 
+    def distance(self, t: float) -> float:
+        """``int_0^t v1*(tau) dtau`` [m]: how far the reference has progressed at ``t``."""
+        if self.kind is SpeedKind.CONSTANT:
+            return self.v * t
+        if self.kind is SpeedKind.RAMP:
+            a, T, dv = self.t_start, self.duration, self.v_end - self.v
+            before = self.v * min(t, a)
+            u = min(max(t - a, 0.0), T)
+            during = self.v * u + dv / 2 * (u - T / math.pi * math.sin(math.pi * u / T))
+            return before + during + self.v_end * max(t - a - T, 0.0)
+        w = 2 * math.pi / self.period
+        return self.v * t + self.amplitude / w * (1 - math.cos(w * t))
+
+    def time_to_travel(self, length: float) -> float:
+        """The time at which :meth:`distance` reaches ``length`` (> 0)."""
+        if self.kind is SpeedKind.CONSTANT:
+            return length / self.v
+        lo, hi = 0.0, length / self.minimum
+        for _ in range(200):  # distance is strictly increasing (v1* >= minimum > 0)
+            mid = 0.5 * (lo + hi)
+            if self.distance(mid) < length:
+                lo = mid
+            else:
+                hi = mid
+            if hi - lo <= 1e-13 * hi:
+                break
+        return hi
+
     def to_dict(self) -> dict[str, Any]:
         required, optional = self._FIELDS[self.kind]
         return {"profile": self.kind.value, **{k: getattr(self, k) for k in required + optional}}

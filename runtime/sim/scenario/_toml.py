@@ -31,7 +31,8 @@ _REQUIRED_TOP = ("path", "speed", "initial", "integration")
 _ROBOT_KEYS = ("preset", "m", "I", "l", "r", "I_s", "slope")
 _CTRL_FIELDS = tuple(f.name for f in dataclasses.fields(ControllerParams))
 _CTRL_KEYS = ("preset", "h", "variant", *_CTRL_FIELDS)
-_INTEGRATION_KEYS = tuple(f.name for f in dataclasses.fields(Integration) if f.name != "dt_auto")
+_INTEGRATION_KEYS = tuple(f.name for f in dataclasses.fields(Integration)
+                          if f.name not in ("dt_auto", "t_from_laps"))
 _SPEED_KEYS = ("profile", "v", "v_end", "t_start", "duration", "amplitude", "period")
 _INITIAL_KEYS = tuple(f.name for f in dataclasses.fields(InitialState))
 _DIST_KEYS = tuple(f.name for f in dataclasses.fields(TorqueDisturbance))
@@ -185,8 +186,9 @@ def scenario_from_dict(data: Mapping[str, Any], *, name: str = "scenario",
 
     def integration_section():
         integ_t = _table(data, "integration", _INTEGRATION_KEYS)
-        if "t_final" not in integ_t:
-            raise ValueError("integration.t_final: required (horizon [s], > 0)")
+        if "t_final" not in integ_t and "laps" not in integ_t:
+            raise ValueError("integration.t_final: required (horizon [s], > 0), or laps = N "
+                             "(N laps of a closed path at the reference speed)")
         return _section("integration", lambda: Integration(**integ_t))
 
     def optional(key, keys, cls):
