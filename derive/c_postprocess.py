@@ -16,7 +16,9 @@ their own flags, so :func:`postprocess_c` and :func:`postprocess_h` fix the text
   they differ only for a NaN argument, where C99's fmax returns the other
   argument and the comparison returns ``y`` (the callers check every output for
   NaN either way);
-- the ``.c`` includes its header right after the type macros;
+- the ``.c`` includes its header right after the type macros, and stops with ``#error``
+  under ``-ffast-math`` / ``-ffinite-math-only`` (as ``embedded/nhtrack.c`` does: the
+  callers' NaN checks of the outputs need IEEE semantics in the law too);
 - the marker ``r=copysign(r,b);`` of a shared reciprocal (derive/reciprocals.py) is
   printed as the reciprocal itself (the same value);
 - the header gets an include guard.
@@ -49,6 +51,13 @@ _IDENT = re.compile(r"[A-Za-z_]\w*")
 _DECL = re.compile(
     r"^\s+(?:const\s+)?(?:casadi_real|casadi_int|casadi_real_f32|int)\b[^(){}]*;\s*$")
 _INSERT_INCLUDE_BEFORE = "/* Add prefix to internal symbols */\n"
+#: GCC and clang define __FINITE_MATH_ONLY__ as 0 by default, 1 under the flags.
+_NO_FAST_MATH = ("#if defined(__FAST_MATH__) || (defined(__FINITE_MATH_ONLY__) && "
+                 "__FINITE_MATH_ONLY__)\n"
+                 '#error "{c_file} must not be compiled with -ffast-math or '
+                 "-ffinite-math-only: the NaN and overflow checks of its outputs need IEEE "
+                 'arithmetic"\n'
+                 "#endif\n")
 
 
 def _param_names(params: str) -> list[str]:
@@ -155,8 +164,10 @@ def postprocess_c(text: str, header: str) -> str:
     text = _unmark_reciprocals(text)
     if _INSERT_INCLUDE_BEFORE not in text:
         raise ValueError("CasADi C layout changed: no 'Add prefix to internal symbols' comment")
+    c_file = header[:-2] + ".c" if header.endswith(".h") else header
     text = text.replace(_INSERT_INCLUDE_BEFORE,
-                        f'#include "{header}"\n\n' + _INSERT_INCLUDE_BEFORE, 1)
+                        _NO_FAST_MATH.format(c_file=c_file) + f'\n#include "{header}"\n\n'
+                        + _INSERT_INCLUDE_BEFORE, 1)
     lines = _make_helpers_static(text.split("\n"))
     lines = _mark_unused(lines)
     # Collapse the blank lines a dropped helper leaves behind.

@@ -1,7 +1,8 @@
 """Shared reciprocals: ``a / b`` for a divisor ``b`` used more than once becomes ``a * (1/b)``.
 
-The controller's CSE'd graph divides 133 times by about 23 distinct divisors (R,
-cos(theta), the path factor 1 - curv d, delta2, ...). A floating-point division is
+The controller's CSE'd graph divides more than a hundred times by a few dozen distinct
+divisors (R, cos(theta), the path factor 1 - curv d, delta2, ...; the counts, static and
+executed per step on the MCU, are in results/mcu.json). A floating-point division is
 14 cycles on a Cortex-M4F (``vdiv.f32``) and about 30 on a Cortex-M7 in double
 (``vdiv.f64``), a multiplication one to three, so computing each repeated divisor's
 reciprocal once and multiplying is the cheapest big saving the law has on an MCU.

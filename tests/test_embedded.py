@@ -646,9 +646,17 @@ def test_fast_math_does_not_compile(bundle, tmp_path, cc, flag):
                                str(bundle / "nhtrack.c"), "-o", str(tmp_path / "x.o")],
                               capture_output=True, text=True)
         assert proc.returncode != 0 and "-ffast-math" in proc.stderr, proc.stderr
-    proc = subprocess.run([cc, "-std=c99", f"-I{bundle}", "-c", str(bundle / "nhtrack.c"),
-                           "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    # The generated controller files refuse it too, on their own (a project that
+    # vendors them with its own flags).
+    for ctrl in ("nhtrack_controller.c", "nhtrack_controller_f32.c"):
+        proc = subprocess.run([cc, "-std=c99", flag, f"-I{bundle}", "-c", str(bundle / ctrl),
+                               "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+        assert proc.returncode != 0 and f"{ctrl} must not be compiled with -ffast-math" \
+            in proc.stderr, proc.stderr
+    for src in ("nhtrack.c", "nhtrack_controller.c", "nhtrack_controller_f32.c"):
+        proc = subprocess.run([cc, "-std=c99", f"-I{bundle}", "-c", str(bundle / src),
+                               "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
 
 
 @needs_cc
