@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected fuzz clean
+.PHONY: all derive test lint docs sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected fuzz clean
 
 all: test
 
@@ -25,7 +25,12 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
-	$(PY) -m ruff check derive runtime tests bench examples
+	$(PY) -m ruff check derive runtime tests bench examples docsgen
+
+# Render the numbers of README.md, docs/*.md and embedded/README.md.in from results/
+# (docs/rendering.md); `python -m docsgen --check` changes nothing and lists what differs.
+docs: $(STAMP)
+	$(PY) -m docsgen
 
 sim: $(STAMP)
 	$(PY) -m runtime.sim paper --out out/paper
@@ -57,9 +62,12 @@ robustness: $(STAMP)
 	$(PY) -m runtime.studies.robustness --out out/robustness
 
 # The paper's law against pure pursuit, Stanley and NMPC (docs/comparison.md); the
-# generated tables also go into docs/comparison.md's marked block.
+# generated tables also go into docs/comparison.md's marked block, the rows into
+# results/compare.json, and the README's verdict is rendered from them (make docs).
 compare: $(STAMP)
 	$(PY) -m runtime.studies.compare --out out/compare --docs docs/comparison.md
+	$(PY) -m docsgen refresh compare
+	$(PY) -m docsgen
 
 # Re-run the peers' one tuning procedure (out/compare/tuning.json).
 compare-tune: $(STAMP)

@@ -4,7 +4,8 @@ An expression is a Python expression restricted to what a number in a document n
 
 - names and attributes walk the JSON: ``final.d``, ``integrator.steps``;
 - subscripts take list indices and keys that are not identifiers:
-  ``laws['k_b = 1']['rtol=1e-10'].d_mm``, ``rows[0]``;
+  ``laws['k_b = 1']['rtol=1e-10'].d_mm``, ``rows[0]``; ``_`` is the whole document
+  (``_['rollout_continuous_1e-4_steps_per_s']``);
 - arithmetic ``+ - * / **`` and unary minus on numbers: ``final.d*1e3``,
   ``rk4.wall_s/cvodes.wall_s``;
 - the functions ``abs``, ``min``, ``max``, ``len``, ``sum`` and ``one(list, key=value,
@@ -81,7 +82,7 @@ def evaluate(expression: str, data: Mapping[str, Any]) -> Any:
         if isinstance(node, ast.Constant) and isinstance(node.value, (int, float, str)):
             return node.value
         if isinstance(node, ast.Name):
-            return _key(data, node.id, text)
+            return data if node.id == "_" else _key(data, node.id, text)
         if isinstance(node, ast.Attribute):
             return _key(ev(node.value), node.attr, text)
         if isinstance(node, ast.Subscript):

@@ -24,6 +24,8 @@ VALUE = re.compile(r"<!--v (?P<spec>[^\n]*?)-->(?P<text>[^\n]*?)<!--/v-->")
 BLOCK_OPEN = re.compile(r"^<!--table (?P<spec>.*?)-->\s*$")
 BLOCK_CLOSE = "<!--/table-->"
 LEGACY_OPEN = re.compile(r"^<!-- (?P<name>[\w-]+):begin -->\s*$")
+#: An inline code span (the capture group keeps it in ``re.split``'s output).
+CODE_SPAN = re.compile(r"(`+[^`]*`+)")
 
 
 class MarkerError(ValueError):
@@ -141,10 +143,20 @@ class Renderer:
         lines = text.split("\n")
         out: list[str] = []
         found: list[Rendered] = []
+        fence = None  # markers inside fenced code are examples, not markers
         i = 0
         while i < len(lines):
             line = lines[i]
             where = f"{label}:{i + 1}"
+            stripped = line.lstrip()
+            if fence is not None or stripped.startswith(("```", "~~~")):
+                if fence is None:
+                    fence = stripped[:3]
+                elif stripped.startswith(fence):
+                    fence = None
+                out.append(line)
+                i += 1
+                continue
             m = BLOCK_OPEN.match(line)
             legacy = LEGACY_OPEN.match(line)
             if m or (legacy and legacy["name"] in self._legacy):
@@ -169,7 +181,7 @@ class Renderer:
                 out += [line, *expected.split("\n"), close]
                 i = j + 1
                 continue
-            if "<!--table" in line or line.strip() == BLOCK_CLOSE:
+            if "<!--table" in "".join(CODE_SPAN.split(line)[::2]) or line.strip() == BLOCK_CLOSE:
                 raise MarkerError(f"{where}: a table marker must be alone on its line: {line!r}")
 
             def value(vm, where=where):
@@ -182,8 +194,11 @@ class Renderer:
                 found.append(Rendered(where, f"<!--v {vm['spec']}-->", vm["text"], expected))
                 return f"<!--v {vm['spec']}-->{expected}<!--/v-->"
 
-            new = VALUE.sub(value, line)
-            if "<!--v " in VALUE.sub("", line):
+            # Markers inside inline code (`...`) are examples: only the parts between
+            # code spans are rendered.
+            parts = CODE_SPAN.split(line)
+            new = "".join(p if k % 2 else VALUE.sub(value, p) for k, p in enumerate(parts))
+            if "<!--v " in "".join(VALUE.sub("", p) for p in parts[::2]):
                 raise MarkerError(f"{where}: a value marker without its <!--/v--> on the "
                                   f"same line: {line!r}")
             out.append(new)

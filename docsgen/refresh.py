@@ -48,6 +48,11 @@ def _window_max(res, name: str, lo: float, hi: float = np.inf) -> float:
     return float(np.max(np.abs(res[name][m])))
 
 
+def _on_bound(res, name: str, bound: float) -> list[float] | None:
+    on = np.flatnonzero(res[name] <= bound * (1 + 1e-12))
+    return [float(res.t[on[0]]), float(res.t[on[-1]])] if on.size else None
+
+
 def _section_v_figures(res) -> dict:
     s, f = res.summary(), res.final()
     pk = res.metadata["peaks"]
@@ -68,6 +73,8 @@ def _section_v_figures(res) -> dict:
         "window_0_2_to_0_7_s": {n: _window_max(res, n, 0.2, 0.7) for n in ("tau1", "tau2")},
         "after_2_s": {n: _window_max(res, n, 2.0) for n in ("tau1", "tau2")},
         "d_below_1cm_from_s": float(res.t[outside[-1] + 1]) if outside.size else 0.0,
+        # when an estimate sits on the lower bound of its interval (the projection acts)
+        "at_lower_bound_s": {n: _on_bound(res, n, s[n]["interval"][0]) for n in ("bhat", "chat")},
         "work": {k: res.metadata["integrator"][k]
                  for k in ("steps", "rhs_evaluations", "jacobian_evaluations")},
     }
@@ -88,16 +95,26 @@ def section_v() -> dict:
                                                    record_interval=1e-4)))
     out["converged"] = {"rtol": 1e-11, "atol": 1e-13, "record_interval": 1e-4,
                         **_section_v_figures(tight)}
+    # The torques of the transient have kinks (an estimate reaching its bound): their
+    # window maxima on the 1 ms grid are below the true ones; 10 us grids, 0.7 s.
+    fine = {}
+    for grid in (1e-5, 5e-6):
+        run = simulate(base.replace(integration=dict(t_final=0.7, dt=grid, record_interval=grid)))
+        fine[f"{grid:g}"] = {n: _window_max(run, n, 0.2, 0.7) for n in ("tau1", "tau2")}
+    out["window_0_2_to_0_7_s_fine"] = fine
     walls = []
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(3):
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "runtime.sim", "paper", "--out", tmp,
-                            "--no-progress"], check=True, capture_output=True, cwd=ROOT)
+            proc = subprocess.run([sys.executable, "-m", "runtime.sim", "paper", "--out", tmp,
+                                   "--no-progress"], check=True, capture_output=True, cwd=ROOT,
+                                  text=True)
             walls.append(time.perf_counter() - t0)
             timing = json.loads((Path(tmp) / "summary.json").read_text())["timing"]
+    # What `make sim` prints first (the path and the run line; the rest names the folder)
+    stdout = [line.replace(tmp, "out/paper") for line in proc.stdout.splitlines()]
     out["make_sim"] = {"wall_s_median": statistics.median(walls), "last_run_timing": timing,
-                       **_load()}
+                       "stdout": stdout, **_load()}
     return out
 
 
@@ -116,7 +133,7 @@ def _late(t, d, th, tau) -> dict:
 def follow_track() -> dict:
     """``examples/follow_track.py``: a lap of the CSV track on the reference (default and
     one decade tighter) and on the compiled RK4 rollout at 40, 20 and 10 us."""
-    from runtime.sim import load_scenario, simulate
+    from runtime.sim import load_scenario, paths, simulate
     from runtime.sim.rollout import CompiledRollout, RolloutCase
 
     sc = load_scenario(ROOT / "scenarios" / "csv_lap.toml")
@@ -144,9 +161,20 @@ def follow_track() -> dict:
                      "steps": len(res.t) - 1, "wall_s": wall,
                      "peak_tau": [float(np.max(np.abs(x))) for x in tau],
                      **_late(res.t, res["d"], res["theta"], tau)})
+    # docs/tracks.md's example of a refused fit: the test track scaled to 12 m, 1 cm noise
+    try:
+        paths.SplinePath(paths.sample_track(600, 12.0, seed=7, noise=0.01), closed=True,
+                         smoothing=1.0, min_radius=0.1)
+        refusal = "accepted"
+    except ValueError as exc:
+        refusal = f"path: {exc}"
     return {"scenario": "scenarios/csv_lap.toml (examples/follow_track.py)",
+            "refusal_example": {"call": "SplinePath(sample_track(600, 12.0, seed=7, "
+                                        "noise=0.01), closed=True, smoothing=1.0, "
+                                        "min_radius=0.1)", "message": [refusal]},
             "path": {k: info[k] for k in ("points", "length", "R", "closed", "closed_why",
-                                           "max_deviation", "rms_deviation")},
+                                           "fit_deviation_max", "fit_deviation_rms",
+                                           "deviation_limit")},
             "t_final": sc.integration.t_final, "rows": rows, **_load()}
 
 
@@ -179,14 +207,44 @@ def sampled_1khz() -> dict:
     return out
 
 
+RK4_STEPS = (1e-3, 5e-4, 2e-4, 1e-4, 5e-5, 4e-5, 2e-5, 1e-5)
+
+
+def _rk4_steps(rate: float) -> list[dict]:
+    """Section V on the compiled RK4 rollout (continuous scheme, path frame) at
+    :data:`RK4_STEPS`; ``lambda dt`` with the reference's stiffness estimate ``rate``."""
+    from runtime.sim.rollout import CompiledRollout, RolloutCase, Scheme
+
+    runner, rows = CompiledRollout(), []
+    for dt in RK4_STEPS:
+        res = runner.run(RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=dt, t_final=20.0))
+        x, t = res.state, res.t
+        late = t[:-1] >= 5.0
+        rows.append({"dt": dt, "status": "completed" if res.completed else str(res.exit),
+                     "d_mm": 1e3 * float(x[-1, 1]), "v1_error_mm_s": 1e3 * (x[-1, 4] - 3.0),
+                     "bhat": float(x[-1, 6]),
+                     "tau_peak": [float(np.max(np.abs(res.tau[:, i]))) for i in range(2)],
+                     "tau2_late_max": float(np.max(np.abs(res.tau[late, 1])))
+                     if np.any(late) else None,
+                     "lambda_dt": rate * dt})
+    return rows
+
+
 def convergence() -> dict:
-    """``python -m runtime.sim.engine.convergence --rk4``: the tolerance study."""
+    """``python -m runtime.sim.engine.convergence --rk4`` (the tolerance study), and
+    Section V on the compiled RK4 at steps from 1 ms to 10 us."""
     from runtime.sim.engine import convergence as conv
+    from runtime.sim.loop import simulate
+    from runtime.sim.scenario import Scenario
 
     rows = conv.study() + conv.rk4_rows()
     for r in rows:
         r.pop("wall_s", None)  # a timing of a loaded machine; the bench has the timings
-    return {"command": "python -m runtime.sim.engine.convergence --rk4", "rows": rows}
+    stiff = simulate(Scenario.paper()).metadata["stiffness"]
+    rate = stiff["rate_estimate"]
+    return {"command": "python -m runtime.sim.engine.convergence --rk4", "rows": rows,
+            "rk4_steps": {"rate_estimate": rate, "chi_max_late": stiff["chi_max_late"],
+                          "rows": _rk4_steps(rate)}}
 
 
 def _copy(study_file: str, keep: Callable[[dict], dict], make: str) -> Callable[[], dict]:
@@ -211,9 +269,16 @@ def _bench_keep(rep: dict) -> dict:
 def mcu() -> dict:
     """``make c-check``: flash, RAM, stack and instructions per step of the bundle in
     ``out/embedded`` (:mod:`docsgen.mcu`)."""
-    from docsgen.mcu import read_bundle
+    import casadi as ca
 
-    return {"command": "make c-check", **read_bundle(ROOT / "out" / "embedded")}
+    from docsgen.mcu import read_bundle
+    from runtime.control.artifacts import casadi_function
+
+    law = casadi_function("nhtrack_controller")
+    divisions = sum(1 for k in range(law.n_instructions()) if law.instruction_id(k) == ca.OP_DIV)
+    return {"command": "make c-check", **read_bundle(ROOT / "out" / "embedded"),
+            "law": {"function": law.name(), "instructions": law.n_instructions(),
+                    "divisions": divisions}}
 
 
 PRODUCERS: dict[str, Callable[[], dict]] = {

@@ -4,8 +4,9 @@
   (``section_v`` is ``results/section_v.json``).  Any new file there is a source at
   once; ``results/README.md`` says which study writes it and how to refresh it.
 - ``manifest``: ``generated/manifest.json`` (written by ``make derive``).
-- ``derivation``: the fenced ``json NAME`` blocks of ``docs/derivation-report.md``
-  (also written by ``make derive``), as ``{NAME: object}``.
+- ``derivation``, ``corrected``: the fenced ``json NAME`` blocks of the pages
+  ``make derive`` and ``make corrected`` write whole (docs/derivation-report.md,
+  docs/corrected-law.md), as ``{NAME: object}`` (:data:`FENCED_SOURCES`).
 - ``defaults``: the defaults as the code has them, read when the docs are rendered
   (:func:`defaults`): a default changed in the code makes the docs check fail until
   ``make docs`` writes it.
@@ -31,6 +32,13 @@ LEGACY_BLOCKS = {
     "compare": ("compare", None, "runtime.studies.compare.report:markdown", {}),
 }
 
+#: Pages a study writes whole (with its results as fenced ``json NAME`` blocks): a source
+#: named here is ``{NAME: object}`` of that page's blocks.
+FENCED_SOURCES = {
+    "derivation": "docs/derivation-report.md",   # make derive
+    "corrected": "docs/corrected-law.md",        # make corrected
+}
+
 #: The documents ``make docs`` renders (relative to the repository root).
 DOCUMENTS = ("README.md", "docs/*.md", "embedded/README.md.in")
 
@@ -49,7 +57,7 @@ class Sources:
         self._cache: dict[str, Any] = {}
 
     def names(self) -> list[str]:
-        return sorted(["manifest", "derivation", "defaults",
+        return sorted(["manifest", "defaults", *FENCED_SOURCES,
                        *(p.stem for p in (self.root / "results").glob("*.json"))])
 
     def __call__(self, name: str, where: str = "") -> Any:
@@ -62,8 +70,8 @@ class Sources:
 
         if name == "manifest":
             file = self.root / "generated" / "manifest.json"
-        elif name == "derivation":
-            return fenced_json((self.root / "docs" / "derivation-report.md").read_text())
+        elif name in FENCED_SOURCES:
+            return fenced_json((self.root / FENCED_SOURCES[name]).read_text())
         elif name == "defaults":
             return defaults()
         else:
@@ -89,7 +97,9 @@ def defaults() -> dict[str, Any]:
     example starts from) and the dataclass defaults; the integrator's from
     :class:`runtime.sim.scenario.Integration` and the engine's choice of solver.
     """
+    from runtime._version import __version__
     from runtime.control.params import ControllerParams, LambdaForm, LawVariant
+    from runtime.sim.paths import _fitcheck as fit
     from runtime.sim.scenario import _integration as integ
 
     p = ControllerParams.paper()
@@ -99,6 +109,7 @@ def defaults() -> dict[str, Any]:
               if f.default is not dataclasses.MISSING}
     rec = integ.Integration(t_final=1.0).record_interval
     return {
+        "version": __version__,
         "variant": variant,
         "kappa_ts": p.kappa_ts, "k_b": p.k_b, "delta1": p.delta1, "delta2": p.delta2,
         "gamma1": p.gamma1, "gamma2": p.gamma2, "k2": p.k2, "k3": p.k3, "k4": p.k4,
@@ -114,4 +125,7 @@ def defaults() -> dict[str, Any]:
         "record_interval": rec,
         "frame": integ.Integration(t_final=1.0).frame.value,
         "mode": integ.Integration(t_final=1.0).mode.value,
+        "close_spacings": fit.CLOSE_SPACINGS, "close_angle_deg": math.degrees(fit.CLOSE_ANGLE),
+        "deviation_fraction": fit.DEVIATION_FRACTION,
+        "half_width_fraction": fit.HALF_WIDTH_FRACTION,
     }

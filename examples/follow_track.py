@@ -2,10 +2,11 @@
 
     python examples/follow_track.py [--laps N] [--out DIR] [--rollout [--dt DT]]
 
-The centre line is ``examples/data/track.csv`` (2,400 points, ~260 m, a closed loop
-with 1 cm of survey noise; ``examples/data/make_track.py`` makes it).  It becomes a
-smoothing quintic spline (``SplinePath``, smoothing 1 m), the paper's controller and
-robot follow it at 3 m/s on the reference integrator (CVODES on the table's interval
+The centre line is ``examples/data/track.csv`` (a closed loop with 1 cm of survey noise,
+its last point a spacing short of the first; ``examples/data/make_track.py`` makes it),
+as ``scenarios/csv_lap.toml`` reads it: a smoothing quintic spline (``SplinePath``,
+smoothing 1 m, closed by ``closed = "auto"``), one lap (``laps = 1``).  The paper's
+controller and robot follow it at 3 m/s on the reference integrator (CVODES on the table's interval
 polynomials; ``--rollout``: the compiled fixed-step RK4 loop at ``--dt``, 20 us), and
 the script prints max and RMS |d| and the torques after the transient and the wall
 time, and writes ``track_xy.png`` and ``track_d.png``.
@@ -45,30 +46,32 @@ def main() -> None:
                          "figures converge)")
     args = ap.parse_args()
 
+    # scenarios/csv_lap.toml: the CSV centre line with `closed` left out ("auto" closes it:
+    # its last point is a spacing short of the first) and `laps = 1`.
     t0 = time.perf_counter()
-    track = paths.SplinePath.from_csv(HERE / "data" / "track.csv", closed=True, smoothing=1.0)
+    sc = load_scenario(HERE.parent / "scenarios" / "csv_lap.toml")
     build = time.perf_counter() - t0
+    track = sc.path.path
     info = track.describe()
-    print(f"track: {info['points']} points, {track.length:.1f} m, closed, R = {track.R:.2f} m, "
-          f"max|curv'''| = {info['max_abs_curv'][3]:.3g} 1/m^4, rms deviation from the points "
+    print(f"track: {info['points']} points, {track.length:.1f} m, {info['closed_why']}, "
+          f"R = {track.R:.2f} m, max|curv'''| = {info['max_abs_curv'][3]:.3g} 1/m^4, fit "
+          f"deviation from the points max {100 * info['fit_deviation_max']:.2f} cm, rms "
           f"{100 * info['fit_deviation_rms']:.2f} cm (built in {build:.2f} s)")
-
-    # The scenario file's settings (paper gains, q0 = [0, 0.5, 0.1, 0]) for one lap.
-    sc = load_scenario(HERE.parent / "scenarios" / "csv_track.toml")
     v = sc.speed.v
-    t_lap = args.laps * track.length / v + 1.0
-    t_lap = float(os.environ.get("NHTRACK_EXAMPLE_T", t_lap))  # the tests run it short
+    sc = sc.replace(integration=dict(laps=args.laps))
+    if "NHTRACK_EXAMPLE_T" in os.environ:  # the tests run it short
+        sc = sc.replace(integration=dict(t_final=float(os.environ["NHTRACK_EXAMPLE_T"])))
+    t_lap = sc.integration.t_final
     t1 = time.perf_counter()
     if args.rollout:  # the compiled fixed-step RK4 loop (what a Monte Carlo batch runs)
         dt = args.dt
-        sc = sc.replace(path=track, integration=dict(t_final=round(t_lap / dt) * dt, dt=dt,
-                                                     record_interval=None))
+        sc = sc.replace(integration=dict(t_final=round(t_lap / dt) * dt, dt=dt, solver="rk4",
+                                         record_interval=None))
         res = CompiledRollout().run(RolloutCase.from_scenario(sc))
         if not res.completed:
             raise SystemExit(f"the run stopped: {res.exit}")
         how = f"{len(res.t) - 1} compiled RK4 steps of {dt:g} s"
     else:  # the reference: CVODES on the table's interval polynomials (runtime.sim.engine)
-        sc = sc.replace(path=track, integration=dict(t_final=t_lap))
         res = simulate(sc)
         if not res.ok:
             raise SystemExit(f"the run stopped: {res.reason}")

@@ -738,3 +738,21 @@ def test_single_precision_rewrite_and_check(tmp_path):
         subprocess.run(["cc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror",
                         "-Wmissing-prototypes", "-Wdouble-promotion", "-c",
                         str(tmp_path / names[0]), "-o", str(tmp_path / "toy.o")], check=True)
+
+
+def test_readme_carries_the_reference_figures_when_not_measured(bundle):
+    """Exported without measuring (or without the ARM tools), the bundle's README has the
+    committed reference figures, labelled as such, with the numbers of results/mcu.json;
+    an export that measured drops them (its own rows are in the figures block)."""
+    from runtime.export._bundle import REFERENCE_BLOCK, drop_block
+
+    ref = json.loads((Path(__file__).resolve().parents[1] / "results" / "mcu.json").read_text())
+    text = (bundle / "README.md").read_text()
+    assert "**Reference figures**, measured by `make c-check` when this version" in text
+    for row in ref["targets"]:
+        flash = f"{row['flash']:,d}".replace(",", " ")
+        assert f"| {row['target']} | {row['precision']} | {row['opt']} | {flash} |" in text
+        assert f"{row['bench']['step_paper']['mean']:,d}".replace(",", " ") in text
+    assert "cc -std=c99 -O2 -ffp-contract=off -I. main.c nhtrack.c" in text
+    dropped = drop_block(text, REFERENCE_BLOCK)
+    assert "reference-figures:begin" not in dropped and "## Cost per step" in dropped

@@ -13,7 +13,10 @@ Two files are written here rather than copied:
   or renames an entry is a compile error in the bundle, not a silent mix-up.
 - ``README.md`` from ``embedded/README.md.in``; its figures section is filled by
   ``make -C DIR figures`` (run here when a host C compiler is found; the ARM rows
-  need ``arm-none-eabi-gcc``), and refreshed by ``make -C DIR check``.
+  need ``arm-none-eabi-gcc``), and refreshed by ``make -C DIR check``.  Without the ARM
+  tools it keeps the committed reference figures (flash, RAM, stack, instructions per
+  step, rendered into the template by ``make docs`` from ``results/mcu.json``),
+  labelled as reference.
 
 Reads only files: no SymPy, no derivation.
 """
@@ -296,6 +299,23 @@ def _measure(dest: Path) -> None:
     if proc.returncode != 0:
         sys.stderr.write(proc.stderr)
         raise ExportError(f"`make -C {dest} figures` failed (exit {proc.returncode})")
+    if shutil.which("arm-none-eabi-gcc") is not None:
+        # This export's own flash/RAM/stack rows are in the figures block now.
+        readme = dest / "README.md"
+        readme.write_text(drop_block(readme.read_text(), REFERENCE_BLOCK))
+
+
+#: The README's committed reference figures, kept when this export could not measure.
+REFERENCE_BLOCK = "reference-figures"
+
+
+def drop_block(text: str, tag: str) -> str:
+    """``text`` without the lines from ``<!-- tag:begin -->`` to ``<!-- tag:end -->``."""
+    begin, end = f"<!-- {tag}:begin -->", f"<!-- {tag}:end -->"
+    if begin not in text:
+        return text
+    a, b = text.index(begin), text.index(end) + len(end)
+    return text[:a].rstrip("\n") + "\n\n" + text[b:].lstrip("\n")
 
 
 def main(argv: list[str] | None = None) -> int:

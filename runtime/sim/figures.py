@@ -63,7 +63,7 @@ class _Style:
 
     def save(self, fig, key: str) -> Path:
         file = self.out / Path(FIGURES[key]).with_suffix(f".{self.fmt}").name
-        fig.savefig(file, dpi=self.dpi)
+        fig.savefig(file, dpi=self.dpi, bbox_inches="tight")  # panels beside the axes
         plt.close(fig)
         return file
 
@@ -79,6 +79,22 @@ def transient_end(t: np.ndarray, result: SimResult | None = None) -> float:
     return min(max(0.5, 0.25 * t[-1]), 0.5 * t[-1]) if len(t) else 0.0
 
 
+def _clear_spot(ax, t, y) -> list[float]:
+    """Where an inset (half the width, 0.4 of the height, on the right) covers the
+    fewest points of the curve: upper, middle or lower right, in axes coordinates."""
+    fig = ax.figure
+    fig.canvas.draw()  # the limits as they will be drawn
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    u = (np.asarray(t) - x0) / (x1 - x0)
+    v = (np.asarray(y) - y0) / (y1 - y0)
+    spots = ([0.45, 0.45, 0.5, 0.4], [0.45, 0.1, 0.5, 0.4], [0.45, 0.28, 0.5, 0.4])
+    def covered(b):
+        return int(np.count_nonzero((u >= b[0] - 0.02) & (u <= b[0] + b[2] + 0.02)
+                                    & (v >= b[1] - 0.04) & (v <= b[1] + b[3] + 0.04)))
+    return min(spots, key=covered)
+
+
 def _time_plot(t, y, *, key: str, ylabel: str, unit: str, what: str, style: _Style,
                t_tr: float, inset: bool = True) -> Path:
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -90,7 +106,7 @@ def _time_plot(t, y, *, key: str, ylabel: str, unit: str, what: str, style: _Sty
     ax.grid(alpha=0.3)
     m = t >= t_tr
     if inset and m.sum() > 2 and t_tr > t[0]:
-        ins = ax.inset_axes([0.45, 0.45, 0.5, 0.4])
+        ins = ax.inset_axes(_clear_spot(ax, t, y))
         peak = float(np.max(np.abs(y[m])))
         # Small tails in milli-units ("mm", "mrad", "mm/s") rather than an offset factor.
         scale, inset_unit = (1e3, "m" + unit) if 0 < peak < 0.1 else (1.0, unit)
@@ -197,6 +213,30 @@ def _source_points(path: paths.Path, px, py):
     return pts[inside] if np.any(inside) else None
 
 
+def _fit_zoom(ax, path, raw, px, py, x, y) -> None:
+    """An inset around the point the fitted line leaves by most: the points, the line
+    and the robot there, at a scale where the smoothing's deviation shows."""
+    info = path.describe() if hasattr(path, "describe") else {}
+    at, dev = info.get("fit_deviation_at_xy"), info.get("fit_deviation_max")
+    if at is None or not dev:
+        return
+    half = max(8.0 * dev, 0.05)
+    cx, cy = at
+    # Beside the axes, under the colour bar: inside, it would cover part of the track.
+    ins = ax.inset_axes([1.14, 0.0, 0.42, 0.42])
+    near = (np.abs(raw[:, 0] - cx) < half) & (np.abs(raw[:, 1] - cy) < half)
+    ins.plot(raw[near, 0], raw[near, 1], "o", ms=3, color="C2", zorder=3)
+    ins.plot(px, py, color="k", lw=1.0, zorder=2)
+    ins.plot(x, y, color="C0", lw=1.5, alpha=0.7, zorder=1)
+    ins.plot([cx], [cy], "o", ms=7, mfc="none", mec="C3", mew=1.2, zorder=4)
+    ins.set_xlim(cx - half, cx + half)
+    ins.set_ylim(cy - half, cy + half)
+    ins.set_aspect("equal")
+    ins.tick_params(labelsize=6)
+    ins.set_title(f"largest fit deviation {_length(dev)}", fontsize=7)
+    ins.grid(alpha=0.3)
+
+
 def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
             style: _Style | None = None) -> Path:
     """Reference path and the robot's path (point P) in the X-Y plane: the points the path
@@ -236,7 +276,10 @@ def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
                             capstyle="round")
         lc.set_array(np.maximum(0.5 * (d[:-1] + d[1:]), norm.vmin))
         ax.add_collection(lc)
-        bar = fig.colorbar(lc, ax=ax, shrink=0.7, pad=0.02)
+        zoom = raw is not None and bool(path.describe().get("fit_deviation_max")) \
+            if hasattr(path, "describe") else False
+        bar = fig.colorbar(lc, ax=ax, shrink=0.5 if zoom else 0.7, pad=0.02,
+                           anchor=(0.0, 1.0) if zoom else (0.0, 0.5))
         bar.set_label("robot (point $P$): $|d|$ [m]")
         j, label = _worst_d(result)
         ax.plot([x[j]], [y[j]], marker="X", ms=10, color="C3", mec="k", mew=0.6, ls="none",
@@ -267,6 +310,8 @@ def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
     ax.set_xlabel("$X$ [m]")
     ax.set_ylabel("$Y$ [m]")
     ax.set_title(style.title("xy", "reference and robot path"))
+    if raw is not None and len(t) > 1:
+        _fit_zoom(ax, path, raw, px, py, x, y)
     ax.grid(alpha=0.3)
     # Below the axes: a legend inside would cover part of the path or the trace.
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, fontsize=8,

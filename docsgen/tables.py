@@ -1,0 +1,194 @@
+"""Table (and paragraph) functions for ``<!--table SOURCE[:EXPR] NAME-->`` blocks.
+
+Each takes the value the marker names (a results document or a part of it) and returns
+Markdown.  A study may keep its own functions in its own module instead and name them
+as ``module:function`` in the marker; these are the ones the README and the pages of
+this repository use for results no study renders itself.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+
+from docsgen.expr import format_value
+
+
+def _g(x: float | None, spec: str = ".3g") -> str:
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) \
+        else format_value(x, spec)
+
+
+# --- the comparison ----------------------------------------------------------------
+
+
+def _late_error_ranking(rows: list[dict]) -> dict[str, list[dict]]:
+    """Per scenario, the completed runs sorted by late RMS |d|."""
+    out: dict[str, list[dict]] = {}
+    for r in rows:
+        if r.get("completed") and r.get("d_rms_late") is not None:
+            out.setdefault(r["scenario"], []).append(r)
+    return {sc: sorted(rs, key=lambda r: r["d_rms_late"]) for sc, rs in out.items()}
+
+
+def compare_verdict(rep: dict, reference: str | None = None) -> str:
+    """The comparison's verdict in a paragraph: who tracks best in how many scenarios, by
+    how much, what each costs per step, which runs failed (from ``compare.json``)."""
+    from runtime.studies.compare.report import REFERENCE
+
+    ref = reference or REFERENCE
+    rows = rep["rows"]
+    ranking = _late_error_ranking(rows)
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    wins: dict[str, int] = {}
+    for rs in ranking.values():
+        wins[rs[0]["controller"]] = wins.get(rs[0]["controller"], 0) + 1
+    order = sorted(wins, key=lambda c: -wins[c])
+    won = "; ".join(f"`{c}` in {wins[c]}" for c in order)
+    # ours against the best other controller, per scenario where both completed
+    ratios = []
+    for rs in ranking.values():
+        mine = next((r for r in rs if r["controller"] == ref), None)
+        other = next((r for r in rs if r["controller"] != ref
+                      and not r["controller"].startswith("paper")), None)
+        if mine and other and mine["d_rms_late"] > 0:
+            ratios.append(other["d_rms_late"] / mine["d_rms_late"])
+    cost = {}
+    for r in rows:
+        if r.get("step_us_median") is not None:
+            cost.setdefault(r["controller"], []).append(r["step_us_median"])
+    costs = ", ".join(f"`{c}` {_g(statistics.median(v))} us"
+                      for c, v in sorted(cost.items(), key=lambda kv: statistics.median(kv[1])))
+    tv = {}
+    for r in rows:
+        if r.get("tau2_tv_late") is not None:
+            tv.setdefault(r["controller"], []).append(r["tau2_tv_late"])
+    smooth = ", ".join(f"`{c}` {_g(statistics.median(v), '.2g')}"
+                       for c, v in sorted(tv.items(), key=lambda kv: statistics.median(kv[1])))
+    failed = [f"{r['controller']} on {r['scenario']} ({r['status']})" for r in rows
+              if not r.get("completed")]
+    text = (f"Over the {len(scenarios)} scenarios, the smallest tracking error after the "
+            f"transient (RMS |d|) is reached by {won}.")
+    if ratios:
+        text += (f" The best controller other than the paper's law ends with "
+                 f"{_g(min(ratios))} to {_g(max(ratios))} times the late RMS |d| of "
+                 f"`{ref}` (median {_g(statistics.median(ratios))}).")
+    if smooth:
+        text += (" How much the steering torque moves after the transient (total variation, "
+                 f"N m/s, median over the scenarios): {smooth}.")
+    text += f" Controller time per update (median over the scenarios): {costs}."
+    text += (f" Runs that did not complete: {', '.join(failed)}." if failed
+             else " Every run completed.")
+    return text
+
+
+# --- Section V -------------------------------------------------------------------------
+
+
+def printed(lines: list[str], first: int = 2) -> str:
+    """The first lines a command printed (``results/section_v.json`` ->
+    ``make_sim.stdout``), as a code block."""
+    return "```\n" + "\n".join(lines[:first]) + "\n```"
+
+
+# --- the CSV lap ----------------------------------------------------------------------
+
+
+def follow_track_table(res: dict) -> str:
+    """One lap of the CSV track on each integrator (``results/follow_track.json``)."""
+    head = ("| integrator | steps | wall [s] | max / RMS \\|d\\| after the transient [mm] | "
+            "max \\|tau1\\|, \\|tau2\\| after [N m] | peak \\|tau1\\|, \\|tau2\\| [N m] |")
+    lines = [head, "|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        name = (f"CVODES rtol {r['rtol']:g}" if r["integrator"] == "cvodes"
+                else f"compiled RK4 {r['dt_us']:g} us")
+        lines.append(
+            f"| {name} | {format_value(r['steps'], 'space')} | {r['wall_s']:.3g} | "
+            f"{r['d_max_late_mm']:.6g} / {r['d_rms_late_mm']:.6g} | "
+            f"{r['tau_max_late'][0]:.4g}, {r['tau_max_late'][1]:.4g} | "
+            f"{r['peak_tau'][0]:.4g}, {r['peak_tau'][1]:.4g} |")
+    return "\n".join(lines)
+
+
+# --- the tolerance study and the RK4 steps ---------------------------------------------
+
+
+def convergence_table(res: dict, default_rtol: float = 1e-10) -> str:
+    """The tolerance study (``results/convergence.json``), the default row in bold."""
+    head = ("| solver | rtol | atol | d [mm] | theta [rad] | v1 - v1* [mm/s] | chat(end) | "
+            "bhat range | max\\|tau1\\| [N m] | max\\|tau2\\| [N m] | steps |")
+    lines = [head, "|" + "---|" * 11]
+    for r in res["rows"]:
+        f = r["figures"]
+        cells = [r["solver"], _g(r["rtol"], "g") if r["rtol"] else "",
+                 _g(r["atol"], "g") if r["atol"] else "", f"{f['d']:.7f}",
+                 f"{f['theta']:.3g}", f"{f['v1_error']:.7f}", f"{f['chat']:.8f}",
+                 f"[{f['bhat_min']:.8f}, {f['bhat_max']:.8f}]",
+                 f"{f['tau1_peak']:.8g}", f"{f['tau2_peak']:.8g}",
+                 format_value(r["steps"], "space")]
+        if r["solver"] == "cvodes" and r["rtol"] == default_rtol:
+            cells = [f"**{c}**" if c else c for c in cells]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def rk4_step_table(res: dict) -> str:
+    """Section V on the compiled RK4 rollout at fixed steps (``convergence.json`` ->
+    ``rk4_steps``): the states converge, the torque peaks do not."""
+    lines = ["| dt | d [mm] | v1 - v1* [mm/s] | bhat(end) | max\\|tau1\\|, max\\|tau2\\| [N m] | "
+             "late \\|tau2\\| [N m] | lambda dt |", "|---|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        dt = r["dt"]
+        name = f"{dt * 1e3:g} ms" if dt >= 1e-4 else f"{dt * 1e6:g} us"
+        d = "-" if r["d_mm"] is None else f"{r['d_mm']:.7g}"
+        lines.append(f"| {name} | {d} | {_g(r['v1_error_mm_s'], '.7g')} | "
+                     f"{_g(r['bhat'], '.5f')} | {_g(r['tau_peak'][0])}, {_g(r['tau_peak'][1])} "
+                     f"| {_g(r['tau2_late_max'], '.2g')} | {r['lambda_dt']:.3g} |")
+    return "\n".join(lines)
+
+
+# --- the embedded bundle ----------------------------------------------------------------
+
+
+def mcu_table(res: dict) -> str:
+    """Flash, RAM, stack and instructions per step per target, precision and optimization
+    (``results/mcu.json``)."""
+    lines = ["| target | precision | opt | flash [B] | RAM [B] | stack, nhtrack_step_validated "
+             "/ nhtrack_step [B] | instructions per nhtrack_step (mean, paper trajectory) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in res["targets"]:
+        lines.append(f"| {r['target']} | {r['precision']} | {r['opt']} | "
+                     f"{format_value(r['flash'], 'space')} | {r['ram']} | "
+                     f"{r['stack_step_validated']} / {r['stack_step']} | "
+                     f"{format_value(r['instructions'], 'space')} |")
+    return "\n".join(lines)
+
+
+def mcu_bench_table(res: dict) -> str:
+    """Instructions per ``nhtrack_step`` per target (``results/mcu.json``)."""
+    lines = ["| target | precision | opt | nhtrack_step, paper trajectory: mean (min / max) | "
+             "nhtrack_step_validated, mean | vdiv in one traced step |",
+             "|---|---|---|---|---|---|"]
+    for r in res["targets"]:
+        b = r["bench"]["step_paper"]
+        v = r.get("instructions_validated")
+        lines.append(f"| {r['target']} | {r['precision']} | {r['opt']} | "
+                     f"{format_value(b['mean'], 'space')} ({format_value(b['min'], 'space')} / "
+                     f"{format_value(b['max'], 'space')}) | "
+                     f"{'-' if v is None else format_value(v, 'space')} | "
+                     f"{r.get('mix', {}).get('vdiv', '-')} |")
+    return "\n".join(lines)
+
+
+def bench_targets(targets: list[dict]) -> str:
+    """``make bench``'s targets with their value, pass or miss and margin."""
+    lines = ["| target | value | |", "|---|---|---|"]
+    for t in targets:
+        if t.get("value") is None:
+            lines.append(f"| `{t['target']}` | n/a | not measured |")
+            continue
+        ok = "pass" if t["pass"] else "**miss**"
+        lines.append(f"| `{t['target']}` | {_g(t['value'])} | {ok} (value / bound "
+                     f"{_g(t['margin'])}) |")
+    return "\n".join(lines)
+
