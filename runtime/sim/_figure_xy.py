@@ -134,9 +134,11 @@ def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
     px, py = np.asarray(px), np.asarray(py)
     raw = _source_points(path, px, py)
     if raw is not None:
-        what = "CSV points" if isinstance(path, paths.SplinePath) else "waypoints"
-        ax.plot(raw[:, 0], raw[:, 1], ".", ms=2.5 if len(raw) > 200 else 6, color="C2",
-                zorder=1, label=f"{what} (before smoothing)")
+        few = len(raw) <= 200  # a few waypoints drawn above the line, a survey below it
+        what = ("CSV points (the line is fitted to them)" if isinstance(path, paths.SplinePath)
+                else "waypoints")
+        ax.plot(raw[:, 0], raw[:, 1], "o" if few else ".", ms=6 if few else 2.5, color="C2",
+                mec="k" if few else "none", mew=0.5, zorder=5 if few else 1, label=what)
     ax.plot(px, py, color="k", lw=1.0, zorder=3, label="reference path")
     _direction_marks(ax, px, py)
     if len(t) > 1:
