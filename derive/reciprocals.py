@@ -1,9 +1,9 @@
 """Shared reciprocals: ``a / b`` for a divisor ``b`` used more than once becomes ``a * (1/b)``.
 
-The controller's CSE'd graph divides over a hundred times by a few dozen distinct
-divisors (R, cos(theta), the path factor 1 - curv d, delta2, ...; the bundle's
-`make bench` counts the `vdiv` one step executes, from its trace). A floating-point
-division is
+The controller's CSE'd graph divides more than a hundred times by a few dozen distinct
+divisors (R, cos(theta), the path factor 1 - curv d, delta2, ...; the divisions one
+step executes on the MCU, per emission pass, are in docs/embedded-cost.md). A
+floating-point division is
 14 cycles on a Cortex-M4F (``vdiv.f32``) and about 30 on a Cortex-M7 in double
 (``vdiv.f64``), a multiplication one to three, so computing each repeated divisor's
 reciprocal once and multiplying is the cheapest big saving the law has on an MCU.
