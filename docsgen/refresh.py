@@ -275,7 +275,9 @@ def mcu() -> dict:
     from runtime.control.artifacts import casadi_function
 
     law = casadi_function("nhtrack_controller")
-    divisions = sum(1 for k in range(law.n_instructions()) if law.instruction_id(k) == ca.OP_DIV)
+    # a / b and the shared reciprocals 1 / b (derive/reciprocals.py): each is a vdiv.
+    divisions = sum(1 for k in range(law.n_instructions())
+                    if law.instruction_id(k) in (ca.OP_DIV, ca.OP_INV))
     return {"command": "make c-check", **read_bundle(ROOT / "out" / "embedded"),
             "law": {"function": law.name(), "instructions": law.n_instructions(),
                     "divisions": divisions}}
