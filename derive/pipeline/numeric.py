@@ -54,7 +54,7 @@ def mp_function(expr, order: int) -> Callable[[dict], mpmath.mpf]:
     syms = tuple(sorted(set().union(*[e.free_symbols for e in exprs]), key=str))
     # order="none": sympy.cse's canonical ordering costs ~4x the rest on the torque law.
     f = sp.lambdify(syms, exprs if many else exprs[0], modules="mpmath",
-                    cse=lambda e: sp.cse(e, order="none"))
+                    cse=lambda e: sp.cse(e, order="none", list=False))
 
     def call(point: dict) -> mpmath.mpf:
         missing = [x for x in syms if x not in point]
@@ -64,6 +64,14 @@ def mp_function(expr, order: int) -> Callable[[dict], mpmath.mpf]:
             return f(*[mpmath.mpf(point[x]) for x in syms])
 
     return call
+
+
+def _numeric(expr: sp.Expr) -> Callable[[dict], float]:
+    """A float function of a point for a small expression (xreplace would sympify every
+    value and deduce its assumptions: milliseconds per point)."""
+    syms = sorted(sp.sympify(expr).free_symbols, key=str)
+    f = sp.lambdify(syms, expr, "math")
+    return lambda pt: float(f(*[pt[x] for x in syms]))
 
 
 def random_points(chain: Chain, seed: int, n: int, *, margin: float = 0.9) -> Iterator[dict]:
@@ -77,6 +85,8 @@ def random_points(chain: Chain, seed: int, n: int, *, margin: float = 0.9) -> It
     rng = np.random.default_rng(seed)
     curvs = curvature_symbols(veh.curvature_order)
     unknowns = (*veh.drift_parameters, *veh.input_gains)
+    bounds = {c.symbol: _numeric(c.bound) for c in veh.coordinates if c.bound is not None}
+    limits = {u: (_numeric(u.lower), _numeric(u.upper)) for u in unknowns}
     for _ in range(n):
         pt: dict = {R: rng.uniform(2.0, 10.0)}
         for kb in veh.known_bounds:
@@ -85,16 +95,15 @@ def random_points(chain: Chain, seed: int, n: int, *, margin: float = 0.9) -> It
         for kc in veh.known_constants:
             pt[kc.symbol] = rng.uniform(*kc.sample)
         for c in veh.coordinates:
-            bound = float(c.bound.subs(pt)) if c.bound is not None else 30.0
-            pt[c.symbol] = (rng.uniform(-margin, margin) * bound if c.bound is not None
-                            else rng.uniform(0.0, bound))
+            pt[c.symbol] = (rng.uniform(-margin, margin) * bounds[c.symbol](pt)
+                            if c.symbol in bounds else rng.uniform(0.0, 30.0))
         pt[curvs[0]] = rng.uniform(-0.9, 0.9) / pt[R]
         for k in curvs[1:]:
             pt[k] = rng.normal(0, 0.05)
         if 1 - pt[curvs[0]] * pt[veh.q[1]] < 0.1:  # keep 1 - curv d > 0 with a margin
             pt[curvs[0]] = 0.45 / pt[veh.q[1]]
         for u in unknowns:
-            lo, hi = float(u.lower.subs(pt)), float(u.upper.subs(pt))
+            lo, hi = limits[u][0](pt), limits[u][1](pt)
             pt[u.estimate], pt[u.symbol], pt[u.center] = rng.uniform(lo, hi, 3)
             pt[u.gain] = rng.uniform(0.2, 3.0)
         for p in veh.drift_parameters:

@@ -185,6 +185,9 @@ class Bounds:
     params: tuple[sp.Symbol, ...]
     defaults: tuple[float, ...]
     description: str
+    #: The box of plant parameters the bounds claim to hold on: (parameter, lower,
+    #: upper) in the bound parameters and known bounds; the tests search it.
+    holds_on: tuple[tuple[sp.Symbol, sp.Expr, sp.Expr], ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.params) != len(self.defaults):

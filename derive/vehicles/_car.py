@@ -85,7 +85,10 @@ def car_bounds() -> Bounds:
                                                     + Is_max**2)
     return Bounds(f_M=f_M, f_C=f_C, f_G=m_max * g_slope_max,
                   params=(m_max, I_max, Is_max, g_slope_max), defaults=(2.0, 2.0, 0.1, 0.0),
-                  description="car: point mass at P, yaw inertia about P, steering inertia")
+                  description="car: point mass at P, yaw inertia about P, steering inertia",
+                  holds_on=((m, 0, m_max), (I, 0, I_max), (I_s, 0, Is_max), (l, l_min, l_max),
+                            (slope, -sp.asin(g_slope_max / GRAVITY),
+                             sp.asin(g_slope_max / GRAVITY))))
 
 
 def predict_steady(radius: float, geometry: Mapping[str, float]) -> dict[str, float]:

@@ -132,7 +132,11 @@ def bounds() -> Bounds:
     return Bounds(f_M=f_M, f_C=f_C, f_G=(m_max + mt_max) * g_slope_max,
                   params=(m_max, I_max, Is_max, mt_max, It_max, g_slope_max),
                   defaults=(2.0, 2.0, 0.1, 2.0, 2.0, 0.0),
-                  description="car with trailer: car as Figure 1, trailer mass at its axle")
+                  description="car with trailer: car as Figure 1, trailer mass at its axle",
+                  holds_on=((m, 0, m_max), (I, 0, I_max), (I_s, 0, Is_max), (m_t, 0, mt_max),
+                            (I_t, 0, It_max), (l, l_min, l_max),
+                            (slope, -sp.asin(g_slope_max / GRAVITY),
+                             sp.asin(g_slope_max / GRAVITY))))
 
 
 def predict_steady(radius: float, geometry: Mapping[str, float]) -> dict[str, float]:

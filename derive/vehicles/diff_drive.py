@@ -86,7 +86,9 @@ def bounds() -> Bounds:
         f_M=sp.Max(m_max, I_max + m_max * a_max**2), f_C=m_max * a_max * sp.Abs(v2),
         f_G=m_max * g_slope_max * sp.sqrt(1 + a_max**2),
         params=(m_max, I_max, a_max, g_slope_max), defaults=(20.0, 2.0, 0.2, 0.0),
-        description="differential drive: mass m a distance a ahead of the axle, yaw inertia I")
+        description="differential drive: mass m a distance a ahead of the axle, yaw inertia I",
+        holds_on=((m, 0, m_max), (I, 0, I_max), (a, 0, a_max),
+                  (slope, -sp.asin(g_slope_max / GRAVITY), sp.asin(g_slope_max / GRAVITY))))
 
 
 def predict_steady(radius: float, geometry: Mapping[str, float]) -> dict[str, float]:

@@ -1,0 +1,112 @@
+"""Per vehicle: the design's identities at seeded random states, in 50-digit arithmetic.
+
+* Steps 1..n (the nominal identity): with the true parameters and no disturbance,
+  dV/dt along the kinematic model with u1 = v1*, u2 = the steering law equals its
+  target (-sum k_i z_i^2 v1* + z_n Pi + the estimate terms the update law takes);
+* Step 4: Lambda cancels the u~ cross terms of dV_n/dt up to exactly the term
+  R_b = sum_j (b_j - bhat_j) u~1 L_g3_j V_n that the damping dominates, and the
+  update law's regressor xi_i is the coefficient of (c_i - chat_i) in
+  u~' (B1 - B1_hat) tau;
+* the steering input's coefficient in the last error's rate has no zero in the
+  domain (the steering law is defined everywhere there).
+
+The brief asks for 1e-12; 1e-35 is asserted (a wrong term shows far above it).
+"""
+
+from __future__ import annotations
+
+import mpmath
+import numpy as np
+import pytest
+import sympy as sp
+
+from derive.pipeline.numeric import DPS, mp_function, nominal_identity, random_points, rel_diff
+from derive.pipeline.symbols import curvature_symbols, substitute_curvature, v1r
+from derive.vehicles import VEHICLES
+
+AGREE = 1e-35
+NAMES = list(VEHICLES)
+#: Chain lengths the issue asks for.
+CHAIN = {"front_drive_car": 3, "rear_drive_car": 3, "diff_drive": 2, "car_trailer": 4}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_chain_length(vehicle_chain, name):
+    chain = vehicle_chain(name)
+    assert chain.n == CHAIN[name] == len(chain.alpha)
+    assert len(chain.z) == chain.vehicle.chain_length
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_nominal_identity(vehicle_chain, name):
+    assert nominal_identity(vehicle_chain(name), n=3) < AGREE
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_lambda_cancels_the_cross_terms_up_to_R_b(vehicle_chain, vehicle_law, name):
+    chain, law = vehicle_chain(name), vehicle_law(name)
+    veh, order = chain.vehicle, chain.vehicle.curvature_order
+    params = veh.drift_parameters
+    ut1, ut2 = sp.symbols("ut1 ut2", real=True)
+    V = chain.V() + sp.Add(*[(p.estimate - p.symbol) ** 2 / (2 * p.gain) for p in params])
+    fields = sp.Matrix(veh.drift)
+    for p in params:
+        fields += p.symbol * sp.Matrix(p.field)
+    qdot = fields * (v1r + ut1) + sp.Matrix(veh.steer) * (chain.steering_law + ut2)
+    dV = sp.Add(*[sp.diff(V, x) * e for x, e in zip(veh.q, qdot, strict=True) if e != 0])
+    dV += sp.Add(*[sp.diff(V, p.estimate) * p.rate for p in params])
+    R_b = sp.Add(*[(p.symbol - p.estimate) * ut1 * law.LgV[p] for p in params])
+    lhs = dV - chain.dV_claimed + ut1 * law.Lambda_derived[0] + ut2 * law.Lambda_derived[1]
+    f_lhs, f_rhs = mp_function(lhs, order), mp_function(R_b, order)
+    rng = np.random.default_rng(5)
+    with mpmath.workdps(DPS):
+        for pt in random_points(chain, 6, 3):
+            pt.update({ut1: rng.normal(0, 1), ut2: rng.normal(0, 1)})
+            assert rel_diff(f_lhs(pt), f_rhs(pt)) < AGREE
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_gain_regressor_is_the_coefficient_of_the_gain_error(vehicle_chain, vehicle_law, name):
+    from derive.pipeline.lagrange import input_matrix
+
+    chain, law = vehicle_chain(name), vehicle_law(name)
+    veh, order = chain.vehicle, chain.vehicle.curvature_order
+    T = sp.symbols("T1 T2", real=True)
+    swap = {law.tau[0]: T[0], law.tau[1]: T[1]}
+    tau = sp.Matrix(T)
+    lhs = (law.u_tilde.T * (law.B1 - law.B1_hat) * tau)[0]
+    rhs = sp.Add(*[(g.symbol - g.estimate) * law.xi[g].xreplace(swap) for g in veh.input_gains])
+    assert all(not (law.xi[g].xreplace(swap)).has(law.tau[0]) for g in veh.input_gains)
+    # B1 is Psi' B of the derived plant with the gains at their plant values.
+    B_plant = sp.Matrix(input_matrix(veh.dynamics))
+    plant = law.B1.subs({g.symbol: g.plant_value for g in veh.input_gains}) - law.Psi.T * B_plant
+    f_lhs, f_rhs = mp_function(lhs, order), mp_function(rhs, order)
+    f_plant = mp_function(list(plant), order)
+    rng = np.random.default_rng(6)
+    with mpmath.workdps(DPS):
+        for pt in random_points(chain, 7, 4):
+            pt.update({T[0]: rng.normal(0, 5), T[1]: rng.normal(0, 5)})
+            for p in veh.dynamics.parameters:
+                pt.setdefault(p, rng.uniform(0.2, 2.0))
+            for g in veh.input_gains:  # the plant's parameters consistent with c_i
+                pt[g.symbol] = float(g.plant_value.subs(pt))
+            assert rel_diff(f_lhs(pt), f_rhs(pt)) < AGREE
+            assert all(abs(x) < AGREE for x in f_plant(pt))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_steering_coefficient_has_no_zero_in_the_domain(vehicle_chain, name):
+    """L_g2 z_{n+1} keeps one sign over the domain, so the steering law is defined there.
+
+    For the car it is bhat h'(d) (1 - curv d)^2 sec^3(theta) sec^2(beta)."""
+    chain = vehicle_chain(name)
+    veh = chain.vehicle
+    order = veh.curvature_order
+    expr = substitute_curvature(chain.steer_coeff, order)
+    syms = sorted(expr.free_symbols, key=str)
+    f = sp.lambdify(syms, expr, "numpy")
+    pts = list(random_points(chain, 9, 2000, margin=0.999))
+    values = f(*[np.array([float(pt[x]) for pt in pts]) for x in syms])
+    assert np.all(np.isfinite(values))
+    assert np.all(values > 0) or np.all(values < 0)
+    assert {veh.q[1], veh.q[2], curvature_symbols(order)[0]} <= set(syms)

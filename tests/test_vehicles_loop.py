@@ -1,0 +1,65 @@
+"""Per vehicle: the kinematic closed loop of the derived law on Section V's circle.
+
+From Section V's start (1 m off a circle of R = 5 m, heading -0.7328 rad) with the
+paper's gains, the kinematic model driven by u1 = v1*, u2 = the steering law and
+the update law (10) (derive/vehicles/section_v.py, CVODES at rtol 1e-10; 1e-12
+moves every figure below by < 1e-11):
+
+* V stays under the envelope V(0) e^{-mu1 t} + mu2/mu1 (1 - e^{-mu1 t}) that Step n
+  guarantees (the theorem's claim on this subsystem), up to the integrator's
+  absolute tolerance;
+* the state never leaves the domain, and the errors end in a small ball: |d| at the
+  end below 1 cm (the leakage of (10) keeps bhat off b, so d settles a few mm off
+  the path, -5.36 mm for the cars as in the paper's dynamic loop);
+* the steady state is the one the geometry predicts for the reference point's
+  circle of radius R - d (steering angle, articulation angle, wheel-speed ratio:
+  docs/vehicles.md), to 1e-6; against radius R the difference is the
+  first-order effect of d, below 1e-3.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from derive.vehicles import VEHICLES
+from derive.vehicles.section_v import RADIUS, circle_figures
+
+
+@pytest.fixture(scope="module")
+def figures(vehicle_chain):
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            cache[name] = circle_figures(vehicle_chain(name))
+        return cache[name]
+
+    return get
+
+
+@pytest.mark.parametrize("name", list(VEHICLES))
+def test_V_stays_under_the_envelope_and_the_state_in_the_domain(figures, name):
+    run, fig = figures(name)
+    assert fig["V_excess_over_envelope"] < 1e-9  # CVODES atol is 1e-12 per state
+    assert np.all(np.abs(run.q[:, 1]) < RADIUS)
+    for i, state in enumerate(run.state_names[2:], start=2):
+        assert np.all(np.abs(run.q[:, i]) < math.pi / 2), state
+    assert abs(fig["d_final"]) < 0.01
+
+
+@pytest.mark.parametrize("name", list(VEHICLES))
+def test_steady_state_matches_the_geometry(figures, name):
+    _, fig = figures(name)
+    for key, value in fig["measured"].items():
+        assert value == pytest.approx(fig["predicted_R_minus_d"][key], abs=1e-6), key
+        assert abs(value - fig["predicted_R"][key]) < 1e-3, key
+
+
+def test_no_kinematic_unknown_means_exact_convergence(figures):
+    """The differential drive has no unknown in its kinematics: no Pi, no leakage, and
+    V decays as e^{-2 k v1* t} to the integrator's noise."""
+    run, fig = figures("diff_drive")
+    assert fig["d_max_late"] < 1e-10 and run.V[-1] < 1e-20
