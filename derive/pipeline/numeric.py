@@ -66,7 +66,7 @@ def mp_function(expr, order: int) -> Callable[[dict], mpmath.mpf]:
     return call
 
 
-def _numeric(expr: sp.Expr) -> Callable[[dict], float]:
+def numeric_function(expr: sp.Expr) -> Callable[[dict], float]:
     """A float function of a point for a small expression (xreplace would sympify every
     value and deduce its assumptions: milliseconds per point)."""
     syms = sorted(sp.sympify(expr).free_symbols, key=str)
@@ -85,8 +85,8 @@ def random_points(chain: Chain, seed: int, n: int, *, margin: float = 0.9) -> It
     rng = np.random.default_rng(seed)
     curvs = curvature_symbols(veh.curvature_order)
     unknowns = (*veh.drift_parameters, *veh.input_gains)
-    bounds = {c.symbol: _numeric(c.bound) for c in veh.coordinates if c.bound is not None}
-    limits = {u: (_numeric(u.lower), _numeric(u.upper)) for u in unknowns}
+    bounds = {c.symbol: numeric_function(c.bound) for c in veh.coordinates if c.bound is not None}
+    limits = {u: (numeric_function(u.lower), numeric_function(u.upper)) for u in unknowns}
     for _ in range(n):
         pt: dict = {R: rng.uniform(2.0, 10.0)}
         for kb in veh.known_bounds:
@@ -167,3 +167,17 @@ def nominal_identity(chain: Chain, n: int = 6, seed: int = 4,
             worst = max(worst, rel_diff(lhs, claim(pt)))
     return worst
 
+
+
+def controller_inputs(build, pt: dict) -> list[list[float]]:
+    """The compiled law's input blocks (derive.pipeline.assemble) at a point of
+    :func:`random_points`."""
+    veh = build.vehicle
+    from derive.pipeline.assemble import controller_params
+
+    return [
+        [float(pt[x]) for x in veh.q], [float(pt[v1]), float(pt[v2])],
+        [float(pt[e]) for e in veh.estimates], [float(pt[v1r]), float(pt[v1r_dot])],
+        [float(pt[k]) for k in curvature_symbols(veh.curvature_order)],
+        [float(pt[p]) for p in controller_params(build.chain)], [float(pt[Ts])],
+    ]
