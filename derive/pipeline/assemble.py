@@ -201,9 +201,13 @@ def _joint_cse(outputs: list[ca.SX]) -> list[ca.SX]:
     return [ca.reshape(p, o.size1(), o.size2()) for p, o in zip(parts, outputs, strict=True)]
 
 
-def sampled_update(est: sp.Expr, rate: sp.Expr, lo: sp.Expr, hi: sp.Expr) -> sp.Expr:
-    """One sample period of an update law with the projection: clamp(est + Ts*rate)."""
-    return sp.Min(sp.Max(est + Ts * rate, lo, evaluate=False), hi, evaluate=False)
+def sampled_update(est: ca.SX, rate: ca.SX, lo: ca.SX, hi: ca.SX, Ts_in: ca.SX) -> ca.SX:
+    """One sample period of an update law with the projection: clamp(est + Ts*rate).
+
+    Built in CasADi (fmin/fmax, the ops ``derive.controller``'s SymPy Min/Max become):
+    SymPy's Min/Max constructors cost seconds on the trailer's rates.
+    """
+    return ca.fmin(ca.fmax(est + Ts_in * rate, lo), hi)
 
 
 def build_vehicle_controller(vehicle: Vehicle, h: HFunction = HFunction.TAN, *,
@@ -221,22 +225,22 @@ def build_vehicle_controller(vehicle: Vehicle, h: HFunction = HFunction.TAN, *,
         conv.bind(sym, conv(expr))
 
     unknowns = (*vehicle.drift_parameters, *vehicle.input_gains)
-    rates = [*law.drift_rates.values(), *law.gain_rates.values()]
-    exprs = {
-        "tau": law.tau, "est_dot": sp.Matrix(rates),
-        "est_next": sp.Matrix([sampled_update(u.estimate, r, u.lower, u.upper)
-                               for u, r in zip(unknowns, rates, strict=True)]),
+    rates = [conv(r) for r in (*law.drift_rates.values(), *law.gain_rates.values())]
+    # No check_free_symbols here: the converter raises on any symbol that is not an input
+    # (and walks the DAG, where free_symbols walks the tree: ~10 s on the trailer's law).
+    outs = {
+        "tau": conv.matrix(law.tau), "est_dot": ca.vertcat(*rates),
+        "est_next": ca.vertcat(*[sampled_update(conv(u.estimate), r, conv(u.lower),
+                                                conv(u.upper), xs["Ts"])
+                                 for u, r in zip(unknowns, rates, strict=True)]),
     }
     diag = diag_expressions(chain, law)
-    conv.check_free_symbols([*exprs.values(), *diag.values()], f"the {vehicle.name} law")
-    outs = {k: conv.matrix(m) for k, m in exprs.items()}
     outs["diag"] = ca.vertcat(*[conv(e) for e in diag.values()])
     fname = name or f"nhtrack_{vehicle.name}" + ("" if h is HFunction.TAN else "_lin")
     names = [b for b, _ in blocks]
     controller = ca.Function(fname, [xs[b] for b in names], _joint_cse(list(outs.values())),
                              names, list(outs))
     margins = domain_margins(chain)
-    conv.check_free_symbols([m[3] for m in margins], "the domain margins")
     dom_in = ["q", "est", "ref", "path", "p"]
     domain = ca.Function(f"{fname}_domain", [xs[b] for b in dom_in],
                          [ca.vertcat(*[conv(m[3]) for m in margins])], dom_in, ["margins"])

@@ -49,7 +49,7 @@ def solve_linear(equation: sp.Expr, unknown: sp.Symbol) -> sp.Expr:
     a = sp.diff(equation, unknown)
     if unknown in a.free_symbols:
         raise ValueError(f"{unknown} does not enter the equation affinely")
-    return -equation.subs(unknown, 0) / a
+    return -equation.xreplace({unknown: 0}) / a
 
 
 def solve_step(dV_minus_target: sp.Expr, Z: sp.Symbol, unknown: sp.Symbol) -> sp.Expr:
