@@ -50,3 +50,19 @@ def vehicle_law(vehicle_chain):
         return cache[name]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def vehicle_build():
+    """``vehicle_build(name)``: the pipeline's compiled law of a vehicle, built once."""
+    from derive.pipeline.assemble import build_vehicle_controller
+    from derive.vehicles import vehicle
+
+    cache = {}
+
+    def get(name: str):
+        if name not in cache:
+            cache[name] = build_vehicle_controller(vehicle(name))
+        return cache[name]
+
+    return get

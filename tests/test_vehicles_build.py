@@ -30,21 +30,6 @@ from derive.pipeline.symbols import curvature_symbols, delta1, substitute_curvat
 from derive.vehicles import VEHICLES
 
 
-@pytest.fixture(scope="session")
-def vehicle_build():
-    from derive.pipeline.assemble import build_vehicle_controller
-    from derive.vehicles import vehicle
-
-    cache = {}
-
-    def get(name):
-        if name not in cache:
-            cache[name] = build_vehicle_controller(vehicle(name))
-        return cache[name]
-
-    return get
-
-
 @pytest.mark.parametrize("name", list(VEHICLES))
 def test_finite_inside_the_domain_and_equal_to_the_symbols(vehicle_build, name):
     build = vehicle_build(name)
@@ -134,3 +119,19 @@ def test_eta_dot_bound_is_the_maximum_over_the_unknown(vehicle_build, name):
         assert max(found.values()) <= bound * (1 + 1e-5) + 1e-6
         # At the worst corner the bound is attained (no drift parameter: one corner, b-free).
         assert found["corner"] == pytest.approx(bound, rel=1e-4, abs=1e-6)
+
+
+def test_docs_state_these_chain_lengths_and_instruction_counts(vehicle_build):
+    import json
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "vehicles.md").read_text()
+    block = re.search(r"```json vehicles\n(.*?)\n```", text, re.S)
+    assert block, "docs/vehicles.md has no vehicles block; run python -m derive.vehicles --docs"
+    stated = json.loads(block.group(1))
+    assert set(stated) == set(VEHICLES)
+    for name, row in stated.items():
+        build = vehicle_build(name)
+        assert row["chain_length"] == build.chain.n
+        assert row["instructions"] == build.controller.n_instructions(), name

@@ -110,3 +110,35 @@ def test_steering_coefficient_has_no_zero_in_the_domain(vehicle_chain, name):
     assert np.all(np.isfinite(values))
     assert np.all(values > 0) or np.all(values < 0)
     assert {veh.q[1], veh.q[2], curvature_symbols(order)[0]} <= set(syms)
+
+
+def test_the_pipeline_refuses_what_it_does_not_take():
+    """A wrong chain length either way, and an unknown entering an intermediate step
+    (the trailer's length, which appears in theta_trailer_dot: step 2)."""
+    import dataclasses
+
+    from derive.pipeline.chain import derive_chain
+    from derive.pipeline.symbols import curv, d
+    from derive.pipeline.vehicle import DriftParameter
+    from derive.vehicles import vehicle
+
+    car = vehicle("front_drive_car")
+    with pytest.raises(ValueError, match="u2 does not appear in dz3/dt"):
+        derive_chain(dataclasses.replace(car, chain_length=2))
+    dd = vehicle("diff_drive")
+    with pytest.raises(ValueError, match="chain_length=3; allowed 1..2"):
+        dataclasses.replace(dd, chain_length=3)
+    tr = vehicle("car_trailer")
+    theta_t, psi = tr.q[2], tr.q[3]
+    k, ct = 1 - curv * d, sp.cos(theta_t)
+    beta_L = DriftParameter(
+        symbol=sp.Symbol("e", positive=True),
+        field=sp.Matrix([0, 0, k * sp.tan(psi) / ct, -k * sp.tan(psi) / ct, 0]),
+        estimate=sp.Symbol("ehat", real=True), gain=sp.Symbol("gamma_e", positive=True),
+        center=sp.Symbol("e0", positive=True), lower=sp.Integer(1) / 3, upper=sp.Integer(2),
+        plant_value=1 / sp.Symbol("L_trailer", positive=True), meaning="1/L_trailer")
+    unknown_L = dataclasses.replace(
+        tr, drift=sp.Matrix([1, k * sp.tan(theta_t), -curv, 0, 0]),
+        drift_parameters=(*tr.drift_parameters, beta_L), known_constants=())
+    with pytest.raises(ValueError, match="an estimate enters z4, an intermediate error"):
+        derive_chain(unknown_L)

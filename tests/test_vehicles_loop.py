@@ -63,3 +63,18 @@ def test_no_kinematic_unknown_means_exact_convergence(figures):
     V decays as e^{-2 k v1* t} to the integrator's noise."""
     run, fig = figures("diff_drive")
     assert fig["d_max_late"] < 1e-10 and run.V[-1] < 1e-20
+
+
+def test_docs_state_these_figures(figures):
+    import json
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "vehicles.md").read_text()
+    block = re.search(r"```json vehicles\n(.*?)\n```", text, re.S)
+    assert block, "docs/vehicles.md has no vehicles block; run python -m derive.vehicles --docs"
+    for name, row in json.loads(block.group(1)).items():
+        _, fig = figures(name)
+        assert row["d_final"] == pytest.approx(fig["d_final"], rel=1e-5, abs=1e-12), name
+        for key, value in row["measured"].items():
+            assert value == pytest.approx(fig["measured"][key], rel=1e-8), (name, key)

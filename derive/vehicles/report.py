@@ -1,0 +1,149 @@
+"""``python -m derive.vehicles``: derive every vehicle, measure, write JSON and the docs block.
+
+Per vehicle: the chain length, the CasADi instruction count of the law (and of its
+domain function), the derivation time (the median of ``--repeat`` fresh processes,
+so no vehicle profits from another's SymPy cache, and all four in one process as
+``make derive`` would run them), the nominal identity at 50 digits, and the
+kinematic closed loop on Section V's circle (derive/vehicles/section_v.py) at two
+integrator tolerances, with the steady state against the geometry's formula.
+Written to ``<out>/derive.json``; ``--docs docs/vehicles.md`` rewrites the page's
+block between ``<!-- vehicles:begin -->`` and ``<!-- vehicles:end -->`` from it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from derive.vehicles import VEHICLES, vehicle
+
+BEGIN, END = "<!-- vehicles:begin -->", "<!-- vehicles:end -->"
+
+_CHILD = """
+import time
+from derive.pipeline.assemble import build_vehicle_controller
+from derive.vehicles import vehicle
+v = vehicle({name!r})
+t0 = time.perf_counter()
+build = build_vehicle_controller(v)
+print(time.perf_counter() - t0)
+"""
+
+
+def fresh_process_seconds(name: str, repeat: int) -> list[float]:
+    """Seconds of ``build_vehicle_controller`` in ``repeat`` fresh interpreters."""
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    out = []
+    for _ in range(repeat):
+        res = subprocess.run([sys.executable, "-c", _CHILD.format(name=name)], env=env,
+                             capture_output=True, text=True, check=True)
+        out.append(float(res.stdout.strip().splitlines()[-1]))
+    return out
+
+
+def measure(names: list[str], repeat: int) -> dict:
+    from derive.pipeline.assemble import build_vehicle_controller
+    from derive.pipeline.numeric import nominal_identity
+    from derive.vehicles.section_v import RADIUS, T_END, TRUE_GEOMETRY, V1_REF, circle_figures
+
+    rows, t_all = [], 0.0
+    for name in names:
+        t0 = time.perf_counter()
+        build = build_vehicle_controller(vehicle(name))
+        t_one = time.perf_counter() - t0
+        t_all += t_one
+        chain = build.chain
+        _, fig = circle_figures(chain)
+        _, tight = circle_figures(chain, rtol=1e-12, atol=1e-14)
+        moved = max([abs(fig["d_final"] - tight["d_final"])]
+                    + [abs(fig["measured"][k] - tight["measured"][k]) for k in fig["measured"]])
+        fresh = fresh_process_seconds(name, repeat)
+        veh = build.vehicle
+        rows.append({
+            "vehicle": name, "description": veh.description, "chain_length": chain.n,
+            "states": list(veh.state_names),
+            "drift_parameters": [str(p.symbol) for p in veh.drift_parameters],
+            "input_gains": [str(g.symbol) for g in veh.input_gains],
+            "curvature_inputs": veh.curvature_order + 1, "n_params": len(build.params),
+            "instructions": build.controller.n_instructions(),
+            "domain_instructions": build.domain.n_instructions(),
+            "derive_s_fresh_median": statistics.median(fresh), "derive_s_fresh": fresh,
+            "derive_s_in_sequence": t_one,
+            "nominal_identity_max_rel": nominal_identity(chain, n=4),
+            "geometry": TRUE_GEOMETRY[name], "circle": fig,
+            "circle_tolerance_change": moved,
+            "formulas": dict(veh.steady_state.formulas),
+        })
+    return {
+        "radius": RADIUS, "v1_ref": V1_REF, "t_end": T_END, "rows": rows,
+        "derive_s_all_in_one_process": t_all, "repeat": repeat,
+        "load_average": list(os.getloadavg()), "cpu_count": os.cpu_count(),
+    }
+
+
+def render(data: dict) -> str:
+    """The docs block: one table of the derivation, one of the circle runs."""
+    lines = [BEGIN, "",
+             f"Measured by `python -m derive.vehicles` (median of {data['repeat']} fresh "
+             f"processes per vehicle; all four in one process "
+             f"{data['derive_s_all_in_one_process']:.1f} s; load average "
+             f"{data['load_average'][0]:.1f} on {data['cpu_count']} cores).", "",
+             "| vehicle | chain length | unknowns (drift; input gains) | law instructions "
+             "| derive [s] | nominal identity (max rel, 50 digits) |",
+             "|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(
+            f"| `{r['vehicle']}` | {r['chain_length']} | {', '.join(r['drift_parameters']) or '-'}"
+            f"; {', '.join(r['input_gains'])} | {r['instructions']} "
+            f"| {r['derive_s_fresh_median']:.2f} | {r['nominal_identity_max_rel']:.1e} |")
+    lines += ["", f"Kinematic closed loop, circle of R = {data['radius']:g} m, v1* = "
+              f"{data['v1_ref']:g} m/s, {data['t_end']:g} s from Section V's start:", "",
+              "| vehicle | final d [mm] | figure | measured | formula at R | formula at R - d "
+              "| formula |", "|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        c = r["circle"]
+        for k, v in c["measured"].items():
+            lines.append(f"| `{r['vehicle']}` | {1e3 * c['d_final']:.4g} | {k} | {v:.7f} "
+                         f"| {c['predicted_R'][k]:.7f} | {c['predicted_R_minus_d'][k]:.7f} "
+                         f"| `{r['formulas'][k]}` |")
+    worst = max(r["circle_tolerance_change"] for r in data["rows"])
+    lines += ["", f"Converged: at rtol 1e-12, atol 1e-14 (instead of 1e-10, 1e-12) no figure "
+              f"above moves by more than {worst:.1e} (rad, m or ratio).", "", "```json vehicles",
+              json.dumps({r["vehicle"]: {"chain_length": r["chain_length"],
+                                         "instructions": r["instructions"],
+                                         "d_final": float(f"{r['circle']['d_final']:.6g}"),
+                                         "measured": {k: float(f"{v:.9g}") for k, v in
+                                                      r["circle"]["measured"].items()}}
+                          for r in data["rows"]}, indent=1, sort_keys=True),
+              "```", "", END]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m derive.vehicles", description=__doc__)
+    ap.add_argument("--out", type=Path, default=Path("out/vehicles"))
+    ap.add_argument("--docs", type=Path, default=None, help="rewrite this page's block")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--vehicle", action="append", choices=sorted(VEHICLES))
+    args = ap.parse_args(argv)
+    data = measure(args.vehicle or list(VEHICLES), args.repeat)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "derive.json").write_text(json.dumps(data, indent=1, default=float) + "\n")
+    for r in data["rows"]:
+        print(f"{r['vehicle']:16s} n={r['chain_length']} {r['instructions']:5d} instructions "
+              f"{r['derive_s_fresh_median']:6.2f} s  identity {r['nominal_identity_max_rel']:.1e}"
+              f"  d_final {1e3 * r['circle']['d_final']:+.4f} mm")
+    if args.docs is not None:
+        text = args.docs.read_text()
+        if BEGIN not in text or END not in text:
+            raise SystemExit(f"{args.docs} has no {BEGIN} ... {END} block")
+        head, rest = text.split(BEGIN, 1)
+        args.docs.write_text(head + render(data) + rest.split(END, 1)[1])
+    print(f"wrote {args.out / 'derive.json'}")
+    return 0
