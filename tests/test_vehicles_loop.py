@@ -78,3 +78,44 @@ def test_docs_state_these_figures(figures):
         assert row["d_final"] == pytest.approx(fig["d_final"], rel=1e-5, abs=1e-12), name
         for key, value in row["measured"].items():
             assert value == pytest.approx(fig["measured"][key], rel=1e-8), (name, key)
+
+
+@pytest.fixture(scope="module")
+def dynamic(vehicle_build):
+    from derive.vehicles.section_v import circle_dynamic_figures
+
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            cache[name] = circle_dynamic_figures(vehicle_build(name))
+        return cache[name]
+
+    return get
+
+
+@pytest.mark.parametrize("name", list(VEHICLES))
+def test_the_dynamic_loop_closes(dynamic, name):
+    """The compiled Step-4 law on the derived plant (continuous time, CVODES): the state
+    stays in the domain, the estimates in their bounds (to the integrator's resolution
+    of the projection's sliding mode), d ends in the same mm-ball as the kinematic loop,
+    u1 -> v1*, and the steady state is the geometry's for the circle of radius R - d."""
+    fig = dynamic(name)
+    assert fig["max_abs"]["d"] < RADIUS
+    assert all(v < math.pi / 2 for k, v in fig["max_abs"].items() if k != "d")
+    assert fig["est_bound_excursion"] < 1e-6
+    assert abs(fig["d_final"]) < 0.01 and abs(fig["u1_minus_ref_final"]) < 1e-3
+    for key, value in fig["measured"].items():
+        assert value == pytest.approx(fig["predicted_R_minus_d"][key], abs=1e-6), key
+
+
+def test_docs_state_the_dynamic_figures(dynamic):
+    import json
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "vehicles.md").read_text()
+    block = re.search(r"```json vehicles\n(.*?)\n```", text, re.S)
+    assert block
+    for name, row in json.loads(block.group(1)).items():
+        assert row["dynamic_d_final"] == pytest.approx(dynamic(name)["d_final"], rel=1e-5), name

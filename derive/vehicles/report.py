@@ -50,7 +50,15 @@ def fresh_process_seconds(name: str, repeat: int) -> list[float]:
 def measure(names: list[str], repeat: int) -> dict:
     from derive.pipeline.assemble import build_vehicle_controller
     from derive.pipeline.numeric import nominal_identity
-    from derive.vehicles.section_v import RADIUS, T_END, TRUE_GEOMETRY, V1_REF, circle_figures
+    from derive.vehicles.section_v import (
+        PLANT,
+        RADIUS,
+        T_END,
+        TRUE_GEOMETRY,
+        V1_REF,
+        circle_dynamic_figures,
+        circle_figures,
+    )
 
     rows, t_all = [], 0.0
     for name in names:
@@ -63,6 +71,14 @@ def measure(names: list[str], repeat: int) -> dict:
         _, tight = circle_figures(chain, rtol=1e-12, atol=1e-14)
         moved = max([abs(fig["d_final"] - tight["d_final"])]
                     + [abs(fig["measured"][k] - tight["measured"][k]) for k in fig["measured"]])
+        dyn = circle_dynamic_figures(build)
+        dyn_tight = circle_dynamic_figures(build, rtol=1e-12, atol=1e-14)
+        dyn_moved = max([abs(dyn["d_final"] - dyn_tight["d_final"]),
+                         abs(dyn["d_rms_late"] - dyn_tight["d_rms_late"])]
+                        + [abs(dyn["measured"][k] - dyn_tight["measured"][k])
+                           for k in dyn["measured"]])
+        peak_moved = max(abs(a - b) for a, b in zip(dyn["tau_max_abs"], dyn_tight["tau_max_abs"],
+                                                    strict=True))
         fresh = fresh_process_seconds(name, repeat)
         veh = build.vehicle
         rows.append({
@@ -77,7 +93,8 @@ def measure(names: list[str], repeat: int) -> dict:
             "derive_s_in_sequence": t_one,
             "nominal_identity_max_rel": nominal_identity(chain, n=4),
             "geometry": TRUE_GEOMETRY[name], "circle": fig,
-            "circle_tolerance_change": moved,
+            "circle_tolerance_change": moved, "plant": PLANT[name], "dynamic": dyn,
+            "dynamic_tolerance_change": dyn_moved, "dynamic_peak_tolerance_change": peak_moved,
             "formulas": dict(veh.steady_state.formulas),
         })
     return {
@@ -114,10 +131,26 @@ def render(data: dict) -> str:
                          f"| `{r['formulas'][k]}` |")
     worst = max(r["circle_tolerance_change"] for r in data["rows"])
     lines += ["", f"Converged: at rtol 1e-12, atol 1e-14 (instead of 1e-10, 1e-12) no figure "
-              f"above moves by more than {worst:.1e} (rad, m or ratio).", "", "```json vehicles",
+              f"above moves by more than {worst:.1e} (rad, m or ratio).", "",
+              "The dynamic loop: the compiled law (Ts = 0) on the vehicle's derived plant "
+              "(`derive.pipeline.dynamic_loop`), from rest, same start and circle:", "",
+              "| vehicle | final d [mm] | late RMS d [mm] | final u1 - v1* [m/s] | figure "
+              "| measured | formula at R - d |", "|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        c = r["dynamic"]
+        for k, v in c["measured"].items():
+            lines.append(f"| `{r['vehicle']}` | {1e3 * c['d_final']:.4g} "
+                         f"| {1e3 * c['d_rms_late']:.4g} | {c['u1_minus_ref_final']:.2g} | {k} "
+                         f"| {v:.7f} | {c['predicted_R_minus_d'][k]:.7f} |")
+    dw = max(r["dynamic_tolerance_change"] for r in data["rows"])
+    lines += ["", f"At rtol 1e-12 these figures move by at most {dw:.1e}. (Torque peaks are "
+              "not given: the transient's spikes last milliseconds, and a peak needs refining "
+              "between samples, docs/corrected-law.md.)", "", "```json vehicles",
               json.dumps({r["vehicle"]: {"chain_length": r["chain_length"],
                                          "instructions": r["instructions"],
                                          "d_final": float(f"{r['circle']['d_final']:.6g}"),
+                                         "dynamic_d_final":
+                                             float(f"{r['dynamic']['d_final']:.6g}"),
                                          "measured": {k: float(f"{v:.9g}") for k, v in
                                                       r["circle"]["measured"].items()}}
                           for r in data["rows"]}, indent=1, sort_keys=True),

@@ -16,8 +16,9 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from derive.pipeline.assemble import controller_params
+from derive.pipeline.assemble import VehicleBuild, controller_params
 from derive.pipeline.chain import Chain
+from derive.pipeline.dynamic_loop import circle_dynamic_run
 from derive.pipeline.kinematic_loop import KinematicRun, circle_run, lyapunov_envelope
 from derive.pipeline.symbols import curv
 
@@ -33,6 +34,17 @@ TRUE_GEOMETRY: dict[str, dict[str, float]] = {
     "car_trailer": {"l": 1.3, "r": 0.4, "L_trailer": 1.5},
 }
 
+#: The plants' true physical parameters (derive.pipeline.lagrange's theta_plant): the
+#: paper's car (m = 1, I = 1, l = 1.3, r = 0.4, docs/plant.md's I_s = 0.05); a 10 kg
+#: differential drive with its mass centre 5 cm ahead of the axle; a 1 kg trailer.
+PLANT: dict[str, dict[str, float]] = {
+    "front_drive_car": {"m": 1.0, "I": 1.0, "I_s": 0.05, "l": 1.3, "r": 0.4, "slope": 0.0},
+    "rear_drive_car": {"m": 1.0, "I": 1.0, "I_s": 0.05, "l": 1.3, "r": 0.4, "slope": 0.0},
+    "diff_drive": {"m": 10.0, "I": 0.5, "a": 0.05, "r": 0.1, "W": 0.5, "slope": 0.0},
+    "car_trailer": {"m": 1.0, "I": 1.0, "I_s": 0.05, "l": 1.3, "r": 0.4, "m_t": 1.0,
+                    "I_t": 0.5, "L_trailer": 1.5, "slope": 0.0},
+}
+
 #: Known bounds and centres of the unknowns (the controller's knowledge).
 BOUNDS: dict[str, dict[str, float]] = {
     "front_drive_car": {"l_min": 0.8, "l_max": 1.4, "r_min": 0.2, "r_max": 0.6,
@@ -40,7 +52,7 @@ BOUNDS: dict[str, dict[str, float]] = {
     "rear_drive_car": {"l_min": 0.8, "l_max": 1.4, "r_min": 0.2, "r_max": 0.6,
                        "b0": 0.91, "c0": 2.0},
     "diff_drive": {"r_min": 0.05, "r_max": 0.15, "W_min": 0.4, "W_max": 0.6,
-                   "c0": 10.0, "w0": 2.5},
+                   "c0": 8.0, "w0": 2.0},
     "car_trailer": {"l_min": 0.8, "l_max": 1.4, "r_min": 0.2, "r_max": 0.6,
                     "b0": 0.91, "c0": 2.0, "L_trailer": 1.5},
 }
@@ -114,3 +126,42 @@ def veh_speed(chain: Chain, state: dict[str, float]) -> float:
     subs = {x: state[str(x)] for x in veh.q}
     return float(sp.sympify(veh.psi[0]).subs(curv, 1 / RADIUS).subs(subs)) * V1_REF
 
+
+
+def circle_dynamic_figures(build: VehicleBuild, *, rtol: float = 1e-10, atol: float = 1e-12
+                           ) -> dict:
+    """The dynamic loop (compiled law on the derived plant) from Section V's start, at rest."""
+    chain, veh = build.chain, build.vehicle
+    p = parameters(chain)
+    est0 = [p[str(u.center)] for u in (*veh.drift_parameters, *veh.input_gains)]
+    run = circle_dynamic_run(build, p, PLANT[veh.name], start(chain), est0, v1_ref=V1_REF,
+                             radius=RADIUS, t_end=T_END, rtol=rtol, atol=atol)
+    final = dict(zip(run.state_names, run.q[-1], strict=True))
+    geo = TRUE_GEOMETRY[veh.name]
+    values = {**final, **geo, "v1": float(run.v[-1, 0]), "v2": float(run.v[-1, 1])}
+    late = run.t >= T_END - 5.0
+    d_late = run.q[late, 1]
+    lo, hi = np.array(_estimate_bounds(chain, p, 0)), np.array(_estimate_bounds(chain, p, 1))
+    return {
+        "d_final": final["d"], "d_max_late": float(np.max(np.abs(d_late))),
+        "d_rms_late": float(np.sqrt(np.mean(d_late**2))),
+        "u1_minus_ref_final": float(run.v[-1, 0] / veh_speed(chain, final) * V1_REF - V1_REF),
+        "est_final": [float(x) for x in run.est[-1]],
+        # The projection holds the estimates on their bounds in sliding mode; CVODES
+        # resolves it to about 1e-8 (the largest excursion outside [lower, upper]).
+        "est_bound_excursion": float(max(np.max(lo - run.est), np.max(run.est - hi), 0.0)),
+        "tau_max_abs": [float(x) for x in np.max(np.abs(run.tau), axis=0)],
+        "tau_late_max_abs": [float(x) for x in np.max(np.abs(run.tau[late]), axis=0)],
+        "measured": veh.steady_state.measure(values),
+        "predicted_R": veh.steady_state.predict(RADIUS, geo),
+        "predicted_R_minus_d": veh.steady_state.predict(RADIUS - final["d"], geo),
+        "max_abs": {n: float(np.max(np.abs(run.q[:, i])))
+                    for i, n in enumerate(run.state_names) if i > 0},
+    }
+
+
+def _estimate_bounds(chain: Chain, p: dict[str, float], which: int) -> list[float]:
+    values = {sym: p[str(sym)] for kb in chain.vehicle.known_bounds
+              for sym in (kb.lower, kb.upper)}
+    return [float((u.lower, u.upper)[which].subs(values))
+            for u in (*chain.vehicle.drift_parameters, *chain.vehicle.input_gains)]
