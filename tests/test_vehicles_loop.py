@@ -119,3 +119,22 @@ def test_docs_state_the_dynamic_figures(dynamic):
     assert block
     for name, row in json.loads(block.group(1)).items():
         assert row["dynamic_d_final"] == pytest.approx(dynamic(name)["d_final"], rel=1e-5), name
+
+
+def test_the_car_ends_where_the_runtime_reference_does(dynamic):
+    """The pipeline's car on its derived plant against runtime.sim.engine's Section V
+    (docs/corrected-law.md, the paper's law at rtol 1e-10): two independent routes to
+    the same state (the kinematics, plant and law all re-derived here)."""
+    import json
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "corrected-law.md").read_text()
+    block = re.search(r"```json corrected_section_v\n(.*?)\n```", text, re.S)
+    assert block, "docs/corrected-law.md has no corrected_section_v block"
+    laws = json.loads(block.group(1))["laws"]
+    ref = next(v for v in laws.values() if v["k_b"] == 0.0)["rtol=1e-10"]
+    fig = dynamic("front_drive_car")
+    assert 1e3 * fig["d_final"] == pytest.approx(ref["d_mm"], rel=1e-7)
+    assert fig["measured"]["steer"] == pytest.approx(ref["beta"], rel=1e-8)
+    assert fig["est_final"] == pytest.approx([ref["bhat"], ref["chat"]], rel=1e-8)
