@@ -20,7 +20,14 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive.pipeline.numeric import DPS, mp_function, nominal_identity, random_points, rel_diff
+from derive.pipeline.numeric import (
+    DPS,
+    mp_function,
+    nominal_identity,
+    random_points,
+    rel_diff,
+    steering_rate_check,
+)
 from derive.pipeline.symbols import curvature_symbols, substitute_curvature, v1r
 from derive.vehicles import VEHICLES
 
@@ -142,3 +149,43 @@ def test_the_pipeline_refuses_what_it_does_not_take():
         drift_parameters=(*tr.drift_parameters, beta_L), known_constants=())
     with pytest.raises(ValueError, match="an estimate enters z4, an intermediate error"):
         derive_chain(unknown_L)
+
+
+def test_two_drift_parameters():
+    """The p > 1 path of the pipeline (no vehicle here has two kinematic unknowns): the
+    car with its b = 1/l written as two independent unknowns b1 + b2 on the same
+    field. Two tuning functions, two robust terms, two R_b dampings and 2^2 vertices
+    in chi's AD bound; the identities hold and the compiled law is finite."""
+    import dataclasses
+
+    from derive.pipeline.assemble import build_vehicle_controller
+    from derive.pipeline.chain import derive_chain
+    from derive.pipeline.dynamic import derive_dynamic_law
+    from derive.pipeline.numeric import controller_inputs
+    from derive.vehicles import vehicle
+
+    car = vehicle("front_drive_car")
+    b = car.drift_parameters[0]
+    l = sp.Symbol("l", positive=True)
+
+    def half(i):
+        return dataclasses.replace(
+            b, symbol=sp.Symbol(f"b{i}", positive=True), estimate=sp.Symbol(f"b{i}hat", real=True),
+            gain=sp.Symbol(f"gamma1{i}", positive=True), center=sp.Symbol(f"b{i}0", positive=True),
+            lower=b.lower / 2, upper=b.upper / 2, plant_value=1 / (2 * l))
+
+    two = dataclasses.replace(car, name="car_two_b", drift_parameters=(half(1), half(2)))
+    chain = derive_chain(two)
+    assert set(chain.final_zeta) == set(two.drift_parameters) and chain.Pi.has(sp.tanh)
+    assert nominal_identity(chain, n=2) < AGREE
+    law = derive_dynamic_law(chain)
+    assert all(law.LgV[p] != 0 for p in two.drift_parameters)
+    build = build_vehicle_controller(two)
+    assert [b for b, _ in build.inputs if b == "est"] and "damping_b1_b2" in build.diag_names
+    assert "zeta2_b1" in build.diag_names and "zeta2_b2" in build.diag_names
+    for pt in random_points(chain, 8, 4):
+        outs = build.controller(*controller_inputs(build, pt))
+        assert all(np.all(np.isfinite(np.array(o))) for o in outs)
+    for bound, inside, corner in steering_rate_check(build, n=3):
+        assert max(inside, corner) <= bound * (1 + 1e-5) + 1e-6
+        assert corner == pytest.approx(bound, rel=1e-4, abs=1e-6)

@@ -8,6 +8,8 @@ vehicle's kinematic model (``derive.crosscheck.dV4_identity`` for any chain).
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Callable, Iterator, Sequence
 
 import mpmath
@@ -181,3 +183,63 @@ def controller_inputs(build, pt: dict) -> list[list[float]]:
         [float(pt[k]) for k in curvature_symbols(veh.curvature_order)],
         [float(pt[p]) for p in controller_params(build.chain)], [float(pt[Ts])],
     ]
+
+
+def steering_rate_check(build, n: int = 6, seed: int = 14) -> list[tuple[float, float, float]]:
+    """chi's AD bound of |d alpha/dt| against central differences, at random states.
+
+    Along the true kinematics with the drift parameters inside their box (three
+    random values) and at its corners, the compiled steering law is moved by +-h
+    (Richardson-extrapolated from h = 1e-7 and 5e-8: near the domain's edge the
+    rates reach 1e8 and an h^2 error is 1 % at h = 1e-6). Returns per state
+    (bound, largest rate inside, largest rate at a corner): the bound must hold for
+    both and be attained at a corner.
+    """
+    chain, veh = build.chain, build.vehicle
+    order = veh.curvature_order
+    curvs = curvature_symbols(order)
+    u1, u2 = build.law.u
+    fields = sp.Matrix(veh.drift)
+    for p in veh.drift_parameters:
+        fields += p.symbol * sp.Matrix(p.field)
+    exprs = [f * u1 + g * u2 for f, g in zip(fields, veh.steer, strict=True)]
+    exprs += [chain.final_zeta[p] - delta1 * (p.estimate - p.center)
+              for p in veh.drift_parameters]  # (10) inside its bounds
+    exprs += [curvs[k + 1] * u1 for k in range(order)]
+    fns = [numeric_function(substitute_curvature(e, order)) for e in exprs]
+    nq, nb = len(veh.q), len(veh.drift_parameters)
+    ia = build.diag_names.index(f"alpha{chain.n + 2}")
+    ie = build.diag_names.index("eta_dot_bound")
+
+    def alpha(args) -> float:
+        return float(np.array(build.controller(*args)[3]).ravel()[ia])
+
+    def moved(args, rates, sign, h):
+        q, v, est, ref, path, p, ts = args
+        qd, ed, pd = rates
+        return [[x + sign * h * r for x, r in zip(q, qd, strict=True)], v,
+                [x + sign * h * r for x, r in zip(est, ed, strict=True)],
+                [ref[0] + sign * h * ref[1], ref[1]],
+                [x + sign * h * r for x, r in zip(path, pd, strict=True)], p, ts]
+
+    rng = np.random.default_rng(seed + 1)
+    out = []
+    for pt in random_points(chain, seed, n, margin=0.7):
+        args = controller_inputs(build, pt)
+        diag = np.array(build.controller(*args)[3]).ravel()
+        bound = math.sqrt(max(diag[ie] ** 2 - pt[v1r_dot] ** 2, 0.0))
+        ends = [(numeric_function(p.lower)(pt), numeric_function(p.upper)(pt))
+                for p in veh.drift_parameters]
+        found = {}
+        for kind, candidates in (("inside", [[rng.uniform(*e) for e in ends] for _ in range(3)]),
+                                 ("corner", [list(c) for c in itertools.product(*ends)])):
+            for b_values in candidates:
+                at = dict(zip((p.symbol for p in veh.drift_parameters), b_values, strict=True))
+                r = [f({**pt, **at}) for f in fns]
+                rates = (r[:nq], r[nq:nq + nb] + [0.0] * len(veh.input_gains),
+                         [*r[nq + nb:], 0.0])
+                d1, d2 = ((alpha(moved(args, rates, 1, h)) - alpha(moved(args, rates, -1, h)))
+                          / (2 * h) for h in (1e-7, 5e-8))
+                found[kind] = max(found.get(kind, 0.0), abs((4 * d2 - d1) / 3))
+        out.append((bound, found["inside"], found["corner"]))
+    return out

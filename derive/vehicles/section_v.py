@@ -5,10 +5,11 @@ The paper's Section V: v1* = 3 m/s on a circle of radius 5 m, q(0) = (0, 1,
 = bhat(0), c0 = 2 = chat(0), l = 1.3 in [0.8, 1.4], r = 0.4 in [0.2, 0.6]. Each
 vehicle starts the same way (1 m off the path, heading -0.7328 rad, steering
 -0.041 rad, a trailer aligned with its car) with bounds and true lengths of its
-own (:data:`TRUE_GEOMETRY`, :data:`BOUNDS`). ``circle_figures`` runs the kinematic
-closed loop (``derive.pipeline.kinematic_loop``) and reads the steady state off
-its end against the geometry's prediction (docs/vehicles.md). Phase B moves these
-cases into scenarios/ (PHASE_B.md).
+own (:data:`PLANT`, :data:`BOUNDS`). ``circle_figures`` runs the kinematic closed
+loop (``derive.pipeline.kinematic_loop``), ``circle_dynamic_figures`` the dynamic
+one (``derive.pipeline.dynamic_loop``, from rest), and both read the steady state
+off the end against the geometry's prediction (docs/vehicles.md). Phase B moves
+these cases into scenarios/ (PHASE_B.md).
 """
 
 from __future__ import annotations
@@ -26,14 +27,6 @@ V1_REF = 3.0
 RADIUS = 5.0
 T_END = 20.0
 
-#: The true lengths of each vehicle (the plant's; the law sees only the bounds).
-TRUE_GEOMETRY: dict[str, dict[str, float]] = {
-    "front_drive_car": {"l": 1.3, "r": 0.4},
-    "rear_drive_car": {"l": 1.3, "r": 0.4},
-    "diff_drive": {"r": 0.1, "W": 0.5},
-    "car_trailer": {"l": 1.3, "r": 0.4, "L_trailer": 1.5},
-}
-
 #: The plants' true physical parameters (derive.pipeline.lagrange's theta_plant): the
 #: paper's car (m = 1, I = 1, l = 1.3, r = 0.4, docs/plant.md's I_s = 0.05); a 10 kg
 #: differential drive with its mass centre 5 cm ahead of the axle; a 1 kg trailer.
@@ -43,6 +36,13 @@ PLANT: dict[str, dict[str, float]] = {
     "diff_drive": {"m": 10.0, "I": 0.5, "a": 0.05, "r": 0.1, "W": 0.5, "slope": 0.0},
     "car_trailer": {"m": 1.0, "I": 1.0, "I_s": 0.05, "l": 1.3, "r": 0.4, "m_t": 1.0,
                     "I_t": 0.5, "L_trailer": 1.5, "slope": 0.0},
+}
+
+#: The lengths the steady state depends on (the issue's ``geometry``), from PLANT.
+TRUE_GEOMETRY: dict[str, dict[str, float]] = {
+    name: {k: PLANT[name][k] for k in keys} for name, keys in (
+        ("front_drive_car", ("l",)), ("rear_drive_car", ("l",)), ("diff_drive", ("r", "W")),
+        ("car_trailer", ("l", "L_trailer")))
 }
 
 #: Known bounds and centres of the unknowns (the controller's knowledge).
@@ -87,8 +87,8 @@ def start(chain: Chain) -> list[float]:
 
 def truth(chain: Chain) -> dict[str, float]:
     """The drift parameters' true values (b = 1/l for the cars)."""
-    geo = TRUE_GEOMETRY[chain.vehicle.name]
-    subs = {p: geo[str(p)] for p in chain.vehicle.dynamics.parameters if str(p) in geo}
+    plant = PLANT[chain.vehicle.name]
+    subs = {p: plant[str(p)] for p in chain.vehicle.dynamics.parameters}
     return {str(p.symbol): float(p.plant_value.subs(subs)) for p in chain.vehicle.drift_parameters}
 
 
