@@ -289,6 +289,7 @@ PRODUCERS: dict[str, Callable[[], dict]] = {
     "compare": _copy("out/compare/compare.json", _compare_keep, "make compare"),
     "bench": _copy("out/bench/bench.json", _bench_keep, "make bench"),
     "mcu": mcu,
+    "vehicles": _copy("out/vehicles/derive.json", lambda rep: rep, "python -m derive.vehicles"),
 }
 
 

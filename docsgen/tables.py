@@ -192,3 +192,37 @@ def bench_targets(targets: list[dict]) -> str:
                      f"{_g(t['margin'])}) |")
     return "\n".join(lines)
 
+
+
+# --- the vehicles of derive/pipeline (docs/vehicles.md) -----------------------------------
+
+
+def vehicles_derive_table(res: dict) -> str:
+    """Per vehicle: chain length, unknowns, instructions, derive time, identity
+    (``results/vehicles.json``, ``python -m derive.vehicles``)."""
+    lines = ["| vehicle | chain length | unknowns (drift; input gains) | law instructions "
+             "| derive [s] | nominal identity (max rel, 50 digits) |",
+             "|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        lines.append(
+            f"| `{r['vehicle']}` | {r['chain_length']} "
+            f"| {', '.join(r['drift_parameters']) or '-'}; {', '.join(r['input_gains'])} "
+            f"| {format_value(r['instructions'], 'space')} | {r['derive_s_fresh_median']:.2f} "
+            f"| {_g(r['nominal_identity_max_rel'], '.1e')} |")
+    return "\n".join(lines)
+
+
+def vehicles_circle_table(res: dict, loop: str = "circle") -> str:
+    """The kinematic (``loop="circle"``) or dynamic (``"dynamic"``) closed loop on the
+    circle: final d, the steady state measured and by its formula at R and R - d."""
+    lines = ["| vehicle | final d [mm] | late RMS d [mm] | figure | measured | formula at R "
+             "| formula at R - d | formula |", "|---|---|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        c = r[loop]
+        for k, v in c["measured"].items():
+            lines.append(
+                f"| `{r['vehicle']}` | {_g(1e3 * c['d_final'], '.4g')} "
+                f"| {_g(1e3 * c['d_rms_late'], '.4g')} | {k} | {v:.7f} "
+                f"| {c['predicted_R'][k]:.7f} | {c['predicted_R_minus_d'][k]:.7f} "
+                f"| `{r['formulas'][k]}` |")
+    return "\n".join(lines)

@@ -53,17 +53,16 @@ def test_eta_dot_bound_is_the_maximum_over_the_unknown(vehicle_build, name):
         assert corner == pytest.approx(bound, rel=1e-4, abs=1e-6)
 
 
-def test_docs_state_these_chain_lengths_and_instruction_counts(vehicle_build):
+def test_the_committed_results_hold_these_chain_lengths_and_instruction_counts(vehicle_build):
+    """results/vehicles.json (docs/vehicles.md renders from it) against the builds."""
     import json
-    import re
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "vehicles.md").read_text()
-    block = re.search(r"```json vehicles\n(.*?)\n```", text, re.S)
-    assert block, "docs/vehicles.md has no vehicles block; run python -m derive.vehicles --docs"
-    stated = json.loads(block.group(1))
-    assert set(stated) == set(VEHICLES)
-    for name, row in stated.items():
+    res = json.loads((Path(__file__).resolve().parents[1] / "results" / "vehicles.json")
+                     .read_text())
+    rows = {r["vehicle"]: r for r in res["rows"]}
+    assert set(rows) == set(VEHICLES)
+    for name, row in rows.items():
         build = vehicle_build(name)
         assert row["chain_length"] == build.chain.n
         assert row["instructions"] == build.controller.n_instructions(), name

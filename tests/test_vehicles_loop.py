@@ -65,18 +65,21 @@ def test_no_kinematic_unknown_means_exact_convergence(figures):
     assert fig["d_max_late"] < 1e-10 and run.V[-1] < 1e-20
 
 
-def test_docs_state_these_figures(figures):
+def _committed():
     import json
-    import re
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "vehicles.md").read_text()
-    block = re.search(r"```json vehicles\n(.*?)\n```", text, re.S)
-    assert block, "docs/vehicles.md has no vehicles block; run python -m derive.vehicles --docs"
-    for name, row in json.loads(block.group(1)).items():
+    res = json.loads((Path(__file__).resolve().parents[1] / "results" / "vehicles.json")
+                     .read_text())
+    return {r["vehicle"]: r for r in res["rows"]}
+
+
+def test_the_committed_results_hold_these_figures(figures):
+    """results/vehicles.json (docs/vehicles.md renders from it) against the runs here."""
+    for name, row in _committed().items():
         _, fig = figures(name)
-        assert row["d_final"] == pytest.approx(fig["d_final"], rel=1e-5, abs=1e-12), name
-        for key, value in row["measured"].items():
+        assert row["circle"]["d_final"] == pytest.approx(fig["d_final"], rel=1e-5, abs=1e-12)
+        for key, value in row["circle"]["measured"].items():
             assert value == pytest.approx(fig["measured"][key], rel=1e-8), (name, key)
 
 
@@ -109,16 +112,12 @@ def test_the_dynamic_loop_closes(dynamic, name):
         assert value == pytest.approx(fig["predicted_R_minus_d"][key], abs=1e-6), key
 
 
-def test_docs_state_the_dynamic_figures(dynamic):
-    import json
-    import re
-    from pathlib import Path
-
-    text = (Path(__file__).resolve().parents[1] / "docs" / "vehicles.md").read_text()
-    block = re.search(r"```json vehicles\n(.*?)\n```", text, re.S)
-    assert block
-    for name, row in json.loads(block.group(1)).items():
-        assert row["dynamic_d_final"] == pytest.approx(dynamic(name)["d_final"], rel=1e-5), name
+def test_the_committed_results_hold_the_dynamic_figures(dynamic):
+    for name, row in _committed().items():
+        fig = dynamic(name)
+        assert row["dynamic"]["d_final"] == pytest.approx(fig["d_final"], rel=1e-5), name
+        for key, value in row["dynamic"]["measured"].items():
+            assert value == pytest.approx(fig["measured"][key], rel=1e-8), (name, key)
 
 
 def test_the_car_ends_where_the_runtime_reference_does(dynamic):

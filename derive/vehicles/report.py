@@ -1,13 +1,14 @@
-"""``python -m derive.vehicles``: derive every vehicle, measure, write JSON and the docs block.
+"""``python -m derive.vehicles``: derive every vehicle, measure, write ``<out>/derive.json``.
 
 Per vehicle: the chain length, the CasADi instruction count of the law (and of its
 domain function), the derivation time (the median of ``--repeat`` fresh processes,
 so no vehicle profits from another's SymPy cache, and all four in one process as
 ``make derive`` would run them), the nominal identity at 50 digits, and the
-kinematic closed loop on Section V's circle (derive/vehicles/section_v.py) at two
-integrator tolerances, with the steady state against the geometry's formula.
-Written to ``<out>/derive.json``; ``--docs docs/vehicles.md`` rewrites the page's
-block between ``<!-- vehicles:begin -->`` and ``<!-- vehicles:end -->`` from it.
+kinematic and the dynamic closed loop on Section V's circle
+(derive/vehicles/section_v.py) at the default tolerances and one refinement
+further (``converged``), with the steady state against the geometry's formula.
+``python -m docsgen refresh vehicles`` copies it to ``results/vehicles.json``, from
+which ``make docs`` renders docs/vehicles.md's tables (``docsgen.tables``).
 """
 
 from __future__ import annotations
@@ -22,8 +23,6 @@ import time
 from pathlib import Path
 
 from derive.vehicles import VEHICLES, vehicle
-
-BEGIN, END = "<!-- vehicles:begin -->", "<!-- vehicles:end -->"
 
 _CHILD = """
 import time
@@ -95,73 +94,22 @@ def measure(names: list[str], repeat: int) -> dict:
             "geometry": TRUE_GEOMETRY[name], "circle": fig,
             "circle_tolerance_change": moved, "plant": PLANT[name], "dynamic": dyn,
             "dynamic_tolerance_change": dyn_moved, "dynamic_peak_tolerance_change": peak_moved,
+            "converged": {"rtol": 1e-12, "atol": 1e-14, "circle": tight, "dynamic": dyn_tight},
             "formulas": dict(veh.steady_state.formulas),
         })
     return {
+        "command": "python -m derive.vehicles", "rtol": 1e-10, "atol": 1e-12,
         "radius": RADIUS, "v1_ref": V1_REF, "t_end": T_END, "rows": rows,
         "derive_s_all_in_one_process": t_all, "repeat": repeat,
+        "circle_tolerance_change_max": max(r["circle_tolerance_change"] for r in rows),
+        "dynamic_tolerance_change_max": max(r["dynamic_tolerance_change"] for r in rows),
         "load_average": list(os.getloadavg()), "cpu_count": os.cpu_count(),
     }
-
-
-def render(data: dict) -> str:
-    """The docs block: one table of the derivation, one of the circle runs."""
-    lines = [BEGIN, "",
-             f"Measured by `python -m derive.vehicles` (median of {data['repeat']} fresh "
-             f"processes per vehicle; all four in one process "
-             f"{data['derive_s_all_in_one_process']:.1f} s; load average "
-             f"{data['load_average'][0]:.1f} on {data['cpu_count']} cores).", "",
-             "| vehicle | chain length | unknowns (drift; input gains) | law instructions "
-             "| derive [s] | nominal identity (max rel, 50 digits) |",
-             "|---|---|---|---|---|---|"]
-    for r in data["rows"]:
-        lines.append(
-            f"| `{r['vehicle']}` | {r['chain_length']} | {', '.join(r['drift_parameters']) or '-'}"
-            f"; {', '.join(r['input_gains'])} | {r['instructions']} "
-            f"| {r['derive_s_fresh_median']:.2f} | {r['nominal_identity_max_rel']:.1e} |")
-    lines += ["", f"Kinematic closed loop, circle of R = {data['radius']:g} m, v1* = "
-              f"{data['v1_ref']:g} m/s, {data['t_end']:g} s from Section V's start:", "",
-              "| vehicle | final d [mm] | figure | measured | formula at R | formula at R - d "
-              "| formula |", "|---|---|---|---|---|---|---|"]
-    for r in data["rows"]:
-        c = r["circle"]
-        for k, v in c["measured"].items():
-            lines.append(f"| `{r['vehicle']}` | {1e3 * c['d_final']:.4g} | {k} | {v:.7f} "
-                         f"| {c['predicted_R'][k]:.7f} | {c['predicted_R_minus_d'][k]:.7f} "
-                         f"| `{r['formulas'][k]}` |")
-    worst = max(r["circle_tolerance_change"] for r in data["rows"])
-    lines += ["", f"Converged: at rtol 1e-12, atol 1e-14 (instead of 1e-10, 1e-12) no figure "
-              f"above moves by more than {worst:.1e} (rad, m or ratio).", "",
-              "The dynamic loop: the compiled law (Ts = 0) on the vehicle's derived plant "
-              "(`derive.pipeline.dynamic_loop`), from rest, same start and circle:", "",
-              "| vehicle | final d [mm] | late RMS d [mm] | final u1 - v1* [m/s] | figure "
-              "| measured | formula at R - d |", "|---|---|---|---|---|---|---|"]
-    for r in data["rows"]:
-        c = r["dynamic"]
-        for k, v in c["measured"].items():
-            lines.append(f"| `{r['vehicle']}` | {1e3 * c['d_final']:.4g} "
-                         f"| {1e3 * c['d_rms_late']:.4g} | {c['u1_minus_ref_final']:.2g} | {k} "
-                         f"| {v:.7f} | {c['predicted_R_minus_d'][k]:.7f} |")
-    dw = max(r["dynamic_tolerance_change"] for r in data["rows"])
-    lines += ["", f"At rtol 1e-12 these figures move by at most {dw:.1e}. (Torque peaks are "
-              "not given: the transient's spikes last milliseconds, and a peak needs refining "
-              "between samples, docs/corrected-law.md.)", "", "```json vehicles",
-              json.dumps({r["vehicle"]: {"chain_length": r["chain_length"],
-                                         "instructions": r["instructions"],
-                                         "d_final": float(f"{r['circle']['d_final']:.6g}"),
-                                         "dynamic_d_final":
-                                             float(f"{r['dynamic']['d_final']:.6g}"),
-                                         "measured": {k: float(f"{v:.9g}") for k, v in
-                                                      r["circle"]["measured"].items()}}
-                          for r in data["rows"]}, indent=1, sort_keys=True),
-              "```", "", END]
-    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m derive.vehicles", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("out/vehicles"))
-    ap.add_argument("--docs", type=Path, default=None, help="rewrite this page's block")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--vehicle", action="append", choices=sorted(VEHICLES))
     args = ap.parse_args(argv)
@@ -172,11 +120,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['vehicle']:16s} n={r['chain_length']} {r['instructions']:5d} instructions "
               f"{r['derive_s_fresh_median']:6.2f} s  identity {r['nominal_identity_max_rel']:.1e}"
               f"  d_final {1e3 * r['circle']['d_final']:+.4f} mm")
-    if args.docs is not None:
-        text = args.docs.read_text()
-        if BEGIN not in text or END not in text:
-            raise SystemExit(f"{args.docs} has no {BEGIN} ... {END} block")
-        head, rest = text.split(BEGIN, 1)
-        args.docs.write_text(head + render(data) + rest.split(END, 1)[1])
-    print(f"wrote {args.out / 'derive.json'}")
+    print(f"wrote {args.out / 'derive.json'}; `python -m docsgen refresh vehicles`, then "
+          "`make docs`")
     return 0
