@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected offset-free fuzz clean
+.PHONY: all derive report test lint docs sim c-export c-check c-bench mcu-levers bench robustness compare compare-tune sampled sampled-campaign audit corrected offset-free fuzz clean
 
 all: test
 
@@ -18,37 +18,43 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+# generated/ only (a few seconds); the derivation report's 50-digit checks and audits
+# are `make report` (tests/test_report.py checks the committed report is current).
 derive: $(STAMP)
-	$(PY) -m derive --out generated --report docs/derivation-report.md
+	$(PY) -m derive --out generated
+
+report: derive
+	$(PY) -m derive --out generated --report docs/derivation-report.md --report-only
 
 test: $(STAMP)
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
-	$(PY) -m ruff check derive runtime tests bench examples
+	$(PY) -m ruff check derive runtime tests bench examples docsgen
+
+# Render the numbers of README.md, docs/*.md and embedded/README.md.in from results/
+# (docs/rendering.md); `python -m docsgen --check` changes nothing and lists what differs.
+docs: $(STAMP)
+	$(PY) -m docsgen
 
 sim: $(STAMP)
 	$(PY) -m runtime.sim paper --out out/paper
 
-# SHARE_RECIPROCALS=1: the bundle from a derivation with shared reciprocals
-# (python -m derive --share-reciprocals, in out/generated-reciprocals): about a
-# quarter fewer cycles per step on a Cortex-M; it rounds differently from the
-# committed generated/ that the Python runtime uses (derive/emit.py).
-RECIP_GEN := out/generated-reciprocals
 c-export: $(STAMP)
-ifeq ($(SHARE_RECIPROCALS),1)
-	$(PY) -m derive --out $(RECIP_GEN) --share-reciprocals
-	$(PY) -m runtime.export --dest $(DEST) --generated $(RECIP_GEN)
-else
 	$(PY) -m runtime.export --dest $(DEST)
-endif
 
 c-check: c-export
 	$(MAKE) -C $(DEST) check
 
-# Instructions per nhtrack_step on the emulated Cortex-M7 / M4F (also part of c-check).
+# Instructions per nhtrack_step_validated (and nhtrack_step) on the emulated
+# Cortex-M7 / M4F, with a labelled cycle estimate (also part of c-check).
 c-bench: c-export
 	$(MAKE) -C $(DEST) bench
+
+# What each emission pass and compiler option does to a step on the MCU: every
+# variant derived, exported and measured under QEMU (docs/embedded-cost.md; ~10 min).
+mcu-levers: $(STAMP)
+	$(PY) -m bench.mcu levers --out out/mcu-levers --docs docs/embedded-cost.md
 
 bench: $(STAMP)
 	$(PY) -m bench --out out/bench
@@ -57,9 +63,12 @@ robustness: $(STAMP)
 	$(PY) -m runtime.studies.robustness --out out/robustness
 
 # The paper's law against pure pursuit, Stanley and NMPC (docs/comparison.md); the
-# generated tables also go into docs/comparison.md's marked block.
+# generated tables also go into docs/comparison.md's marked block, the rows into
+# results/compare.json, and the README's verdict is rendered from them (make docs).
 compare: $(STAMP)
 	$(PY) -m runtime.studies.compare --out out/compare --docs docs/comparison.md
+	$(PY) -m docsgen refresh compare
+	$(PY) -m docsgen
 
 # Re-run the peers' one tuning procedure (out/compare/tuning.json).
 compare-tune: $(STAMP)

@@ -6,13 +6,13 @@ estimates, the X-Y plane and the torques (one axis per torque, linear, the
 transient and after it, the period-averaged torque beside the samples).  Titles
 carry the scenario's name (the paper's figure numbers for the paper scenario only);
 labels are math text with units.  ``animate(result, path, file)`` writes a GIF
-(matplotlib's PillowWriter) of the robot body, its steered wheel and the path.
+(matplotlib's PillowWriter) of the robot body, its steered wheel and the path.  The X-Y
+figure is in ``_figure_xy``, the names and the style in ``_figure_style``.
 """
 
 from __future__ import annotations
 
 import math
-import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -23,47 +23,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from runtime.sim import paths  # noqa: E402
+from runtime.sim._figure_style import (  # noqa: E402, F401 - FIGURES, DPI: public names
+    _AVERAGE,
+    _SAMPLE,
+    DPI,
+    FIGURES,
+    FORMATS,
+    PAPER_NUMBERS,
+    _Style,
+)
+from runtime.sim._figure_xy import _path_samples, xy_plot  # noqa: E402
 from runtime.sim.result import SimResult  # noqa: E402
-
-#: File names of the figures (without the format's extension in ``write_figures``).
-FIGURES = {
-    "d": "fig2_d.png",
-    "theta": "fig3_theta.png",
-    "beta": "fig4_beta.png",
-    "v1_error": "fig4b_v1_error.png",
-    "bhat": "fig5_bhat.png",
-    "chat": "fig6_chat.png",
-    "xy": "fig7_xy.png",
-    "torques": "torques.png",
-}
-#: The paper's figure number of each figure (used in titles of the paper scenario only).
-PAPER_NUMBERS = {"d": "Fig. 2", "theta": "Fig. 3", "beta": "Fig. 4", "v1_error": "Fig. 4",
-                 "bhat": "Fig. 5", "chat": "Fig. 6", "xy": "Fig. 7"}
-DPI = 150
-FORMATS = ("png", "pdf", "svg")
-_SAMPLE = dict(color="0.6", lw=0.6)
-_AVERAGE = dict(color="C0", lw=1.4)
-
-
-class _Style:
-    """Where a figure goes: folder, format, resolution, the scenario's name."""
-
-    def __init__(self, out: Path, fmt: str, dpi: int, scenario: str):
-        if fmt not in FORMATS:
-            raise ValueError(f"fmt={fmt!r}: must be one of {', '.join(FORMATS)}")
-        self.out, self.fmt, self.dpi, self.scenario = out, fmt, int(dpi), scenario
-
-    def title(self, key: str, what: str) -> str:
-        if self.scenario == "paper":
-            number = f"{PAPER_NUMBERS[key]} " if key in PAPER_NUMBERS else ""
-            return f"{number}(Section V): {what}" if number else f"Section V: {what}"
-        return f"{self.scenario}: {what}" if self.scenario else what
-
-    def save(self, fig, key: str) -> Path:
-        file = self.out / Path(FIGURES[key]).with_suffix(f".{self.fmt}").name
-        fig.savefig(file, dpi=self.dpi)
-        plt.close(fig)
-        return file
 
 
 def transient_end(t: np.ndarray, result: SimResult | None = None) -> float:
@@ -77,6 +47,22 @@ def transient_end(t: np.ndarray, result: SimResult | None = None) -> float:
     return min(max(0.5, 0.25 * t[-1]), 0.5 * t[-1]) if len(t) else 0.0
 
 
+def _clear_spot(ax, t, y) -> list[float]:
+    """Where an inset (half the width, 0.4 of the height, on the right) covers the
+    fewest points of the curve: upper, middle or lower right, in axes coordinates."""
+    fig = ax.figure
+    fig.canvas.draw()  # the limits as they will be drawn
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    u = (np.asarray(t) - x0) / (x1 - x0)
+    v = (np.asarray(y) - y0) / (y1 - y0)
+    spots = ([0.45, 0.45, 0.5, 0.4], [0.45, 0.1, 0.5, 0.4], [0.45, 0.28, 0.5, 0.4])
+    def covered(b):
+        return int(np.count_nonzero((u >= b[0] - 0.02) & (u <= b[0] + b[2] + 0.02)
+                                    & (v >= b[1] - 0.04) & (v <= b[1] + b[3] + 0.04)))
+    return min(spots, key=covered)
+
+
 def _time_plot(t, y, *, key: str, ylabel: str, unit: str, what: str, style: _Style,
                t_tr: float, inset: bool = True) -> Path:
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -88,7 +74,7 @@ def _time_plot(t, y, *, key: str, ylabel: str, unit: str, what: str, style: _Sty
     ax.grid(alpha=0.3)
     m = t >= t_tr
     if inset and m.sum() > 2 and t_tr > t[0]:
-        ins = ax.inset_axes([0.45, 0.45, 0.5, 0.4])
+        ins = ax.inset_axes(_clear_spot(ax, t, y))
         peak = float(np.max(np.abs(y[m])))
         # Small tails in milli-units ("mm", "mrad", "mm/s") rather than an offset factor.
         scale, inset_unit = (1e3, "m" + unit) if 0 < peak < 0.1 else (1.0, unit)
@@ -108,7 +94,7 @@ def _time_plot(t, y, *, key: str, ylabel: str, unit: str, what: str, style: _Sty
 def _estimate_plot(t, y, *, key: str, symbol: str, of: str, interval,
                    true_value: float | None, center: float, style: _Style) -> Path:
     lo, hi = interval
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(7.5, 5))
     ax.axhspan(lo, hi, color="C2", alpha=0.08, label="projection interval")
     ax.axhline(lo, color="C2", lw=1.2, ls="--", label=f"bounds [{lo:.4g}, {hi:.4g}] 1/m")
     ax.axhline(hi, color="C2", lw=1.2, ls="--")
@@ -123,94 +109,11 @@ def _estimate_plot(t, y, *, key: str, symbol: str, of: str, interval,
     ax.set_ylabel(f"${symbol}$ [1/m]")
     ax.set_title(style.title(key, f"estimate ${symbol}$ of ${of}$"))
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    # Under the axes: inside, the legend covered a bound or the estimate.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=8,
+              frameon=False)
     fig.tight_layout()
     return style.save(fig, key)
-
-
-def _path_samples(path: paths.Path, s_lo: float, s_hi: float, n: int = 2000):
-    """The reference path around ``[s_lo, s_hi]``: a closed path whole once the run
-    covers half a lap, else (and for an open or unbounded path) the part it covers."""
-    if path.closed and s_hi - s_lo >= 0.5 * path.length:
-        s = np.linspace(0.0, path.length, n)
-    else:
-        bounded = math.isfinite(path.length) and not path.closed
-        lo = max(s_lo, 0.0) if bounded else s_lo
-        hi = min(s_hi, path.length) if bounded else s_hi
-        s = np.linspace(lo, hi, n)
-    return s, path.position(s)
-
-
-def _nice_step(span: float, n: int) -> float:
-    """A round time step giving about ``n`` marks over ``span``."""
-    raw = span / max(n, 1)
-    mag = 10 ** math.floor(math.log10(raw)) if raw > 0 else 1.0
-    return next(m * mag for m in (1, 2, 5, 10) if m * mag >= raw)
-
-
-def xy_plot(result: SimResult, path: paths.Path, file: Path | None = None, *,
-            style: _Style | None = None) -> Path:
-    """Reference path (above) and the robot's path (point P) in the X-Y plane, with the
-    direction of the path and time marks along the robot's path."""
-    if style is None:
-        style = _Style(Path(file).parent, Path(file).suffix[1:] or "png", DPI, "")
-    t, x, y = result.t, result["x"], result["y"]
-    fig, ax = plt.subplots(figsize=(6.5, 6.5))
-    if len(t):
-        s = result["s"]
-        margin = max(2.0, 0.2 * float(np.ptp(s)))
-        s_ref, (px, py) = _path_samples(path, float(np.min(s)) - margin,
-                                        float(np.max(s)) + margin)
-    else:
-        L = path.length if math.isfinite(path.length) else 20.0
-        s_ref, (px, py) = _path_samples(path, 0.0, L)
-    px, py = np.asarray(px), np.asarray(py)
-    ax.plot(x, y, color="C1", lw=3.0, alpha=0.55, solid_capstyle="round", zorder=2,
-            label="robot (point $P$)")
-    ax.plot(px, py, color="k", lw=1.0, zorder=3, label="reference path")
-    # Direction of the reference path: arrows at a few arc lengths, tangent to it and
-    # 14 points long whatever the scale (equal aspect: data and display directions
-    # agree). No shrink: matplotlib shortens an arrow by 2 points at each end by default.
-    tx, ty = np.gradient(px), np.gradient(py)
-    for i in np.linspace(0, len(px) - 1, 7)[1:-1].astype(int):
-        norm = math.hypot(tx[i], ty[i])
-        if norm == 0.0:
-            continue
-        ax.annotate("", xy=(px[i], py[i]), xytext=(-14 * tx[i] / norm, -14 * ty[i] / norm),
-                    textcoords="offset points", zorder=4,
-                    arrowprops=dict(arrowstyle="-|>", color="k", lw=1.0, mutation_scale=14,
-                                    shrinkA=0, shrinkB=0))
-    if len(t) > 1:
-        step = _nice_step(t[-1] - t[0], 8)
-        marks = np.arange(math.ceil(t[0] / step) * step, t[-1] + 1e-9, step)
-        idx = np.unique(np.searchsorted(t, marks).clip(0, len(t) - 1))
-        ax.plot(x[idx], y[idx], "o", ms=4, color="C1", mec="k", mew=0.5, zorder=5,
-                label=f"robot every {step:g} s")
-        # Label the marks that stand apart (2.5 % of the drawing's extent or more).
-        span = max(float(np.ptp(np.concatenate([x, px]))),
-                   float(np.ptp(np.concatenate([y, py]))), 1e-9)
-        last = None
-        for i in idx:
-            if last is not None and math.hypot(x[i] - x[last], y[i] - y[last]) < 0.025 * span:
-                continue
-            ax.annotate(f"{t[i]:g} s", (x[i], y[i]), textcoords="offset points",
-                        xytext=(4, 4), fontsize=7, zorder=6)
-            last = i
-    if len(t):
-        ax.plot(x[:1], y[:1], "o", color="C3", ms=7, zorder=6, label="start")
-        ax.plot(x[-1:], y[-1:], "s", color="C2", ms=6, zorder=6, label="end")
-    else:
-        ax.text(0.5, 0.5, "the run stopped before its first sample:\n"
-                + textwrap.fill(result.reason, 60), transform=ax.transAxes, ha="center",
-                va="center", fontsize=8, color="C3")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("$X$ [m]")
-    ax.set_ylabel("$Y$ [m]")
-    ax.set_title(style.title("xy", "reference and robot path"))
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    return style.save(fig, "xy")
 
 
 def torque_plot(result: SimResult, file: Path | None = None, *,
@@ -251,12 +154,21 @@ def torque_plot(result: SimResult, file: Path | None = None, *,
         if pk:  # the reference integrator's extrema, located between the samples
             for tk, xk in ((pk["t_max"], pk["max"]), (pk["t_min"], pk["min"])):
                 ax = axes[row, 0 if tk <= t_tr else 1]
-                ax.plot([tk], [xk], "v", ms=5, color="C3",
-                        label=None if tk != pk["t_max"] else
-                        f"extrema {pk['min']:.4g} / {pk['max']:.4g} N m")
-        axes[row, 0].legend(loc="best", fontsize=7)
+                ax.plot([tk], [xk], "v", ms=5, color="C3", zorder=4)
+            axes[row, 0].text(0.98, 0.95, f"extrema {pk['min']:.4g} / {pk['max']:.4g} N m",
+                              transform=axes[row, 0].transAxes, ha="right", va="top",
+                              fontsize=7, color="C3",
+                              bbox=dict(fc="w", ec="none", alpha=0.8, pad=1))
+    handles = [plt.Line2D([], [], **_SAMPLE, label="sample"),
+               plt.Line2D([], [], **_AVERAGE, label=f"mean over each {1000 * period:.3g} ms")]
+    if peaks.get("tau1") or peaks.get("tau2"):
+        handles.append(plt.Line2D([], [], marker="v", ms=5, color="C3", ls="none",
+                                  label="extrema between the samples (reference integrator)"))
     fig.suptitle(style.title("torques", "control inputs (13)"), fontsize=11)
-    fig.tight_layout()
+    # One legend for the figure, under the axes: inside, it covered the transient.
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     return style.save(fig, "torques")
 
 
