@@ -79,10 +79,11 @@ NHTRACK_STATIC_ASSERT((0 NHTRACK_PARAM_LIST(NHTRACK_COUNT_FIELD)) == NHTRACK_SIZ
 NHTRACK_STATIC_ASSERT(sizeof(nhtrack_params) == NHTRACK_SIZE_P * sizeof(nhtrack_real),
                       params_struct_complete);
 /* The hand-written diagnostics struct names every generated entry exactly once. */
-NHTRACK_STATIC_ASSERT(NHTRACK_SIZE_DIAG == 27, diagnostics_struct_complete);
+NHTRACK_STATIC_ASSERT(NHTRACK_SIZE_DIAG == 29, diagnostics_struct_complete);
 NHTRACK_STATIC_ASSERT(sizeof(nhtrack_diagnostics) == NHTRACK_SIZE_DIAG * sizeof(nhtrack_real),
                       diagnostics_struct_size);
-NHTRACK_STATIC_ASSERT(NHTRACK_N_MARGINS == 9, one_status_per_margin);
+NHTRACK_STATIC_ASSERT(NHTRACK_N_MARGINS == 11, one_status_per_margin);
+NHTRACK_STATIC_ASSERT(NHTRACK_SIZE_EST == 4, state_struct_complete);
 /* Status codes of the domain conditions follow the generated margin order. */
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_D_WITHIN_R == 1 + NHTRACK_MARGIN_D_WITHIN_R, st0);
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_THETA_WITHIN_HALF_PI == 1 + NHTRACK_MARGIN_THETA_WITHIN_HALF_PI,
@@ -97,7 +98,11 @@ NHTRACK_STATIC_ASSERT(NHTRACK_ERR_BHAT_ABOVE_B_L == 1 + NHTRACK_MARGIN_BHAT_ABOV
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_BHAT_BELOW_B_U == 1 + NHTRACK_MARGIN_BHAT_BELOW_B_U, st6);
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_CHAT_ABOVE_C_L == 1 + NHTRACK_MARGIN_CHAT_ABOVE_C_L, st7);
 NHTRACK_STATIC_ASSERT(NHTRACK_ERR_CHAT_BELOW_C_U == 1 + NHTRACK_MARGIN_CHAT_BELOW_C_U, st8);
-NHTRACK_STATIC_ASSERT(NHTRACK_ERR_NONFINITE_INPUT == 1 + NHTRACK_N_MARGINS, st9);
+NHTRACK_STATIC_ASSERT(NHTRACK_ERR_WHAT1_WITHIN_W_MAX1 == 1 + NHTRACK_MARGIN_WHAT1_WITHIN_W_MAX1,
+                      st9);
+NHTRACK_STATIC_ASSERT(NHTRACK_ERR_WHAT2_WITHIN_W_MAX2 == 1 + NHTRACK_MARGIN_WHAT2_WITHIN_W_MAX2,
+                      st10);
+NHTRACK_STATIC_ASSERT(NHTRACK_ERR_NONFINITE_INPUT == 1 + NHTRACK_N_MARGINS, st11);
 
 /* The API structs are the generated blocks entry for entry, so the generated
  * functions read the caller's structs and write into *out in place (no copies,
@@ -117,7 +122,9 @@ NHTRACK_STATIC_ASSERT(NHTRACK_SIZED(nhtrack_measurement, NHTRACK_SIZE_Q + NHTRAC
                       measurement_is_q_then_v);
 NHTRACK_STATIC_ASSERT(NHTRACK_SIZED(nhtrack_state, NHTRACK_SIZE_EST)
                       && NHTRACK_AT(nhtrack_state, bhat, NHTRACK_EST_BHAT)
-                      && NHTRACK_AT(nhtrack_state, chat, NHTRACK_EST_CHAT), state_is_est);
+                      && NHTRACK_AT(nhtrack_state, chat, NHTRACK_EST_CHAT)
+                      && NHTRACK_AT(nhtrack_state, what1, NHTRACK_EST_WHAT1)
+                      && NHTRACK_AT(nhtrack_state, what2, NHTRACK_EST_WHAT2), state_is_est);
 NHTRACK_STATIC_ASSERT(NHTRACK_SIZED(nhtrack_reference, NHTRACK_SIZE_REF)
                       && NHTRACK_AT(nhtrack_reference, v1, NHTRACK_REF_V1_REF)
                       && NHTRACK_AT(nhtrack_reference, v1_dot, NHTRACK_REF_V1_REF_DOT),
@@ -139,10 +146,18 @@ NHTRACK_STATIC_ASSERT(NHTRACK_AT(nhtrack_output, tau1, NHTRACK_TAU_TAU1)
                                     NHTRACK_SIZE_TAU + NHTRACK_EST_DOT_BHAT_DOT)
                       && NHTRACK_AT(nhtrack_output, chat_dot,
                                     NHTRACK_SIZE_TAU + NHTRACK_EST_DOT_CHAT_DOT)
+                      && NHTRACK_AT(nhtrack_output, what1_dot,
+                                    NHTRACK_SIZE_TAU + NHTRACK_EST_DOT_WHAT1_DOT)
+                      && NHTRACK_AT(nhtrack_output, what2_dot,
+                                    NHTRACK_SIZE_TAU + NHTRACK_EST_DOT_WHAT2_DOT)
                       && NHTRACK_AT(nhtrack_output, bhat_next, NHTRACK_SIZE_TAU
                                     + NHTRACK_SIZE_EST_DOT + NHTRACK_EST_NEXT_BHAT_NEXT)
                       && NHTRACK_AT(nhtrack_output, chat_next, NHTRACK_SIZE_TAU
                                     + NHTRACK_SIZE_EST_DOT + NHTRACK_EST_NEXT_CHAT_NEXT)
+                      && NHTRACK_AT(nhtrack_output, what1_next, NHTRACK_SIZE_TAU
+                                    + NHTRACK_SIZE_EST_DOT + NHTRACK_EST_NEXT_WHAT1_NEXT)
+                      && NHTRACK_AT(nhtrack_output, what2_next, NHTRACK_SIZE_TAU
+                                    + NHTRACK_SIZE_EST_DOT + NHTRACK_EST_NEXT_WHAT2_NEXT)
                       && NHTRACK_AT(nhtrack_output, diag, NHTRACK_SIZE_TAU
                                     + NHTRACK_SIZE_EST_DOT + NHTRACK_SIZE_EST_NEXT)
                       && NHTRACK_AT(nhtrack_output, margin, NHTRACK_N_LAW_OUT),
@@ -152,7 +167,8 @@ NHTRACK_STATIC_ASSERT(NHTRACK_AT(nhtrack_output, tau1, NHTRACK_TAU_TAU1)
 static int is_estimate_margin(int i)
 {
     return i == NHTRACK_MARGIN_BHAT_ABOVE_B_L || i == NHTRACK_MARGIN_BHAT_BELOW_B_U
-        || i == NHTRACK_MARGIN_CHAT_ABOVE_C_L || i == NHTRACK_MARGIN_CHAT_BELOW_C_U;
+        || i == NHTRACK_MARGIN_CHAT_ABOVE_C_L || i == NHTRACK_MARGIN_CHAT_BELOW_C_U
+        || i == NHTRACK_MARGIN_WHAT1_WITHIN_W_MAX1 || i == NHTRACK_MARGIN_WHAT2_WITHIN_W_MAX2;
 }
 
 /* The sum of x[0..n-1]: finite when every entry is (an inf or NaN entry makes it inf
@@ -217,9 +233,11 @@ static void safe_output(nhtrack_output *out, const nhtrack_state *state, int kee
     const nhtrack_real zero = NHTRACK_R(0.0);
     int i;
     out->tau1 = out->tau2 = zero;
-    out->bhat_dot = out->chat_dot = zero;
+    out->bhat_dot = out->chat_dot = out->what1_dot = out->what2_dot = zero;
     out->bhat_next = state != NULL ? state->bhat : zero;
     out->chat_next = state != NULL ? state->chat : zero;
+    out->what1_next = state != NULL ? state->what1 : zero;
+    out->what2_next = state != NULL ? state->what2 : zero;
     out->diag = d0;
     out->flags = 0u;
     if (!keep_margins) {
@@ -352,6 +370,7 @@ nhtrack_status nhtrack_reset(nhtrack_state *state, const nhtrack_config *cfg)
     }
     state->bhat = cfg->p[NHTRACK_P_B0];
     state->chat = cfg->p[NHTRACK_P_C0];
+    state->what1 = state->what2 = NHTRACK_R(0.0);
     return NHTRACK_OK;
 }
 
@@ -375,13 +394,16 @@ nhtrack_status nhtrack_retune(nhtrack_config *cfg, nhtrack_state *state,
     if (st != NHTRACK_OK) {
         return st;
     }
-    if (!(isfinite(state->bhat) && isfinite(state->chat))) {
+    if (!(isfinite(state->bhat) && isfinite(state->chat) && isfinite(state->what1)
+          && isfinite(state->what2))) {
         return NHTRACK_ERR_NONFINITE_INPUT;
     }
     /* The bounds are the divisions the generated domain function makes, so a
      * projected estimate has margin exactly 0 (valid: the conditions are >= 0). */
     state->bhat = clamp(state->bhat, c.b_l, c.b_u);
     state->chat = clamp(state->chat, c.c_l, c.c_u);
+    state->what1 = clamp(state->what1, -c.p[NHTRACK_P_W_MAX1], c.p[NHTRACK_P_W_MAX1]);
+    state->what2 = clamp(state->what2, -c.p[NHTRACK_P_W_MAX2], c.p[NHTRACK_P_W_MAX2]);
     *cfg = c;
     return NHTRACK_OK;
 }
@@ -398,6 +420,7 @@ nhtrack_status nhtrack_init(nhtrack_state *state, const nhtrack_params *params)
     }
     state->bhat = params->b0;
     state->chat = params->c0;
+    state->what1 = state->what2 = NHTRACK_R(0.0);
     return NHTRACK_OK;
 }
 
@@ -499,6 +522,8 @@ nhtrack_status nhtrack_step_validated(nhtrack_state *state, const nhtrack_config
     if (st == NHTRACK_OK) {
         state->bhat = out->bhat_next;
         state->chat = out->chat_next;
+        state->what1 = out->what1_next;
+        state->what2 = out->what2_next;
     }
     return st;
 }
