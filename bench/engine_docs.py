@@ -1,6 +1,6 @@
 """The reference integrator's measurements in the docs: a committed JSON and marked blocks.
 
-``python -m bench.engine --json docs/results/engine.json --docs docs/performance.md
+``python -m bench.engine --json results/engine.json --docs docs/performance.md
 docs/simulation.md`` runs :func:`bench.engine.measure`, writes the JSON and renders the
 blocks between ``<!-- engine:NAME:begin -->`` and ``<!-- engine:NAME:end -->`` in each
 doc (``--render-only`` renders from an existing JSON).  ``tests/test_engine_docs.py``

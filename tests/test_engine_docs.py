@@ -1,5 +1,5 @@
 """The reference integrator's numbers in docs/performance.md and docs/simulation.md are
-rendered from the committed docs/results/engine.json (``python -m bench.engine``)."""
+rendered from the committed results/engine.json (``python -m bench.engine``)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 from bench import engine_docs
 
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "docs" / "results" / "engine.json"
+RESULTS = ROOT / "results" / "engine.json"
 DOCS = {"performance": "performance.md", "section_v": "simulation.md", "lap": "simulation.md"}
 
 
@@ -18,8 +18,8 @@ def test_docs_blocks_are_rendered_from_the_committed_json():
     for name, doc in DOCS.items():
         found = engine_docs.blocks_in((ROOT / "docs" / doc).read_text())
         assert found.get(name) == blocks[name], (
-            f"docs/{doc}: the engine:{name} block differs from docs/results/engine.json; run "
-            "python -m bench.engine --json docs/results/engine.json --render-only --docs "
+            f"docs/{doc}: the engine:{name} block differs from results/engine.json; run "
+            "python -m bench.engine --json results/engine.json --render-only --docs "
             "docs/performance.md docs/simulation.md")
 
 
