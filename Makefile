@@ -54,16 +54,19 @@ bench: $(STAMP)
 	$(PY) -m bench --out out/bench
 
 robustness: $(STAMP)
-	$(PY) -m runtime.studies.robustness --out out/robustness
+	$(PY) -m runtime.studies.robustness --out out/robustness \
+	  --reference docs/data/robustness.json --docs docs/robustness.md --readme README.md
 
-# The paper's law against pure pursuit, Stanley and NMPC (docs/comparison.md); the
-# generated tables also go into docs/comparison.md's marked block.
+# The derived laws against their peers (docs/comparison.md): out/compare/, the committed
+# results docs/data/compare.json and the generated block of docs/comparison.md.
 compare: $(STAMP)
-	$(PY) -m runtime.studies.compare --out out/compare --docs docs/comparison.md
+	$(PY) -m runtime.studies.compare --out out/compare --reference docs/data/compare.json \
+	  --docs docs/comparison.md --readme README.md
 
-# Re-run the peers' one tuning procedure (out/compare/tuning.json).
+# The one tuning procedure of every controller: out/compare/tuning.json and the committed
+# picks runtime/studies/compare/tuning.json (what make compare runs).
 compare-tune: $(STAMP)
-	$(PY) -m runtime.studies.compare.tuning --out out/compare
+	$(PY) -m runtime.studies.compare.tuning --out out/compare --commit
 # The paper's law and the sampled variant side by side (docs/sampled-data.md).
 sampled: $(STAMP)
 	$(PY) -m runtime.studies.sampled table --out out/sampled

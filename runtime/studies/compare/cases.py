@@ -14,6 +14,13 @@ runs the half fraction 2^(4-1) with ``I`` at the level of the product ``l r m``
 effects not confounded with each other or with two-factor interactions.  The
 nominal model of the peers sits at the centre of the box (l = 1.1, r = 0.4,
 m = I = 1.25).
+
+Beyond the ideal (issue 20): a **load shift** (the wheelbase of the true robot steps
+by -10 % at mid-run, 1.3 -> 1.17 m, inside the known interval; plant only), an
+unmodelled first-order **steering actuator** (time constant :data:`STEER_LAG`) and
+**far starts** (:func:`far_start_cases`: initial states sampled over the domain and
+robots over the parameter box, every controller told the actuator limit
+:data:`FAR_TORQUE_LIMIT`).
 """
 
 from __future__ import annotations
@@ -22,8 +29,10 @@ import dataclasses
 import itertools
 import math
 
+import numpy as np
+
 from runtime.sim.plant import RobotParams
-from runtime.sim.scenario import Scenario, scenario_from_dict
+from runtime.sim.scenario import InitialState, Scenario, SpeedProfile, scenario_from_dict
 
 #: Noise of the "noise" cases: (s, d, theta, beta, v1, v2) standard deviations
 #: [m, m, rad, rad, m/s, rad/s], redrawn every sample: the robustness campaign's
@@ -33,6 +42,20 @@ NOISE_SIGMA = (0.01, 0.01, 0.01, 0.01, 0.01, 0.01)
 TORQUE_LIMIT = (2.0, 2.0)
 #: Start of the late window [s] (after the transient; Section V settles within 1.1 s).
 T_LATE = 10.0
+#: Load shift: time [s] and relative change of the true wheelbase (plant only).
+SHIFT_TIME, SHIFT_FACTOR = 15.0, 0.9
+#: Time constant [s] of the unmodelled steering actuator (first-order lag of the torque):
+#: a geared servo whose current loop is not ideal; 20 ms is 2.5x the period of the
+#: peers' 5 Hz steering loop, so it is felt but does not destabilise a PD tuned without it.
+STEER_LAG = 0.02
+#: Far starts: runs per path, horizon [s], the actuator limit every controller is told
+#: [N m] (as the sampled-data campaign's, docs/robustness.md), the seed.
+FAR_RUNS_PER_PATH, FAR_T_FINAL, FAR_TORQUE_LIMIT, FAR_SEED = 100, 10.0, (100.0, 100.0), 20
+#: Far starts: the box of initial states (|d(0)| <= 0.8 R, |theta(0)|, |beta(0)| <= 1.2
+#: rad: the robustness campaign's domain strata) and the speed reference [m/s].
+FAR_D0, FAR_ANGLE0, FAR_SPEED = 0.8, 1.2, 3.0
+#: Far starts: a run is in the ball if it is inside for the whole last second.
+FAR_BALL_WINDOW = 1.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,6 +78,20 @@ class Case:
     t_late: float = T_LATE
     group: str = "path"
     description: str = ""
+    robot_change: tuple[float, RobotParams] | None = None
+    steer_lag: float | None = None
+    t_event: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.steer_lag is not None and not (math.isfinite(self.steer_lag)
+                                               and self.steer_lag > 0):
+            raise ValueError(f"steer_lag={self.steer_lag!r}: must be None or a time "
+                             "constant > 0 [s]")
+        if self.robot_change is not None:
+            t, robot = self.robot_change
+            if not (isinstance(robot, RobotParams) and 0 < t < self.t_final):
+                raise ValueError(f"robot_change={self.robot_change!r}: must be (t, "
+                                 f"RobotParams) with 0 < t < t_final = {self.t_final}")
 
 
 def _sinusoidal() -> Scenario:
@@ -114,4 +151,60 @@ def cases(quick: bool = False) -> list[Case]:
     for name, robot in corner_robots():
         out.append(Case(f"circle_{name}", circle.replace(robot=robot), group="corner",
                         description=f"Section V circle, robot at a corner: {name}"))
+    paper = circle.robot
+    shifted = dataclasses.replace(paper, l=round(SHIFT_FACTOR * paper.l, 12))
+    out += [
+        Case("circle_load_shift", circle, t_final=30.0, t_late=SHIFT_TIME + 10.0,
+             robot_change=(SHIFT_TIME, shifted), t_event=SHIFT_TIME, group="beyond",
+             description=f"Section V circle, 30 s; at t = {SHIFT_TIME:g} s the true wheelbase "
+             f"steps from {paper.l:g} to {shifted.l:g} m (a load shift, plant only); late "
+             f"window t >= {SHIFT_TIME + 10:g} s"),
+        Case("circle_steer_lag", circle, steer_lag=STEER_LAG, group="beyond",
+             description=f"Section V circle, an unmodelled first-order steering actuator "
+             f"(time constant {STEER_LAG * 1e3:g} ms) between demanded and applied torque"),
+        Case("sinusoidal_steer_lag", _sinusoidal(), steer_lag=STEER_LAG, group="beyond",
+             description="sinusoidal path with the same steering actuator"),
+    ]
+    return out
+
+
+def far_start_cases(runs_per_path: int = FAR_RUNS_PER_PATH, seed: int = FAR_SEED,
+                    t_final: float = FAR_T_FINAL) -> list[Case]:
+    """Initial states far from the path: ``runs_per_path`` on the circle and as many on the
+    sinusoidal path (``curv = 0.15 sin(2 pi s / 15 m)``, the same tube R = 5 m).
+
+    One ``numpy.random.default_rng(seed)`` draws per run, in this order: the true robot
+    uniform in the known box (l, r, m, I, I_s in [0.8, 1.4], [0.2, 0.6], [0.5, 2],
+    [0.5, 2], [0.025, 0.1]), s(0) in [0, 15) m (the sinusoidal path only), d(0) in
+    [-0.8 R, 0.8 R], theta(0), beta(0) in [-1.2, 1.2] rad; v(0) = 0, v1* = 3 m/s, every
+    controller told the actuator limit :data:`FAR_TORQUE_LIMIT`.  The same cases for
+    every controller.
+    """
+    rng = np.random.default_rng(seed)
+    p = Scenario.paper().controller
+    base = {"circle": Scenario.paper(),
+            "sinusoidal": scenario_from_dict({
+                "name": "far_sinusoidal",
+                "path": {"type": "sinusoidal", "amplitude": 0.15, "wavelength": 15.0},
+                "speed": {"v": FAR_SPEED}, "initial": {"q": [0.0, 0.0, 0.0, 0.0]},
+                "controller": {"preset": "paper", "R": p.R}, "integration": {"t_final": 20.0}})}
+    out = []
+    for path_name, sc in base.items():
+        sc = sc.replace(speed=SpeedProfile(v=FAR_SPEED))
+        for i in range(runs_per_path):
+            u = lambda lo, hi: float(rng.uniform(lo, hi))  # noqa: E731
+            robot = RobotParams(l=u(p.l_min, p.l_max), r=u(p.r_min, p.r_max),
+                                m=u(0.5, 2.0), I=u(0.5, 2.0), I_s=u(p.Is_min, p.Is_max))
+            s0 = u(0.0, 15.0) if path_name == "sinusoidal" else 0.0
+            R = sc.controller.R
+            q0 = (s0, u(-FAR_D0 * R, FAR_D0 * R), u(-FAR_ANGLE0, FAR_ANGLE0),
+                  u(-FAR_ANGLE0, FAR_ANGLE0))
+            out.append(Case(f"far_{path_name}_{i:03d}",
+                            sc.replace(robot=robot, initial=InitialState(q=q0)),
+                            t_final=t_final, t_late=t_final - FAR_BALL_WINDOW,
+                            tau_max=FAR_TORQUE_LIMIT, group="far_start",
+                            description=f"far start on the {path_name} path: q(0) = "
+                            f"({', '.join(f'{x:.3g}' for x in q0)}), robot l = {robot.l:.3g},"
+                            f" r = {robot.r:.3g}, m = {robot.m:.3g}, I = {robot.I:.3g}, "
+                            f"I_s = {robot.I_s:.3g}"))
     return out

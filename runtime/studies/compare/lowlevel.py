@@ -60,6 +60,11 @@ class LowLevel:
         self.lim1, self.lim2 = tau_max
         self.integ = 0.0
 
+    @classmethod
+    def for_knowledge(cls, know) -> LowLevel:
+        """The loops of a peer built from ``know`` (its nominal model, period and limits)."""
+        return cls(LowLevelGains.from_nominal(know.nominal), know.Ts, know.tau_max)
+
     def reset(self) -> None:
         self.integ = 0.0
 

@@ -1,34 +1,45 @@
-"""Nonlinear MPC on the kinematic-plus-actuator model with nominal parameters
-(CasADi ``nlpsol`` + IPOPT), followed by the low-level loops.
+"""Offset-free nonlinear MPC on the kinematic-plus-actuator model (CasADi ``nlpsol`` +
+IPOPT), with its computation delay, followed by the low-level loops.
 
-Model (path frame, the *nominal* wheelbase ``l``, the midpoint of [l_min, l_max]):
+Model (path frame; ``bhat`` the online estimate of b = 1/l of
+:class:`~.estimators.WheelbaseEstimator`, ``w`` the constant yaw-rate disturbance of
+:class:`~.estimators.YawOffsetObserver`, both parameters of the NLP):
 
     s' = v1 cos(theta) / (1 - curv d)       d' = v1 sin(theta)
-    theta' = v1 tan(beta) / l - curv s'
+    theta' = bhat v1 tan(beta) + w - curv s'
     beta' = (beta_cmd - beta) / T_beta      v1' = (v_cmd - v1) / T_v
 
 the actuators being the closed low-level loops of :mod:`.lowlevel` as first-order
 lags (:func:`actuator_lags`: the time to 63 % of a set-point step of the nominal
-loops).  Inputs: the set points ``(beta_cmd, v_cmd)`` the low-level loops track at
-1 kHz between MPC updates (zero-order hold).  The curvature along the horizon is a
-parameter, taken at the arc lengths the previous solution predicted (warm start).
+loops).  Offset-free: ``w`` is the part of the measured (filtered) yaw rate that the
+model with ``bhat`` does not explain, so at a steady state the model's yaw rate is the
+robot's and the plan's steady state is the robot's (on a constant curvature, d -> 0
+whatever l is); ``bhat`` keeps the model right on a varying curvature, where a
+constant w alone lags.  Inputs: the set points ``(beta_cmd, v_cmd)`` the low-level
+loops track at 1 kHz between MPC updates (zero-order hold).  The curvature along the
+horizon is a parameter, taken at the arc lengths the previous solution predicted.
 
 Optimal control problem (multiple shooting, one RK4 step per interval, ``N``
 intervals of ``dt``; defaults :data:`HORIZON`, :data:`DT`: 1 s ahead):
 
     min  sum_k  q_d d_k^2 + q_th theta_k^2 + q_v (v1_k - v*_k)^2
-              + r_b (beta_cmd_k - atan(l curv_k))^2 + r_db (beta_cmd_k - beta_cmd_{k-1})^2 / dt^2
-              + r_v (v_cmd_k - v*_k)^2
+              + r_b (beta_cmd_k - atan(curv_k / bhat))^2
+              + r_db (beta_cmd_k - beta_cmd_{k-1})^2 / dt^2 + r_v (v_cmd_k - v*_k)^2
          + terminal 10 (q_d d_N^2 + q_th theta_N^2)
-    s.t. the model, x_0 = the measurement, |beta_k|, |beta_cmd_k| <= BETA_MAX, |theta_k| <= 1.2,
-         0 <= v_cmd_k <= 1.25 v*_k
+    s.t. the model, x_0 = the predicted state, |beta_k|, |beta_cmd_k| <= BETA_MAX,
+         |theta_k| <= 1.2, 0 <= v_cmd_k <= 1.25 v*_k
 
-Warm start: the previous primal solution shifted by one interval, and its
-multipliers (``warm_start_init_point``).  The update runs every ``dt`` (20 Hz at
-the default) with the measurement of that sample and its set points apply at
-once (computation delay not modelled; the measured solve times say whether the
-period would hold it).  A failed solve (IPOPT status other than solved /
-solved to acceptable level) keeps the previous plan shifted and is counted.
+**Computation delay: one solve late.**  The update at t_k uses the measurement of t_k,
+and its solution is applied from t_k + dt to t_k + 2 dt (while it is computed the
+set points of the previous solve hold): a fixed delay of one MPC period, whatever
+the solve took (its measured CPU time, a few ms, is reported, and fits the period
+with margin).  The NLP therefore starts from the state predicted at t_k + dt by the
+same model under the set points already committed for [t_k, t_k + dt) (the usual
+delay compensation).  Warm start: the previous primal solution shifted by one
+interval, and its multipliers (``warm_start_init_point``).  A failed solve (IPOPT
+status other than solved / solved to acceptable level) keeps the previous plan
+shifted and is counted.  ``q_d, r_db`` and the observer's ``tau_w`` from the one
+tuning procedure (:mod:`.tuning`).
 """
 
 from __future__ import annotations
@@ -40,8 +51,9 @@ import casadi as ca
 import numpy as np
 
 from runtime.sim.geometry import fast_geometry
+from runtime.studies.compare.estimators import GAMMA, WheelbaseEstimator, YawOffsetObserver
 from runtime.studies.compare.knowledge import BETA_MAX, Knowledge, Measurement
-from runtime.studies.compare.lowlevel import OMEGA_B, OMEGA_V, ZETA_B, LowLevel, LowLevelGains
+from runtime.studies.compare.lowlevel import OMEGA_B, OMEGA_V, ZETA_B, LowLevel
 from runtime.studies.compare.pathframe import PathFrame
 from runtime.studies.compare.tracker import Tracker
 
@@ -59,6 +71,8 @@ IPOPT_OPTIONS = {"print_level": 0, "sb": "yes", "max_iter": 100, "tol": 1e-6,
 #: Upper bound of the speed command, relative to v*(t) (the plan may not ask the speed
 #: loop for more than this to make up for the modelled lag).
 V_CMD_FACTOR = 1.25
+#: Time constant [s] of the yaw-rate disturbance observer (default; :mod:`.tuning`).
+TAU_W = 0.5
 _OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
@@ -87,37 +101,45 @@ def actuator_lags() -> tuple[float, float]:
     return rise(beta_step, 1.0), rise(v_step, 1.0)
 
 
-def build_nlp(l: float, N: int = HORIZON, dt: float = DT, weights: dict | None = None):
-    """The NLP solver and its bounds (a dict): decision vector ``[X_0..X_N, U_0..U_N-1]``
-    with ``X = (s, d, theta, beta, v1)``, ``U = (beta_cmd, v_cmd)``; parameters
-    ``[curv_0..curv_N-1, v*_0..v*_N, beta_cmd_prev]``."""
-    w = dict(WEIGHTS if weights is None else weights)
+def model_step(dt: float) -> ca.Function:
+    """``F(x, u, curv, b, w)``: one RK4 step of length ``dt`` of the model (docstring)."""
     T_b, T_v = actuator_lags()
     x = ca.SX.sym("x", 5)
     u = ca.SX.sym("u", 2)
     k = ca.SX.sym("curv")
+    b = ca.SX.sym("b")
+    w = ca.SX.sym("w")
     s_dot = x[4] * ca.cos(x[2]) / (1 - k * x[1])
-    f = ca.vertcat(s_dot, x[4] * ca.sin(x[2]), x[4] * ca.tan(x[3]) / l - k * s_dot,
+    f = ca.vertcat(s_dot, x[4] * ca.sin(x[2]), b * x[4] * ca.tan(x[3]) + w - k * s_dot,
                    (u[0] - x[3]) / T_b, (u[1] - x[4]) / T_v)
-    fc = ca.Function("f", [x, u, k], [f])
-    k1 = fc(x, u, k)
-    k2 = fc(x + dt / 2 * k1, u, k)
-    k3 = fc(x + dt / 2 * k2, u, k)
-    k4 = fc(x + dt * k3, u, k)
-    F = ca.Function("F", [x, u, k], [x + dt / 6 * (k1 + 2 * (k2 + k3) + k4)])
+    fc = ca.Function("f", [x, u, k, b, w], [f])
+    k1 = fc(x, u, k, b, w)
+    k2 = fc(x + dt / 2 * k1, u, k, b, w)
+    k3 = fc(x + dt / 2 * k2, u, k, b, w)
+    k4 = fc(x + dt * k3, u, k, b, w)
+    return ca.Function("F", [x, u, k, b, w], [x + dt / 6 * (k1 + 2 * (k2 + k3) + k4)])
+
+
+def build_nlp(N: int = HORIZON, dt: float = DT, weights: dict | None = None):
+    """The NLP solver and its bounds (a dict): decision vector ``[X_0..X_N, U_0..U_N-1]``
+    with ``X = (s, d, theta, beta, v1)``, ``U = (beta_cmd, v_cmd)``; parameters
+    ``[curv_0..curv_N-1, v*_0..v*_N, beta_cmd_prev, bhat, w]``."""
+    w = dict(WEIGHTS if weights is None else weights)
+    F = model_step(dt)
     X = [ca.SX.sym(f"X{i}", 5) for i in range(N + 1)]
     U = [ca.SX.sym(f"U{i}", 2) for i in range(N)]
-    P = ca.SX.sym("P", N + (N + 1) + 1)
+    P = ca.SX.sym("P", N + (N + 1) + 3)
     curv, vref, b_prev = P[:N], P[N:2 * N + 1], P[2 * N + 1]
+    bhat, dist = P[2 * N + 2], P[2 * N + 3]
     J, g = 0, []
     prev = b_prev
     for i in range(N):
         xi, ui = X[i], U[i]
         J += (w["q_d"] * xi[1]**2 + w["q_th"] * xi[2]**2 + w["q_v"] * (xi[4] - vref[i])**2
-              + w["r_b"] * (ui[0] - ca.atan(l * curv[i]))**2
+              + w["r_b"] * (ui[0] - ca.atan(curv[i] / bhat))**2
               + w["r_db"] * ((ui[0] - prev) / dt)**2 + w["r_v"] * (ui[1] - vref[i])**2)
         prev = ui[0]
-        g.append(X[i + 1] - F(xi, ui, curv[i]))
+        g.append(X[i + 1] - F(xi, ui, curv[i], bhat, dist))
     J += 10 * (w["q_d"] * X[N][1]**2 + w["q_th"] * X[N][2]**2)
     wvec = ca.vertcat(*X, *U)
     solver = ca.nlpsol("nmpc", "ipopt", {"x": wvec, "f": J, "g": ca.vertcat(*g), "p": P},
@@ -127,27 +149,39 @@ def build_nlp(l: float, N: int = HORIZON, dt: float = DT, weights: dict | None =
     x_hi = [big, big, 1.2, BETA_MAX, big]
     lbx = np.array(x_lo * (N + 1) + [-BETA_MAX, 0.0] * N, dtype=float)
     ubx = np.array(x_hi * (N + 1) + [BETA_MAX, big] * N, dtype=float)
-    return {"solver": solver, "lbx": lbx, "ubx": ubx, "ng": 5 * N, "N": N, "dt": dt}
+    return {"solver": solver, "lbx": lbx, "ubx": ubx, "ng": 5 * N, "N": N, "dt": dt, "F": F}
 
 
 class NMPC(Tracker):
-    name = "nmpc"
+    """The offset-free MPC of the module docstring.  ``offset_free=False`` drops the
+    estimates (bhat = 1/l nominal, w = 0: the nominal-model MPC); ``delay=False``
+    applies each solution at the sample it was computed for (no computation delay)."""
+
+    name = "nmpc_offset_free"
+    implementation = "Python + CasADi/IPOPT"
 
     def __init__(self, know: Knowledge, N: int = HORIZON, dt: float = DT,
-                 weights: dict | None = None):
+                 weights: dict | None = None, tau_w: float = TAU_W, gamma: float = GAMMA,
+                 offset_free: bool = True, delay: bool = True):
         super().__init__(know)
-        self.l = know.nominal.l
-        self.nlp = build_nlp(self.l, N, dt, weights)
+        self.nlp = build_nlp(N, dt, weights)
         self.N, self.dt = N, dt
         self.every = max(1, round(dt / know.Ts))
-        self.low = LowLevel(LowLevelGains.from_nominal(know.nominal), know.Ts, know.tau_max)
+        self.low = LowLevel.for_knowledge(know)
+        self.offset_free, self.delay = bool(offset_free), bool(delay)
+        if not self.offset_free:
+            self.name = "nmpc"
+        self.est = WheelbaseEstimator(know, gamma=gamma)
+        self.obs = YawOffsetObserver(know, tau_w)
         self.curvature = None
         self._calls = 0
         self._u = (0.0, 0.0)
+        self._pending: tuple[float, float] | None = None
         self.solve_s: list[float] = []
         self.solve_cpu_s: list[float] = []
         self.iters: list[int] = []
         self.failures: list[str] = []
+        self.applied_at: list[tuple[float, float]] = []  # (t of the solve, t applied)
 
     @property
     def rate_hz(self) -> float:
@@ -161,16 +195,37 @@ class NMPC(Tracker):
         self._lam_x = self._lam_g = None
         self._s_pred = m.s + m.v_ref * self.dt * np.arange(N + 1)
         self._u = (m.beta, m.v_ref)
+        self._pending = None
+        self._t_pending = math.nan
         self._calls = 0
         self.low.reset()
+        self.est.reset(m)
+        self.obs.reset()
+        self.applied_at = []
 
-    def _solve(self, m: Measurement) -> None:
+    def _estimates(self) -> tuple[float, float]:
+        if self.offset_free:
+            return self.est.b, self.obs.w
+        return self.est.b0, 0.0
+
+    def _solve(self, m: Measurement) -> tuple[float, float]:
         N, dt, nlp = self.N, self.dt, self.nlp
-        x0 = [m.s, m.d, m.theta, min(max(m.beta, -BETA_MAX), BETA_MAX), max(m.v1, 0.0)]
-        s_pred = self._s_pred - self._s_pred[0] + m.s
+        b, w = self._estimates()
+        x0 = np.array([m.s, m.d, m.theta, min(max(m.beta, -BETA_MAX), BETA_MAX),
+                       max(m.v1, 0.0)])
+        t0 = m.t
+        if self.delay:
+            # the set points of [t, t + dt) are committed: start the plan at t + dt
+            x0 = np.asarray(nlp["F"](x0, self._u, self.curvature(self._clamp(m.s))[0], b, w)
+                            ).ravel()
+            x0[3] = min(max(x0[3], -BETA_MAX), BETA_MAX)
+            x0[4] = max(x0[4], 0.0)
+            x0[2] = min(max(x0[2], -1.2), 1.2)
+            t0 = m.t + dt
+        s_pred = self._s_pred - self._s_pred[0] + x0[0]
         curv = [self.curvature(self._clamp(si))[0] for si in s_pred[:N]]
-        vref = [self.know.speed(m.t + i * dt)[0] for i in range(N + 1)]
-        p = np.array(curv + vref + [self._u[0]])
+        vref = [self.know.speed(t0 + i * dt)[0] for i in range(N + 1)]
+        p = np.array(curv + vref + [self._u[0], b, w])
         lbx, ubx = nlp["lbx"].copy(), nlp["ubx"].copy()
         lbx[:5] = ubx[:5] = x0
         ubx[5 * (N + 1) + 1::2] = V_CMD_FACTOR * np.array(vref[:N])
@@ -184,22 +239,20 @@ class NMPC(Tracker):
             w0, args = self._w, {"lam_x0": self._lam_x, "lam_g0": self._lam_g}
         w0 = np.clip(w0, lbx, ubx)
         w0[:5] = x0
-        t0, c0 = time.perf_counter(), time.thread_time()
+        tw, tc = time.perf_counter(), time.thread_time()
         sol = nlp["solver"](x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=0, ubg=0, **args)
-        self.solve_s.append(time.perf_counter() - t0)
-        self.solve_cpu_s.append(time.thread_time() - c0)
+        self.solve_s.append(time.perf_counter() - tw)
+        self.solve_cpu_s.append(time.thread_time() - tc)
         st = nlp["solver"].stats()
         self.iters.append(int(st["iter_count"]))
         wsol = np.asarray(sol["x"]).ravel()
         if st["return_status"] not in _OK or not np.all(np.isfinite(wsol)):
             self.failures.append(f"t = {m.t:.3g} s: {st['return_status']}")
             if self._w is None:
-                self._u = (x0[3], vref[0])
-                return
+                return (x0[3], vref[0])
             wsol = self._w
         X = wsol[:5 * (N + 1)].reshape(N + 1, 5)
         U = wsol[5 * (N + 1):].reshape(N, 2)
-        self._u = (float(U[0, 0]), float(U[0, 1]))
         # shifted guess for the next solve
         Xs = np.vstack([X[1:], X[-1:]])
         Us = np.vstack([U[1:], U[-1:]])
@@ -211,11 +264,21 @@ class NMPC(Tracker):
                                       np.vstack([lxu[1:], lxu[-1:]]).ravel()])
         lg = np.asarray(sol["lam_g"]).ravel().reshape(N, 5)
         self._lam_g = np.vstack([lg[1:], lg[-1:]]).ravel()
+        return (float(U[0, 0]), float(U[0, 1]))
 
     def step(self, m: Measurement) -> tuple[float, float]:
+        self.est.update(m)
+        self.obs.update(self.est.residual())
         self.updated = self._calls % self.every == 0
         if self.updated:
-            self._solve(m)
+            if self.delay:
+                if self._pending is not None:  # the previous solve's set points start now
+                    self._u = self._pending
+                    self.applied_at.append((self._t_pending, m.t))
+                self._pending, self._t_pending = self._solve(m), m.t
+            else:
+                self._u = self._solve(m)
+                self.applied_at.append((m.t, m.t))
         self._calls += 1
         b_cmd, v_cmd = self._u
         return self.low.torques(v_cmd, b_cmd, m.v1, m.beta, m.v2)
@@ -226,4 +289,5 @@ class NMPC(Tracker):
     def stats(self) -> dict:
         return {"solve_s": np.asarray(self.solve_s), "solve_cpu_s": np.asarray(self.solve_cpu_s),
                 "iterations": np.asarray(self.iters),
-                "failures": list(self.failures)}
+                "failures": list(self.failures), "bhat_final": self.est.b,
+                "w_final": self.obs.w}

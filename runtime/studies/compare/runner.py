@@ -1,10 +1,22 @@
-"""Every controller on every case, side by side: ``compare.json``, the table, the figures.
+"""Every controller on every case and on the far starts: ``compare.json``, the tables, the figures.
 
-``python -m runtime.studies.compare --out out/compare [--quick] [--processes N]``
-(``make compare``).  Runs in a pool of processes (default: the cores available,
-at most 2), the MPC runs first since they take longest.  Compute times are
-measured inside each run (``time.perf_counter_ns`` around the controller call),
-so they include whatever else the machine is doing.
+``python -m runtime.studies.compare --out out/compare [--quick] [--processes N]
+[--reference docs/data/compare.json] [--docs docs/comparison.md]`` (``make compare``).
+The controllers are :func:`.registry.entries` (the derived laws as printed and tuned,
+the peers at their committed tuning picks); the cases :func:`.cases.cases` and
+:func:`.cases.far_start_cases`.  Runs in a pool of processes (default: the cores
+available, at most 2), the MPC first since it takes longest.  Compute times are
+measured inside each run (wall and thread CPU time around the controller call), so
+the wall figures include whatever else the machine is doing; the CPU figures much
+less so.
+
+``compare.json``: ``rows`` (one per controller and scenario: the measures of
+:func:`.metrics.row` plus ``family``, ``features``, ``tuned``, ``variant``,
+``implementation``, ``setting``), ``far_starts`` (one per controller: ``controller``,
+``family``, ``runs``, ``in_ball``, ``limit_respected``), ``far_start_runs`` (every far
+start), ``controllers``, ``cases``, ``settings``.  ``--reference`` writes the compact
+subset the docs are rendered from (committed as ``docs/data/compare.json``);
+``--docs`` renders the generated block of ``docs/comparison.md`` from it.
 """
 
 from __future__ import annotations
@@ -12,123 +24,214 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import dataclasses
+import functools
 import json
 import multiprocessing
 import os
 import platform
+import statistics
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import casadi
 
-from runtime.control import LawVariant
-from runtime.studies.compare import nmpc, pure_pursuit, stanley
-from runtime.studies.compare.cases import NOISE_SIGMA, TORQUE_LIMIT, Case, cases
-from runtime.studies.compare.knowledge import BETA_MAX, Knowledge, Nominal
+from runtime.studies.compare import cases as cases_mod
+from runtime.studies.compare import nmpc, registry
+from runtime.studies.compare.cases import Case, cases, far_start_cases
+from runtime.studies.compare.knowledge import BETA_MAX, Nominal
 from runtime.studies.compare.loop import run_case
 from runtime.studies.compare.lowlevel import LowLevelGains
-from runtime.studies.compare.metrics import BALL, jsonable, row
-from runtime.studies.compare.paper_law import PaperLaw
-from runtime.studies.compare.tracker import Tracker
+from runtime.studies.compare.metrics import BALL, far_outcome, jsonable, row
 
-#: The controllers, in table order: name -> (factory, one-line description).
-CONTROLLERS: dict[str, tuple[Callable[[Knowledge], Tracker], str]] = {
-    "paper_sampled": (lambda k: PaperLaw(k, LawVariant.SAMPLED),
-                      "the paper's law, sampled-data robust term (LawVariant.SAMPLED), 1 kHz"),
-    "paper_zoh": (lambda k: PaperLaw(k, LawVariant.PAPER),
-                  "the paper's law as printed (LawVariant.PAPER), zero-order hold at 1 kHz"),
-    "nmpc": (nmpc.NMPC, "nonlinear MPC (CasADi + IPOPT) at 20 Hz, low-level PI/PD at 1 kHz"),
-    "pure_pursuit": (pure_pursuit.PurePursuit, "pure pursuit + low-level PI/PD, 1 kHz"),
-    "stanley": (stanley.Stanley, "Stanley (front axle) + low-level PI/PD, 1 kHz"),
-}
 #: Samples between two points of the traces kept for the figures (every 2 ms).
 TRACE_EVERY = 2
+#: Keys of a row kept in the committed reference results.
+REFERENCE_KEYS = ("controller", "scenario", "group", "family", "features", "tuned", "variant",
+                  "implementation", "completed", "status", "reason", "d_rms_late",
+                  "d_max_late", "theta_max_late", "u1_error_max_late", "u1_error_rms_late",
+                  "settling_time", "peak_tau", "peak_tau_after_1s", "rms_tau_late",
+                  "tau2_tv_late", "rate_hz", "step_us_median", "cpu_us_median", "cpu_us_p99",
+                  "d_max_after_event", "solve_cpu_ms_median", "solve_cpu_ms_p99",
+                  "iterations_median", "iterations_max", "solves", "solve_failures",
+                  "bhat_final")
+
+
+@functools.cache
+def _entries() -> dict[str, registry.Entry]:
+    return registry.entries()
+
+
+def _describe(e: registry.Entry) -> dict:
+    return {"family": e.family, "features": list(e.features), "tuned": e.tuned,
+            "variant": e.variant, "implementation": e.implementation}
 
 
 def _task(case: Case, controller: str) -> tuple[dict, dict]:
-    run = run_case(case, CONTROLLERS[controller][0])
+    e = _entries()[controller]
+    run = run_case(case, e.make, name=controller)
     D = run.data
     trace = {k: D[k][::TRACE_EVERY].copy() for k in ("t", "d", "theta", "tau1", "tau2")}
-    return row(case, run), trace
+    return {**row(case, run), **_describe(e), "setting": e.setting}, trace
 
 
-def settings() -> dict:
-    """What the runs share, for the report (the peers' knowledge and gains)."""
+def _far_task(case: Case, controller: str) -> dict:
+    e = _entries()[controller]
+    return far_outcome(case, run_case(case, e.make, name=controller, cpu_time=False))
+
+
+def timer_overhead_us(n: int = 20000) -> float:
+    """Median thread-CPU time [us] the timer pair of the loop reads around an empty call."""
+    cpu = time.thread_time_ns
+    samples = []
+    for _ in range(n):
+        c0 = cpu()
+        c1 = cpu()
+        samples.append(c1 - c0)
+    return statistics.median(samples) / 1e3
+
+
+def settings(quick: bool) -> dict:
+    """What the runs share, for the report (knowledge, low-level gains, case constants)."""
     from runtime.control import ControllerParams
+    from runtime.studies.compare import tuning
     nom = Nominal.from_params(ControllerParams.paper())
     return {
-        "Ts": 1e-3, "plant_substeps": 4, "ball": dataclasses.asdict(BALL),
-        "noise_sigma": list(NOISE_SIGMA), "torque_limit": list(TORQUE_LIMIT),
+        "quick": quick, "Ts": 1e-3, "plant_substeps": 4, "ball": dataclasses.asdict(BALL),
+        "noise_sigma": list(cases_mod.NOISE_SIGMA), "torque_limit": list(cases_mod.TORQUE_LIMIT),
+        "steer_lag": cases_mod.STEER_LAG, "shift": [cases_mod.SHIFT_TIME, cases_mod.SHIFT_FACTOR],
+        "far": {"runs_per_path": cases_mod.FAR_RUNS_PER_PATH, "t_final": cases_mod.FAR_T_FINAL,
+                "torque_limit": list(cases_mod.FAR_TORQUE_LIMIT), "seed": cases_mod.FAR_SEED,
+                "d0_over_R": cases_mod.FAR_D0, "angle0": cases_mod.FAR_ANGLE0,
+                "speed": cases_mod.FAR_SPEED, "ball_window": cases_mod.FAR_BALL_WINDOW},
         "beta_max": BETA_MAX, "nominal": dataclasses.asdict(nom),
         "lowlevel": dataclasses.asdict(LowLevelGains.from_nominal(nom)),
-        "pure_pursuit": {"k_ld": pure_pursuit.K_LD, "L0": pure_pursuit.L0},
-        "stanley": {"k": stanley.K, "k_soft": stanley.K_SOFT},
         "nmpc": {"horizon": nmpc.HORIZON, "dt": nmpc.DT, "weights": nmpc.WEIGHTS,
                  "actuator_lags": list(nmpc.actuator_lags()), "ipopt": nmpc.IPOPT_OPTIONS},
-        "controllers": {k: v[1] for k, v in CONTROLLERS.items()},
+        "tuning": tuning.settings(), "pending_derived": registry.pending(),
+        "timer_overhead_us": timer_overhead_us(),
         "machine": {"python": platform.python_version(), "casadi": casadi.__version__,
-                    "cpus": len(os.sched_getaffinity(0)), "processor": platform.processor()},
+                    "cpus": len(os.sched_getaffinity(0)), "processor": platform.processor(),
+                    "load_average": list(os.getloadavg())},
     }
 
 
-def run_all(case_list: Sequence[Case], processes: int, log=print) -> tuple[list, dict]:
-    """Rows (table order: case, then :data:`CONTROLLERS`) and traces by (case, controller)."""
-    jobs = [(c, name) for c in case_list for name in CONTROLLERS]
-    order = sorted(range(len(jobs)), key=lambda i: jobs[i][1] != "nmpc")
-    results: dict[int, tuple[dict, dict]] = {}
+def _pool_run(fn, jobs, processes: int, log, label: str) -> list:
+    """``fn(*job)`` for every job, in a pool; results in job order."""
+    order = sorted(range(len(jobs)), key=lambda i: not jobs[i][1].startswith("nmpc"))
+    results: dict[int, object] = {}
     if processes <= 1:
         for i in order:
-            results[i] = _task(*jobs[i])
+            results[i] = fn(*jobs[i])
     else:
         ctx = multiprocessing.get_context("spawn")
         with concurrent.futures.ProcessPoolExecutor(processes, mp_context=ctx) as pool:
-            futs = {pool.submit(_task, *jobs[i]): i for i in order}
+            futs = {pool.submit(fn, *jobs[i]): i for i in order}
             for n, f in enumerate(concurrent.futures.as_completed(futs), 1):
-                i = futs[f]
-                results[i] = f.result()
-                r = results[i][0]
-                log(f"  [{n:3d}/{len(jobs)}] {r['scenario']:28s} {r['controller']:14s} "
-                    f"{r['status']}")
-    rows = [results[i][0] for i in range(len(jobs))]
-    traces = {(jobs[i][0].name, jobs[i][1]): results[i][1] for i in range(len(jobs))}
+                results[futs[f]] = f.result()
+                if n % max(1, len(jobs) // 20) == 0 or n == len(jobs):
+                    log(f"  {label}: {n}/{len(jobs)}")
+    return [results[i] for i in range(len(jobs))]
+
+
+def run_all(case_list: Sequence[Case], names: Sequence[str], processes: int, log=print
+            ) -> tuple[list, dict]:
+    """Rows (table order: case, then controller) and traces by (case, controller)."""
+    jobs = [(c, n) for c in case_list for n in names]
+    res = _pool_run(_task, jobs, processes, log, "table")
+    rows = [r[0] for r in res]
+    traces = {(c.name, n): r[1] for (c, n), r in zip(jobs, res, strict=True)}
     return rows, traces
+
+
+def run_far(far_list: Sequence[Case], names: Sequence[str], processes: int, log=print
+            ) -> tuple[list, list]:
+    """Every far start of every controller, and the per-controller tallies."""
+    jobs = [(c, n) for n in names for c in far_list]
+    runs = _pool_run(_far_task, jobs, processes, log, "far starts")
+    entries = _entries()
+    tallies = []
+    for n in names:
+        rs = [r for r in runs if r["controller"] == n]
+        tallies.append({"controller": n, "family": entries[n].family, "tuned": entries[n].tuned,
+                        "variant": entries[n].variant, "runs": len(rs),
+                        "in_ball": sum(r["in_ball"] for r in rs),
+                        "limit_respected": sum(r["limit_respected"] for r in rs),
+                        "completed": sum(r["status"] == "completed" for r in rs)})
+    return tallies, runs
+
+
+def reference(out: dict) -> dict:
+    """The compact results the docs are rendered from (committed)."""
+    rows = [{k: r.get(k) for k in REFERENCE_KEYS if k in r} for r in out["rows"]]
+    return {"rows": rows, "far_starts": out["far_starts"], "controllers": out["controllers"],
+            "cases": out["cases"], "settings": out["settings"], "tuning": out["tuning"],
+            "wall_s": out["wall_s"]}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     from runtime.studies.compare import report
 
     ap = argparse.ArgumentParser(prog="python -m runtime.studies.compare",
-                                 description="The paper's law against pure pursuit, Stanley "
-                                             "and NMPC on the same robot, paths and sensors.")
+                                 description="Derived laws and their peers on the same robots, "
+                                             "paths, sensors and knowledge.")
     ap.add_argument("--out", type=Path, default=Path("out/compare"))
-    ap.add_argument("--quick", action="store_true", help="the nominal circle only, 8 s")
+    ap.add_argument("--quick", action="store_true",
+                    help="the nominal circle only (8 s) and 2 far starts per path (5 s)")
     ap.add_argument("--processes", type=int, default=min(2, len(os.sched_getaffinity(0))))
+    ap.add_argument("--controllers", nargs="*", default=None, help="a subset (default: all)")
+    ap.add_argument("--no-far", action="store_true", help="skip the far starts")
+    ap.add_argument("--reference", type=Path, default=None,
+                    help="also write the compact results the docs are rendered from here "
+                         "(docs/data/compare.json)")
     ap.add_argument("--docs", type=Path, default=None,
-                    help="also write the generated tables into this Markdown file's marked "
-                         "block (docs/comparison.md)")
+                    help="render the generated block of this Markdown file "
+                         "(docs/comparison.md) from the results")
+    ap.add_argument("--readme", type=Path, default=None,
+                    help="render the verdict block of this file (README.md) from the results")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
+    entries = _entries()
+    names = args.controllers or list(entries)
+    unknown = [n for n in names if n not in entries]
+    if unknown:
+        ap.error(f"--controllers: unknown {unknown}; known: {list(entries)}")
     case_list = cases(args.quick)
-    print(f"compare: {len(case_list)} cases x {len(CONTROLLERS)} controllers on "
-          f"{args.processes} processes", file=sys.stderr)
-    rows, traces = run_all(case_list, args.processes,
-                           log=lambda s: print(s, file=sys.stderr))
+    far_list = [] if args.no_far else (far_start_cases(2, t_final=5.0) if args.quick
+                                       else far_start_cases())
+    log = lambda s: print(s, file=sys.stderr)  # noqa: E731
+    log(f"compare: {len(case_list)} cases + {len(far_list)} far starts x {len(names)} "
+        f"controllers on {args.processes} processes")
+    rows, traces = run_all(case_list, names, args.processes, log)
+    far, far_runs = run_far(far_list, names, args.processes, log) if far_list else ([], [])
     args.out.mkdir(parents=True, exist_ok=True)
     figures = report.figures(case_list, rows, traces, args.out)
-    out = {"rows": rows, "cases": {c.name: c.description for c in case_list},
-           "settings": settings(), "figures": figures,
+    tuning_json = (json.loads(registry.TUNING_JSON.read_text())
+                   if registry.TUNING_JSON.exists() else {"controllers": {}})
+    out = {"rows": rows, "far_starts": far, "far_start_runs": far_runs,
+           "controllers": {n: {**_describe(entries[n]), "description": entries[n].description,
+                               "setting": entries[n].setting} for n in names},
+           "cases": {c.name: c.description for c in case_list},
+           "settings": settings(args.quick), "figures": figures,
+           "tuning": {n: {k: r[k] for k in ("parameters", "pick", "pick_cost", "start_cost",
+                                            "evaluated", "budget")}
+                      for n, r in tuning_json["controllers"].items()},
            "wall_s": time.perf_counter() - t0}
     out = jsonable(out)
     (args.out / "compare.json").write_text(json.dumps(out, indent=1, allow_nan=False) + "\n")
-    md = report.markdown(out)
-    (args.out / "compare.md").write_text(md)
+    ref = reference(out)
+    if args.reference is not None:
+        args.reference.parent.mkdir(parents=True, exist_ok=True)
+        args.reference.write_text(json.dumps(ref, indent=1, allow_nan=False) + "\n")
+    md = report.markdown(ref)
+    (args.out / "compare.md").write_text(report.full_table(out["rows"]) + "\n\n" + md)
     if args.docs is not None:
         report.update_docs(args.docs, md)
+    if args.readme is not None:
+        report.update_docs(args.readme, report.readme_markdown(ref), report.README_BEGIN,
+                           report.README_END)
     print(md)
-    print(f"wrote {args.out}/compare.json, compare.md and {len(figures)} figures in "
-          f"{out['wall_s']:.0f} s", file=sys.stderr)
+    log(f"wrote {args.out}/compare.json, compare.md and {len(figures)} figures in "
+        f"{out['wall_s']:.0f} s")
     return 0
-
-

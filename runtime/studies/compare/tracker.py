@@ -14,7 +14,7 @@ from __future__ import annotations
 import abc
 
 from runtime.studies.compare.knowledge import Knowledge, Measurement
-from runtime.studies.compare.lowlevel import LowLevel, LowLevelGains
+from runtime.studies.compare.lowlevel import LowLevel
 from runtime.studies.compare.pathframe import PathFrame
 
 
@@ -23,6 +23,8 @@ class Tracker(abc.ABC):
 
     #: Short name used in the tables ("pure_pursuit", "stanley", ...).
     name: str = ""
+    #: How the update is implemented, named beside its CPU time in the tables.
+    implementation: str = "Python"
 
     def __init__(self, know: Knowledge):
         self.know = know
@@ -60,7 +62,7 @@ class SteeringTracker(Tracker):
         super().__init__(know)
         self.l = know.nominal.l
         self.geo = PathFrame(know.path)
-        self.low = LowLevel(LowLevelGains.from_nominal(know.nominal), know.Ts, know.tau_max)
+        self.low = LowLevel.for_knowledge(know)
         self._set = (float("nan"), float("nan"))
 
     @abc.abstractmethod
