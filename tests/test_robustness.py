@@ -41,18 +41,20 @@ def test_report_has_one_entry_per_run_with_the_fields(campaign):
 def test_failures_are_kept_with_their_reason(campaign):
     _, rep = campaign
     failed = [r for r in rep["runs"] if not r["stays_in_domain"]]
-    # Seeded: the quick campaign's domain strata do contain runs that leave the domain
-    # (chi(0) beyond what a 40 us step resolves); they must be reported, not dropped.
+    # Seeded: the quick campaign's domain strata do contain runs the reference integrator
+    # cannot follow (chi(0) of 1e3-1e20) or that leave the domain; they must be reported,
+    # with their status, not dropped or counted as exits.
     assert failed
     for r in failed:
+        assert r["status"] in ("solver_failure", "domain_error", "nonfinite"), r["status"]
         assert r["exit"]["reason"] and r["exit"]["time"] >= 0, r
-        assert (r["exit"]["reason"] in r["reason"] or r["exit"]["condition"] in r["reason"]
-                or (r["exit"]["reason"] == "nonfinite" and "non-finite" in r["reason"]))
-        assert "resolved" in r["reason"] or "unknown" in r["reason"]
-        assert not r["in_ball"] and r["time_to_ball"] is None
+        assert r["exit"]["message"] in r["reason"]
+        assert ("not established" in r["reason"]) == (r["status"] == "solver_failure")
+        assert not r["in_ball"]
     agg = rep["monte_carlo"]["aggregate"]["all"]
-    assert agg["left_domain"] == len(failed)
+    assert agg["left_domain"] + agg["solver_failure"] == len(failed)
     assert sum(agg["exits_by_reason"].values()) == len(failed)
+    assert rep["monte_carlo"]["tolerance_check"]["status_changes"] == 0
 
 
 def test_sweep_outputs_exist(campaign):
@@ -65,6 +67,9 @@ def test_sweep_outputs_exist(campaign):
                                    "first_size_leaving_domain"}
         for p in sw["points"]:
             assert p["status"] and "late_max_abs_d" in p
+        # closed-form forces in continuous time on the reference, the rest sampled
+        want = "cvodes" if eff in ("disturbance", "friction") else "rk4"
+        assert all(p["integrator"] == want for p in sw["points"]), (eff, sw["points"][0])
     assert set(rep["design"]) == set(QUICK.design)
     for name in rep["figures"]:
         assert (out / name).stat().st_size > 1000, name

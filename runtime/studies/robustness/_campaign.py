@@ -29,6 +29,7 @@ from runtime.studies.robustness._sweeps import (
     NOISE_PERIOD,
     NOISE_UNIT,
     SATURATED_RERUN_LIMIT,
+    SWEEP_INTEGRATION,
     SWEEP_UNITS,
     _lost_at,
     saturated_rerun,
@@ -50,16 +51,17 @@ def run_campaign(c: Campaign, out: Path, *, log: Callable[[str], None] = print) 
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     workers = len(os.sched_getaffinity(0))
-    log(f"[1/4] Monte Carlo: {c.n_paper_ic + 2 * c.n_domain} runs, dt = {c.mc_dt:g} s, "
-        f"{c.mc_t_final:g} s each, on {workers} threads")
+    log(f"[1/4] Monte Carlo: {c.n_paper_ic + 2 * c.n_domain} runs on the reference "
+        f"integrator, {c.mc_t_final:g} s each, on {workers} processes")
     mc = monte_carlo(c)
     a = mc["aggregate"]["all"]
-    log(f"      {a['runs']} runs: {a['stays_in_domain']} in the domain, {a['in_ball']} in the "
-        f"ball ({time.perf_counter() - t_start:.0f} s)")
+    log(f"      {a['runs']} runs: {a['stays_in_domain']} completed, {a['in_ball']} in the "
+        f"ball, {a['left_domain']} left the domain, {a['solver_failure']} solver failures "
+        f"({time.perf_counter() - t_start:.0f} s)")
     log(f"[2/4] design sweeps: {sum(len(v) for v in c.design.values())} rollouts")
     design = design_sweeps(c)
     n_sweep = sum(len(v) for v in c.sizes.values())
-    log(f"[3/4] non-parametric sweeps ({n_sweep} Python-loop runs, {c.sweep_t_final:g} s each), "
+    log(f"[3/4] non-parametric sweeps ({n_sweep} runs, {c.sweep_t_final:g} s each), "
         f"{len(mc['refinement']['runs'])} failures re-run with |tau| <= "
         f"{SATURATED_RERUN_LIMIT:g} N m, and [4/4] the {c.long_t_final:g} s long run, on "
         f"{workers} processes")
@@ -84,8 +86,8 @@ def run_campaign(c: Campaign, out: Path, *, log: Callable[[str], None] = print) 
     refine["saturated_limit"] = SATURATED_RERUN_LIMIT
     refine["survive_saturated"] = sum(r["saturated"]["stays_in_domain"] for r in refine["runs"])
     refine["in_ball_saturated"] = sum(r["saturated"]["in_ball"] for r in refine["runs"])
-    sweeps = {eff: {"units": SWEEP_UNITS[eff], "points": p, "lost": _lost_at(p)}
-              for eff, p in pts.items()}
+    sweeps = {eff: {"units": SWEEP_UNITS[eff], "integration": SWEEP_INTEGRATION[eff],
+                    "points": p, "lost": _lost_at(p)} for eff, p in pts.items()}
     trace = lr.pop("_trace")
     ball = dataclasses.asdict(c.ball)
     figures = report.mc_figures(mc["runs"], ball, out)
@@ -107,7 +109,7 @@ def run_campaign(c: Campaign, out: Path, *, log: Callable[[str], None] = print) 
                      "noise_unit": NOISE_UNIT, "noise_period": NOISE_PERIOD,
                      "disturbance_frequency": DIST_FREQ, "disturbance_phase": DIST_PHASE},
         "runs": mc["runs"],
-        "monte_carlo": {k: mc[k] for k in ("aggregate", "dt_check", "refinement")},
+        "monte_carlo": {k: mc[k] for k in ("aggregate", "tolerance_check", "refinement")},
         "sweeps": sweeps, "design": design, "long_run": lr, "figures": figures,
         "wall_s": time.perf_counter() - t_start,
     }
@@ -126,10 +128,28 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "state, non-parametric sweeps, design sweeps, a 10-minute run.")
     ap.add_argument("--out", type=Path, default=Path("out/robustness"))
     ap.add_argument("--quick", action="store_true", help="a small campaign (the test's)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=None,
+                    help="seed of the sampled cases (default: 0, the quick campaign's 1)")
+    ap.add_argument("--reference", type=Path, default=None,
+                    help="also write the compact results the docs are rendered from here "
+                         "(docs/data/robustness.json)")
+    ap.add_argument("--docs", type=Path, default=None,
+                    help="render the generated block of this file (docs/robustness.md)")
+    ap.add_argument("--readme", type=Path, default=None,
+                    help="render the robustness block of this file (README.md)")
     args = ap.parse_args(argv)
-    c = Campaign.quick(args.seed) if args.quick else Campaign.full(args.seed)
+    kw = {} if args.seed is None else {"seed": args.seed}
+    c = Campaign.quick(**kw) if args.quick else Campaign.full(**kw)
     rep = run_campaign(c, args.out)
+    small = report.compact(rep | {"runs": rep["runs"]})
+    if args.reference is not None:
+        args.reference.parent.mkdir(parents=True, exist_ok=True)
+        args.reference.write_text(json.dumps(small, indent=1) + "\n")
+    if args.docs is not None:
+        report.update_docs(args.docs, report.docs_markdown(small))
+    if args.readme is not None:
+        report.update_docs(args.readme, report.readme_markdown(small), report.README_BEGIN,
+                           report.README_END)
     print(report.summary_markdown(rep | {"monte_carlo": rep["monte_carlo"]
                                          | {"runs": rep["runs"]}}))
     print(f"wrote {args.out}/report.json, summary.md and {len(rep['figures'])} figures in "

@@ -1,4 +1,5 @@
-"""Part 3: the ball against the design parameters (delta2, b0, c0, delta1, l; compiled rollout)."""
+"""Part 3: the ball against the design parameters (delta2, b0, c0, delta1, l), on the
+reference integrator (CVODES: the step adapts to the boundary layer of any delta2)."""
 
 from __future__ import annotations
 
@@ -7,22 +8,19 @@ import dataclasses
 import numpy as np
 
 from runtime.sim.rollout import RolloutCase, Scheme
-from runtime.studies.robustness._monte_carlo import run_rollouts
+from runtime.studies.robustness._reference import run_references
 from runtime.studies.robustness._settings import Campaign
 
 
 def design_cases(c: Campaign) -> list[tuple[str, float, RolloutCase]]:
-    base = RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=c.mc_dt, t_final=c.design_t_final)
+    base = RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=c.record_interval,
+                             t_final=c.design_t_final)
     out = []
     for name, values in c.design.items():
         for v in values:
             ctrl, case = base.controller, base
             if name == "delta2":
-                # The boundary layer's rate grows like 1/delta2: scale the step with it
-                # (20 us at the paper's 0.1, lambda dt ~ 1.2; 40 us from 0.2 on).
-                dt = min(c.mc_dt, c.mc_dt / 2 * v / 0.1)
-                case = dataclasses.replace(base, dt=dt, controller=dataclasses.replace(
-                    ctrl, delta2=v))
+                case = dataclasses.replace(base, controller=dataclasses.replace(ctrl, delta2=v))
             elif name == "delta1":
                 # Leakage relaxes the estimates with time constant 1/delta1: 3 of them.
                 T = max(c.design_t_final, round(3 / v))
@@ -45,14 +43,14 @@ def design_cases(c: Campaign) -> list[tuple[str, float, RolloutCase]]:
 
 def design_sweeps(c: Campaign) -> dict:
     items = design_cases(c)
-    recs = run_rollouts([k for _, _, k in items], c.ball, c.window, desc="design sweeps")
+    recs = run_references([k for _, _, k in items], c.ball, c.window,
+                          desc="design sweeps (reference)")
     out: dict[str, dict] = {}
     for (name, v, k), rec in zip(items, recs, strict=True):
-        rec.pop("_last_ok")
         b, cc = 1 / k.robot.l, 1 / k.robot.r
         point = {"value": v, "abs_b_minus_b0": abs(b - k.controller.b0),
-                 "abs_c_minus_c0": abs(cc - k.controller.c0), "dt": k.dt,
-                 "t_final": k.t_final, **{key: rec[key] for key in (
+                 "abs_c_minus_c0": abs(cc - k.controller.c0), "status": rec["status"],
+                 "t_final": k.t_final, **{key: rec.get(key) for key in (
                      "stays_in_domain", "in_ball", "final_abs_d", "final_abs_theta",
                      "final_abs_u1_error", "final_abs_v1_error", "late_max_abs_d",
                      "late_max_abs_u1_error", "late_max_abs_v1_error", "time_to_ball",
@@ -62,8 +60,11 @@ def design_sweeps(c: Campaign) -> dict:
         x = np.array([p["abs_b_minus_b0"] if name in ("b0", "l") else
                       p["abs_c_minus_c0"] if name == "c0" else p["value"]
                       for p in sw["points"]])
-        y = np.array([p["final_abs_d"] for p in sw["points"]])
+        y = np.array([np.nan if p["final_abs_d"] is None else p["final_abs_d"]
+                      for p in sw["points"]])
         sw["x"] = {"b0": "|b - b0|", "l": "|b - b0|", "c0": "|c - c0|"}.get(name, name)
+        ok = np.isfinite(y)
+        x, y = x[ok], y[ok]
         if len(x) >= 2 and np.ptp(x) > 0:
             slope, icpt = np.polyfit(x, y, 1)
             sw["fit_final_abs_d"] = {"slope": float(slope), "intercept": float(icpt),

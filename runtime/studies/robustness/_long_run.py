@@ -1,53 +1,48 @@
-"""Part 4: the long run (10 minutes on the circle in chunked rollouts)."""
+"""Part 4: the long run (10 minutes on the circle), on the reference integrator."""
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np
-import tqdm
 
-from runtime.sim.rollout import CompiledRollout, RolloutCase, Scheme, Workspace
+from runtime.sim.rollout import RolloutCase, Scheme
 from runtime.studies.robustness._ball import u1_error
+from runtime.studies.robustness._reference import scenario_of
 from runtime.studies.robustness._settings import CIRCLE, Campaign
+
+#: Output grid of the long run [s] (the figure's resolution; the solver's steps are its own).
+LONG_RECORD = 0.01
 
 
 def long_run(c: Campaign) -> dict:
-    """The paper's scenario for ``c.long_t_final`` s, in chunked rollouts (one core).
+    """The paper's scenario for ``c.long_t_final`` s in one CVODES run (default tolerances),
+    reported per ``c.long_chunk`` s window (the first minute after the transient, the last)."""
+    from runtime.sim.engine import run
 
-    A chunk restarts the rollout from the previous chunk's last state: the loop is
-    autonomous (constant v1*, path by s), so chunking does not change a step.
-    """
-    runner, ws = CompiledRollout(), Workspace()
-    case = RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=c.mc_dt, t_final=c.long_chunk)
+    case = RolloutCase.paper(scheme=Scheme.CONTINUOUS, dt=LONG_RECORD, t_final=c.long_t_final)
     (bl, bu), (cl, cu) = case.controller.estimate_bounds
-    n_chunks = round(c.long_t_final / c.long_chunk)
-    x = case.x0
-    chunks, trace = [], []
     t0 = time.perf_counter()
-    every = max(1, round(0.01 / c.mc_dt))
-    status = "completed"
-    for i in tqdm.tqdm(range(n_chunks), desc="long run", unit="chunk", leave=False):
-        k = dataclasses.replace(case, q0=x[:4], v0=x[4:6], est0=x[6:8])
-        res = runner.run(k, workspace=ws)
-        xs, t = res.state, i * c.long_chunk + res.t
-        d, th, v1 = xs[:, 1], xs[:, 2], xs[:, 4]
-        u1e = u1_error(d, th, v1, CIRCLE.k0, case.v1_ref)
-        chunks.append({"t0": i * c.long_chunk, "max_abs_d": float(np.abs(d).max()),
-                       "max_abs_theta": float(np.abs(th).max()),
-                       "max_abs_u1_error": float(np.abs(u1e).max()),
-                       "max_abs_v1_error": float(np.abs(v1 - case.v1_ref).max()),
-                       "bhat": [float(xs[:, 6].min()), float(xs[:, 6].max())],
-                       "chat": [float(xs[:, 7].min()), float(xs[:, 7].max())],
-                       "peak_abs_tau": np.abs(res.tau).max(axis=0).tolist(),
-                       "finite": bool(np.isfinite(xs).all() and np.isfinite(res.tau).all())})
-        trace.append(np.column_stack([t, d, th, u1e, xs[:, 6], xs[:, 7]])[::every])
-        x = xs[-1].copy()
-        if not res.completed:
-            status = str(res.exit)
-            break
+    res = run(scenario_of("long", case, record_interval=LONG_RECORD))
     wall = time.perf_counter() - t0
+    t, d, th, v1 = res.t, res["d"], res["theta"], res["v1"]
+    bhat, chat = res["bhat"], res["chat"]
+    u1e = u1_error(d, th, v1, CIRCLE.k0, case.v1_ref)
+    tau = np.abs(np.column_stack([res["tau1"], res["tau2"]]))
+    n_chunks = max(1, round(t[-1] / c.long_chunk)) if len(t) else 0
+    chunks = []
+    for i in range(n_chunks):
+        sel = (t >= i * c.long_chunk) & (t <= (i + 1) * c.long_chunk)
+        if not sel.any():
+            continue
+        chunks.append({"t0": i * c.long_chunk, "max_abs_d": float(np.abs(d[sel]).max()),
+                       "max_abs_theta": float(np.abs(th[sel]).max()),
+                       "max_abs_u1_error": float(np.abs(u1e[sel]).max()),
+                       "max_abs_v1_error": float(np.abs(v1[sel] - case.v1_ref).max()),
+                       "bhat": [float(bhat[sel].min()), float(bhat[sel].max())],
+                       "chat": [float(chat[sel].min()), float(chat[sel].max())],
+                       "peak_abs_tau": tau[sel].max(axis=0).tolist(),
+                       "finite": bool(np.isfinite(d[sel]).all() and np.isfinite(tau[sel]).all())})
     per_min = max(1, round(60 / c.long_chunk))
 
     def window(sel: list[dict]) -> dict:
@@ -58,13 +53,13 @@ def long_run(c: Campaign) -> dict:
     skip = max(1, round(10 / c.long_chunk)) if len(chunks) > per_min else 1
     first = chunks[skip:per_min] or chunks[:1]
     last = chunks[-max(1, min(per_min, len(chunks) - skip)):]
-    est_b = [min(ch["bhat"][0] for ch in chunks), max(ch["bhat"][1] for ch in chunks)]
-    est_c = [min(ch["chat"][0] for ch in chunks), max(ch["chat"][1] for ch in chunks)]
-    tr = np.concatenate(trace)
+    est_b = [float(bhat.min()), float(bhat.max())]
+    est_c = [float(chat.min()), float(chat.max())]
     return {
-        "t_final": c.long_t_final, "dt": c.mc_dt, "steps": int(round(c.long_t_final / c.mc_dt)),
-        "chunk": c.long_chunk, "status": status, "wall_s": wall,
-        "all_finite": all(ch["finite"] for ch in chunks),
+        "t_final": c.long_t_final, "integrator": res.metadata["integrator"],
+        "record_interval": LONG_RECORD, "steps": res.metadata["integrator"].get("steps"),
+        "chunk": c.long_chunk, "status": res.status.value, "reason": res.reason,
+        "wall_s": wall, "all_finite": all(ch["finite"] for ch in chunks),
         "first_minute_after_transient": {"from": chunks[skip]["t0"] if len(chunks) > skip
                                          else 0.0, **window(first)},
         "last_minute": {"from": last[0]["t0"], **window(last)},
@@ -72,8 +67,8 @@ def long_run(c: Campaign) -> dict:
         "bhat_interval": [bl, bu], "chat_interval": [cl, cu],
         "estimates_in_intervals": bool(bl <= est_b[0] and est_b[1] <= bu and cl <= est_c[0]
                                        and est_c[1] <= cu),
-        "final": {"d": float(x[1]), "theta": float(x[2]), "bhat": float(x[6]),
-                  "chat": float(x[7])},
+        "final": {"d": float(d[-1]), "theta": float(th[-1]), "bhat": float(bhat[-1]),
+                  "chat": float(chat[-1])},
         "chunks": chunks,
-        "_trace": tr,
+        "_trace": np.column_stack([t, d, th, u1e, bhat, chat]),
     }

@@ -14,8 +14,6 @@ from runtime.studies.robustness._ball import Ball
 #: (the same tube as the circle; 1 - curv d >= 0.25 inside it).
 CIRCLE = CurvatureFamily(k0=0.2)
 SINE = CurvatureFamily(k0=0.0, a=0.15, wavelength=15.0)
-#: Runge-Kutta 4's stability limit on the negative real axis (lambda dt < 2.785).
-RK4_STABILITY = 2.785
 
 
 class Effect(enum.StrEnum):
@@ -39,13 +37,11 @@ class Campaign:
 
     n_paper_ic: int  #: Monte Carlo runs from the paper's initial state (circle)
     n_domain: int  #: runs with sampled initial states, on each path
-    mc_dt: float
+    record_interval: float  #: output grid of the reference runs (parts 1, 3, 4) [s]
     mc_t_final: float
     window: float  #: late window of the "steady-state" metrics [s]
-    n_dt_check: int  #: completed runs re-run at dt/2
-    n_refine: int  #: failed runs re-run at dt/2 and with a resolved transient
-    refine_dt: float  #: step of the resolved transient
-    refine_t1: float  #: length of the resolved transient [s]
+    n_dt_check: int  #: completed runs re-run at tolerances ten times tighter
+    n_refine: int  #: solver failures re-run at tolerances a hundred times tighter
     sweep_t_final: float
     saturation_t_final: float  #: longer: a low torque limit slows the transient down
     sweep_window: float
@@ -63,9 +59,8 @@ class Campaign:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"{name}={v!r}: must be an integer >= 0")
-        for name in ("mc_dt", "mc_t_final", "window", "refine_dt", "refine_t1",
-                     "sweep_t_final", "saturation_t_final", "sweep_window", "sweep_Ts",
-                     "design_t_final",
+        for name in ("record_interval", "mc_t_final", "window", "sweep_t_final",
+                     "saturation_t_final", "sweep_window", "sweep_Ts", "design_t_final",
                      "long_t_final", "long_chunk"):
             v = getattr(self, name)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v)
@@ -85,8 +80,8 @@ class Campaign:
     @classmethod
     def full(cls, seed: int = 0) -> Campaign:
         return cls(
-            n_paper_ic=100, n_domain=200, mc_dt=4e-5, mc_t_final=20.0, window=5.0,
-            n_dt_check=16, n_refine=24, refine_dt=4e-5 / 64, refine_t1=1.0,
+            n_paper_ic=100, n_domain=200, record_interval=1e-3, mc_t_final=20.0, window=5.0,
+            n_dt_check=16, n_refine=24,
             sweep_t_final=10.0, saturation_t_final=20.0, sweep_window=5.0, sweep_Ts=2e-5,
             sizes={
                 "disturbance": [0, 0.1, 0.3, 1, 3, 10, 15, 20, 30, 100, 300],
@@ -105,10 +100,13 @@ class Campaign:
             design_t_final=20.0, long_t_final=600.0, long_chunk=10.0, seed=seed)
 
     @classmethod
-    def quick(cls, seed: int = 0) -> Campaign:
+    def quick(cls, seed: int = 1) -> Campaign:
+        """The test's campaign.  Its seed (1) draws domain states that the reference
+        integrator settles or gives up on within seconds; seed 0's first varying-curvature
+        state completes only after ~2e5 steps (minutes), fine for a campaign, not a test."""
         return cls(
-            n_paper_ic=4, n_domain=4, mc_dt=4e-5, mc_t_final=3.0, window=1.0,
-            n_dt_check=2, n_refine=2, refine_dt=4e-5 / 8, refine_t1=0.05,
+            n_paper_ic=2, n_domain=3, record_interval=1e-3, mc_t_final=3.0, window=1.0,
+            n_dt_check=2, n_refine=2,
             sweep_t_final=2.0, saturation_t_final=2.0, sweep_window=1.0, sweep_Ts=2e-5,
             sizes={"disturbance": [0, 10], "friction": [0, 10], "noise": [0, 1],
                    "noise_sine": [0, 1], "saturation": [math.inf, 10],

@@ -1,5 +1,12 @@
-"""Part 2: non-parametric uncertainty in the Python loop (disturbance, friction, noise,
-saturation, sample period) and the saturated re-runs of Monte Carlo failures."""
+"""Part 2: non-parametric uncertainty (disturbance, friction, noise, saturation, sample
+period) and the saturated re-runs of Monte Carlo failures.
+
+Disturbance and friction are closed-form forces of the continuous-time loop: they run on
+the reference integrator (CVODES).  Noise (a sensor redrawn every 1 ms), saturation and
+the sample period act on a sampled law: they run in the Python loop's sampled-data mode,
+the law every ``Ts`` (20 us unless the sweep is the period itself) with its torque held
+while RK4 steps the plant (the stiff robust term is then the law's, evaluated once per
+sample, not the integrator's)."""
 
 from __future__ import annotations
 
@@ -46,6 +53,15 @@ SWEEP_UNITS = {
     Effect.SATURATION: "torque limit L: |tau_i| <= L [N m] (unlimited: none)",
     Effect.SAMPLING: "control period Ts [s] (zero-order hold; plant RK4 at <= 20 us)",
 }
+#: How each sweep is integrated.
+SWEEP_INTEGRATION = {
+    Effect.DISTURBANCE: "continuous time, reference integrator (CVODES)",
+    Effect.FRICTION: "continuous time, reference integrator (CVODES)",
+    Effect.NOISE: "sampled data, law every 20 us, plant RK4 between samples",
+    Effect.NOISE_SINE: "sampled data, law every 20 us, plant RK4 between samples",
+    Effect.SATURATION: "sampled data, law every 20 us, plant RK4 between samples",
+    Effect.SAMPLING: "sampled data, law every Ts, plant RK4 at <= 20 us",
+}
 
 
 def sweep_scenario(effect: Effect, size, c: Campaign):
@@ -85,8 +101,13 @@ def sweep_scenario(effect: Effect, size, c: Campaign):
 
 
 def sweep_point(effect: Effect, size, c: Campaign) -> dict:
-    """One run of a sweep (a top-level function: it runs in a worker process)."""
+    """One run of a sweep (a top-level function: it runs in a worker process): the sweep's
+    scenario, in continuous time on the reference integrator where the effect is a
+    closed-form force (:data:`SWEEP_INTEGRATION`)."""
     sc, hooks = sweep_scenario(effect, size, c)
+    if _effect(effect) in (Effect.DISTURBANCE, Effect.FRICTION):
+        sc = sc.replace(integration={"mode": Mode.CONTINUOUS, "Ts": None,
+                                     "record_interval": 1e-3})
     return {"effect": effect.value, "size": size if math.isfinite(size) else "unlimited",
             **simulate_point(sc, hooks, c)}
 
@@ -120,10 +141,13 @@ def simulate_point(sc, hooks: Hooks | None, c: Campaign) -> dict:
     t, d, th, v1 = res.t, res["d"], res["theta"], res["v1"]
     v1_ref = sc.speed(0.0)[0]
     u1e = u1_error(d, th, v1, res["curv"], v1_ref)
+    continuous = sc.integration.mode is Mode.CONTINUOUS
     rec = {"status": res.status.value, "reason": res.reason,
            "stays_in_domain": res.status.ok, "t_end": float(t[-1]),
-           "wall_s": time.perf_counter() - t0, "Ts": sc.integration.Ts,
-           "dt": sc.integration.dt}
+           "wall_s": time.perf_counter() - t0,
+           "integrator": res.metadata["integrator"]["name"],
+           "Ts": None if continuous else sc.integration.Ts,
+           "dt": None if continuous else sc.integration.dt}
     rec.update(error_metrics(t, d, th, v1, u1e, v1_ref, c.ball, c.sweep_window))
     ext = res.metadata["extrema"]
     rec["peak_abs_tau"] = [max(abs(v) for v in ext[k]) for k in ("tau1", "tau2")]
