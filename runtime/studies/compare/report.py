@@ -216,6 +216,17 @@ def findings_text(ref: dict) -> str:
     return "\n".join(out)
 
 
+def check_text(ref: dict) -> str:
+    sc = ref.get("substep_check") or {}
+    if not sc.get("max_rel_change"):
+        return "Not run."
+    a, b = sc["substeps"]
+    worst = ", ".join(f"{k} {_fmt(v)}" for k, v in sc["max_rel_change"].items())
+    return (f"{', '.join(sc['scenarios'])} re-run by every controller with {b} instead of {a} "
+            f"RK4 substeps per period: the largest relative change over the controllers: "
+            f"{worst}; runs whose status changed: {sc['status_changes']}.")
+
+
 def mpc_table(rows: list[dict]) -> str:
     lines = ["| scenario | controller | solves | solve CPU median / p99 [ms] | IPOPT iterations "
              "median / max | failed solves |", "|---|---|---|---|---|---|"]
@@ -262,6 +273,7 @@ def markdown(ref: dict) -> str:
         f"{_fmt(s['timer_overhead_us'])} us); load average at the start "
         f"{', '.join(_fmt(x) for x in s['machine']['load_average'])} on "
         f"{s['machine']['cpus']} cores.\n",
+        "### Convergence in the plant's step\n", check_text(ref), "",
         "### Tuning picks (`make compare-tune`)\n", tuning_table(ref), "",
         "### MPC solves\n", mpc_table(rows), "",
         "### Runs that did not complete\n", failures(rows), "",

@@ -47,6 +47,10 @@ from runtime.studies.compare.metrics import BALL, far_outcome, jsonable, row
 
 #: Samples between two points of the traces kept for the figures (every 2 ms).
 TRACE_EVERY = 2
+#: The convergence check: these scenarios re-run by every controller with the plant's RK4
+#: substep halved (8 per period instead of 4); the report gives the relative changes.
+CHECK_SCENARIOS, CHECK_SUBSTEPS = ("circle_noise", "waypoints"), 8
+CHECK_KEYS = ("d_rms_late", "d_max_late", "tau2_tv_late", "u1_error_max_late")
 #: Keys of a row kept in the committed reference results.
 REFERENCE_KEYS = ("controller", "scenario", "group", "family", "features", "tuned", "variant",
                   "implementation", "completed", "status", "reason", "d_rms_late",
@@ -162,11 +166,38 @@ def run_far(far_list: Sequence[Case], names: Sequence[str], processes: int, log=
     return tallies, runs
 
 
+def substep_check(case_list: Sequence[Case], rows: list[dict], names: Sequence[str],
+                  processes: int, log=print) -> dict:
+    """:data:`CHECK_SCENARIOS` at :data:`CHECK_SUBSTEPS` substeps against the table's runs."""
+    cs = [dataclasses.replace(c, substeps=CHECK_SUBSTEPS) for c in case_list
+          if c.name in CHECK_SCENARIOS]
+    if not cs:
+        return {"runs": [], "max_rel_change": {}}
+    fine, _ = run_all(cs, names, processes, log)
+    base = {(r["scenario"], r["controller"]): r for r in rows}
+    out = []
+    for r in fine:
+        a = base[(r["scenario"], r["controller"])]
+        rel = {}
+        for k in CHECK_KEYS:
+            x, y = a.get(k), r.get(k)
+            rel[k] = (abs(y - x) / abs(x) if x and y is not None else None)
+        out.append({"scenario": r["scenario"], "controller": r["controller"],
+                    "status": r["status"], "rel_change": rel})
+    worst = {k: max((o["rel_change"][k] for o in out if o["rel_change"][k] is not None),
+                    default=None) for k in CHECK_KEYS}
+    return {"substeps": [case_list[0].substeps, CHECK_SUBSTEPS],
+            "scenarios": list(CHECK_SCENARIOS), "runs": out, "max_rel_change": worst,
+            "status_changes": sum(o["status"] != base[(o["scenario"], o["controller"])][
+                "status"] for o in out)}
+
+
 def reference(out: dict) -> dict:
     """The compact results the docs are rendered from (committed)."""
     rows = [{k: r.get(k) for k in REFERENCE_KEYS if k in r} for r in out["rows"]]
     return {"rows": rows, "far_starts": out["far_starts"], "controllers": out["controllers"],
             "cases": out["cases"], "settings": out["settings"], "tuning": out["tuning"],
+            "substep_check": {k: v for k, v in out["substep_check"].items() if k != "runs"},
             "wall_s": out["wall_s"]}
 
 
@@ -204,6 +235,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     log(f"compare: {len(case_list)} cases + {len(far_list)} far starts x {len(names)} "
         f"controllers on {args.processes} processes")
     rows, traces = run_all(case_list, names, args.processes, log)
+    check = substep_check(case_list, rows, names, args.processes, log)
     far, far_runs = run_far(far_list, names, args.processes, log) if far_list else ([], [])
     args.out.mkdir(parents=True, exist_ok=True)
     figures = report.figures(case_list, rows, traces, args.out)
@@ -213,7 +245,7 @@ def main(argv: Sequence[str] | None = None) -> int:
            "controllers": {n: {**_describe(entries[n]), "description": entries[n].description,
                                "setting": entries[n].setting} for n in names},
            "cases": {c.name: c.description for c in case_list},
-           "settings": settings(args.quick), "figures": figures,
+           "settings": settings(args.quick), "figures": figures, "substep_check": check,
            "tuning": {n: {k: r[k] for k in ("parameters", "pick", "pick_cost", "start_cost",
                                             "evaluated", "budget")}
                       for n, r in tuning_json["controllers"].items()},

@@ -99,7 +99,8 @@ def run_campaign(c: Campaign, out: Path, *, log: Callable[[str], None] = print) 
             p.pop("series")
     rep = {
         "settings": {**{k: v for k, v in dataclasses.asdict(c).items() if k != "ball"},
-                     "ball": dataclasses.asdict(c.ball),
+                     "ball": dataclasses.asdict(c.ball), "cpus": workers,
+                     "load_average": list(os.getloadavg()),
                      "paths": {"circle": dataclasses.asdict(CIRCLE),
                                "sine": dataclasses.asdict(SINE)},
                      "controller": dataclasses.asdict(ControllerParams.paper().with_variant(

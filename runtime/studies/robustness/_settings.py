@@ -105,14 +105,14 @@ class Campaign:
         integrator settles or gives up on within seconds; seed 0's first varying-curvature
         state completes only after ~2e5 steps (minutes), fine for a campaign, not a test."""
         return cls(
-            n_paper_ic=2, n_domain=3, record_interval=1e-3, mc_t_final=3.0, window=1.0,
-            n_dt_check=2, n_refine=2,
+            n_paper_ic=2, n_domain=3, record_interval=1e-3, mc_t_final=2.5, window=1.0,
+            n_dt_check=1, n_refine=1,
             sweep_t_final=2.0, saturation_t_final=2.0, sweep_window=1.0, sweep_Ts=2e-5,
             sizes={"disturbance": [0, 10], "friction": [0, 10], "noise": [0, 1],
                    "noise_sine": [0, 1], "saturation": [math.inf, 10],
                    "sampling": [2e-5, 1e-3, 1e-2]},
-            design={"delta2": [0.1, 0.5], "b0": [0.769, 0.91], "c0": [2.0, 2.5],
-                    "delta1": [0.1, 1.0], "l": [1.0, 1.3]},
+            design={"delta2": [0.5], "b0": [0.769], "c0": [2.5], "delta1": [1.0],
+                    "l": [1.0]},
             design_t_final=3.0, long_t_final=20.0, long_chunk=5.0, seed=seed)
 
 

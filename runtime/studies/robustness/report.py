@@ -281,7 +281,8 @@ def summary_markdown(rep: dict) -> str:
     """``summary.md``: the tables the CLI prints."""
     mc, lines = rep["monte_carlo"], []
     lines += ["# Robustness campaign summary", "",
-              f"Wall time {rep['wall_s']:.0f} s; ball |d| <= {rep['settings']['ball']['d']} m, "
+              f"Wall time {rep['wall_s']:.0f} s ({rep['settings'].get('cpus', '?')} processes); "
+              f"ball |d| <= {rep['settings']['ball']['d']} m, "
               f"|theta| <= {rep['settings']['ball']['theta']} rad, |u1 - v1*| <= "
               f"{rep['settings']['ball']['u1']} m/s.", "", "## Monte Carlo", "",
               "Reference integrator (CVODES, default tolerances).", "",
