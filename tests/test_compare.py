@@ -136,7 +136,7 @@ def test_the_nmpc_applies_each_solution_one_solve_late():
     every = round(nmpc.DT / case.Ts)
     for delay in (True, False):
         made = {}
-        run = run_case(case, lambda k, d=delay: made.setdefault("c", nmpc.NMPC(k, delay=d)))
+        run = run_case(case, lambda k, d=delay, m=made: m.setdefault("c", nmpc.NMPC(k, delay=d)))
         ctrl = made["c"]
         assert run.status == "completed" and not ctrl.failures
         lag = nmpc.DT if delay else 0.0
@@ -232,11 +232,15 @@ def test_the_docs_block_is_the_rendering_of_the_committed_results():
     if not data.exists():
         pytest.skip("no committed results yet (make compare)")
     ref = json.loads(data.read_text())
-    a = doc.index(report.DOCS_BEGIN) + len(report.DOCS_BEGIN)
-    b = doc.index(report.DOCS_END)
-    assert doc[a:b].strip() == report.markdown(ref).strip(), "run make compare (or re-render)"
+    for text, md, begin, end in (
+            (doc, report.markdown(ref), report.DOCS_BEGIN, report.DOCS_END),
+            ((ROOT / "README.md").read_text(), report.readme_markdown(ref),
+             report.README_BEGIN, report.README_END)):
+        block = text[text.index(begin) + len(begin):text.index(end)]
+        assert block.strip() == md.strip(), "run make compare (or re-render the blocks)"
     names = {r["controller"] for r in ref["rows"]}
     assert names == set(ref["controllers"]) and len(ref["far_starts"]) == len(names)
+    assert all(f["runs"] >= 200 for f in ref["far_starts"])
 
 
 def test_the_verdict_reads_the_rows():

@@ -147,3 +147,22 @@ def test_hooks_saturate_and_add_noise_to_the_measurement_only():
     for bad in (dict(noise_sigma=(1.0,) * 5), dict(noise_hold=0), dict(torque_limit=-1.0)):
         with pytest.raises(ValueError, match=next(iter(bad))):
             Hooks(**bad)
+
+
+def test_the_docs_blocks_are_the_rendering_of_the_committed_results():
+    from pathlib import Path
+
+    from runtime.studies.robustness import report
+
+    root = Path(__file__).resolve().parents[1]
+    data = root / "docs" / "data" / "robustness.json"
+    if not data.exists():
+        pytest.skip("no committed results yet (make robustness)")
+    rep = json.loads(data.read_text())
+    for name, md, begin, end in (
+            ("docs/robustness.md", report.docs_markdown(rep), report.DOCS_BEGIN,
+             report.DOCS_END),
+            ("README.md", report.readme_markdown(rep), report.README_BEGIN, report.README_END)):
+        text = (root / name).read_text()
+        block = text[text.index(begin) + len(begin):text.index(end)]
+        assert block.strip() == md.strip(), f"{name}: run make robustness (or re-render)"
