@@ -26,14 +26,19 @@ from runtime.studies.compare.knowledge import Knowledge, Measurement
 from runtime.studies.compare.tracker import Tracker
 
 #: Gains a tuning setting may change: ``k`` sets k2 = k3 = k4 (the backstepping gains
-#: together), ``kp`` sets Kp = kp I; any other key is a field of ControllerParams.
+#: together), ``kp`` sets Kp = kp I, ``<pair>1`` / ``<pair>2`` one channel of a pair field
+#: (``gamma_w1``); any other key is a float field of ControllerParams.
 GROUPED = {"k": ("k2", "k3", "k4")}
+
+
+def _fields() -> set[str]:
+    return {f.name for f in dataclasses.fields(ControllerParams)}
 
 
 def apply_gains(params: ControllerParams, gains: Mapping[str, float]) -> ControllerParams:
     """``params`` with the gains of a tuning setting (:data:`GROUPED`, ``kp``, fields)."""
     changes: dict = {}
-    fields = {f.name for f in dataclasses.fields(ControllerParams)}
+    fields = _fields()
     for key, value in gains.items():
         if key in GROUPED:
             changes.update(dict.fromkeys(GROUPED[key], float(value)))
@@ -41,20 +46,35 @@ def apply_gains(params: ControllerParams, gains: Mapping[str, float]) -> Control
             changes["Kp"] = ((float(value), 0.0), (0.0, float(value)))
         elif key in fields:
             changes[key] = float(value)
+        elif key[:-1] in fields and key[-1] in "12":
+            pair = list(changes.get(key[:-1], getattr(params, key[:-1])))
+            pair[int(key[-1]) - 1] = float(value)
+            changes[key[:-1]] = tuple(pair)
         else:
-            raise ValueError(f"gain {key!r}: must be one of {sorted(GROUPED)}, 'kp' or a "
-                             f"ControllerParams field")
+            raise ValueError(f"gain {key!r}: must be one of {sorted(GROUPED)}, 'kp', a "
+                             "ControllerParams field or one channel of a pair field")
     return dataclasses.replace(params, **changes)
 
 
+def printed_value(params: ControllerParams, key: str) -> float:
+    """The value of tuning key ``key`` in ``params`` (the inverse of :func:`apply_gains`)."""
+    if key in GROUPED:
+        return float(getattr(params, GROUPED[key][0]))
+    if key == "kp":
+        return float(params.Kp[0][0])
+    if key in _fields():
+        return float(getattr(params, key))
+    return float(getattr(params, key[:-1])[int(key[-1]) - 1])
+
+
 def initial_estimates(params: ControllerParams, n: int) -> list[float]:
-    """The estimates a run starts from: ``(b0, c0)`` (the paper's choice: the leakage
-    centres), and for a law with ``n > 2`` estimate states the law's own documented
-    start (``ControllerParams.initial_estimates``)."""
-    if n == 2:
-        return [params.b0, params.c0]
+    """The estimates a run starts from: the law's documented start
+    (``ControllerParams.initial_estimates``: the leakage centres (b0, c0) and any further
+    estimate states at their start), or ``(b0, c0)`` for a law that documents none."""
     start = getattr(params, "initial_estimates", None)
     if start is None:
+        if n == 2:
+            return [params.b0, params.c0]
         raise ValueError(f"the law has {n} estimate states but ControllerParams documents no "
                          "initial_estimates for them")
     est = [float(x) for x in (start() if callable(start) else start)]

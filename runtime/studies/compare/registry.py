@@ -30,10 +30,10 @@ import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from runtime.control import LawVariant
+from runtime.control import ControllerParams, LawVariant
 from runtime.studies.compare import lqr, nmpc, pure_pursuit, stanley
 from runtime.studies.compare.knowledge import Knowledge
-from runtime.studies.compare.paper_law import DerivedLaw
+from runtime.studies.compare.paper_law import DerivedLaw, printed_value
 from runtime.studies.compare.tracker import Tracker
 
 #: The features a row may list.
@@ -80,12 +80,19 @@ class Tunable:
 @dataclasses.dataclass(frozen=True)
 class DerivedSpec:
     """A law variant of ``derive/``: its LawVariant value, its features and the gains
-    its tuned row searches (empty: a printed row only)."""
+    its tuned row searches, ``(key, lo, hi)`` each (keys of
+    :func:`~.paper_law.apply_gains`; the search starts at the variant's printed value;
+    empty: a printed row only)."""
 
     value: str
     features: tuple[str, ...]
-    params: tuple[Param, ...]
+    params: tuple[tuple[str, float, float], ...]
     description: str
+
+    def tuned_params(self, variant: LawVariant) -> tuple[Param, ...]:
+        printed = ControllerParams.paper().with_variant(variant)
+        return tuple(Param(key, printed_value(printed, key), lo, hi)
+                     for key, lo, hi in self.params)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,8 +113,8 @@ class Entry:
 #: The backstepping gains (k2 = k3 = k4 = k), Kp = kp I, the adaptation gain of bhat and
 #: the leakage: what sets the steady offset and the noise response of the printed laws.
 #: kp stays below Is_min / (kappa Ts) = 12.5 (the sampled layer's limit at 1 kHz).
-_LAW_GAINS = (Param("k", 1.0, 0.1, 10.0), Param("kp", 1.0, 0.1, 10.0),
-              Param("gamma1", 1.0, 0.05, 50.0), Param("delta1", 0.1, 1e-3, 1.0))
+_LAW_GAINS = (("k", 0.1, 10.0), ("kp", 0.1, 10.0), ("gamma1", 0.05, 50.0),
+              ("delta1", 1e-3, 1.0))
 _LAW_FEATURES = ("adaptive_wheelbase", "curvature_feedforward", "robust")
 
 #: The derived laws, in table order (adding one is one entry here).
@@ -119,10 +126,10 @@ DERIVED: tuple[DerivedSpec, ...] = (
     DerivedSpec("corrected", _LAW_FEATURES, _LAW_GAINS,
                 "the sampled law plus the damping k_b that dominates R_b, 1 kHz"),
     DerivedSpec("offset_free", _LAW_FEATURES + ("integral", "offset_estimate"),
-                (Param("k", 1.0, 0.1, 10.0), Param("kp", 1.0, 0.1, 10.0),
-                 Param("gamma1", 1.0, 0.05, 50.0)),
-                "delta1 = 0 and integral compensation of the constant unknown dynamics, "
-                "1 kHz"),
+                (("k", 0.1, 10.0), ("kp", 0.1, 10.0), ("gamma1", 0.05, 50.0),
+                 ("gamma_w1", 1e-3, 1e3), ("gamma_w2", 1e-3, 1e3)),
+                "the corrected law with delta1 = 0 and estimates of the constant unknown "
+                "dynamics (integral compensation), 1 kHz"),
 )
 
 _PEER_FEATURES_GEOMETRIC = ("geometric", "curvature_feedforward", "integral")
@@ -183,7 +190,7 @@ def pending() -> list[str]:
 
 def _derived_tunable(spec: DerivedSpec) -> Tunable:
     variant = variant_of(spec.value)
-    return Tunable(f"{spec.value}_tuned", "derived", spec.features, spec.params,
+    return Tunable(f"{spec.value}_tuned", "derived", spec.features, spec.tuned_params(variant),
                    lambda know, s: DerivedLaw(know, variant, gains=dict(s),
                                               name=f"{spec.value}_tuned"),
                    f"{spec.description}; gains from the tuning",
