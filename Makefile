@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected fuzz clean
+.PHONY: all derive test lint docs sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected fuzz clean
 
 all: test
 
@@ -25,7 +25,12 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
-	$(PY) -m ruff check derive runtime tests bench examples
+	$(PY) -m ruff check derive runtime tests bench examples docsgen
+
+# Render the numbers of README.md, docs/*.md and embedded/README.md.in from results/
+# (docs/rendering.md); `python -m docsgen --check` changes nothing and lists what differs.
+docs: $(STAMP)
+	$(PY) -m docsgen
 
 sim: $(STAMP)
 	$(PY) -m runtime.sim paper --out out/paper
@@ -54,14 +59,17 @@ bench: $(STAMP)
 	$(PY) -m bench --out out/bench
 
 robustness: $(STAMP)
-	$(PY) -m runtime.studies.robustness --out out/robustness \
-	  --reference docs/data/robustness.json --docs docs/robustness.md --readme README.md
+	$(PY) -m runtime.studies.robustness --out out/robustness --docs docs/robustness.md
+	$(PY) -m docsgen refresh robustness
+	$(PY) -m docsgen
 
-# The derived laws against their peers (docs/comparison.md): out/compare/, the committed
-# results docs/data/compare.json and the generated block of docs/comparison.md.
+# The derived laws against their peers (docs/comparison.md): out/compare/compare.json and
+# the study's block of docs/comparison.md; then results/compare.json (its committed part)
+# and every page rendered from it (make docs).
 compare: $(STAMP)
-	$(PY) -m runtime.studies.compare --out out/compare --reference docs/data/compare.json \
-	  --docs docs/comparison.md --readme README.md
+	$(PY) -m runtime.studies.compare --out out/compare --docs docs/comparison.md
+	$(PY) -m docsgen refresh compare
+	$(PY) -m docsgen
 
 # The one tuning procedure of every controller: out/compare/tuning.json and the committed
 # picks runtime/studies/compare/tuning.json (what make compare runs).

@@ -23,7 +23,7 @@ from runtime.sim.plant import Plant, RobotParams
 from runtime.sim.scenario import Mode, Scenario
 from runtime.studies import compare
 from runtime.studies.compare import cases as cases_mod
-from runtime.studies.compare import lqr, nmpc, registry, report, tuning, verdict
+from runtime.studies.compare import lqr, nmpc, registry, tuning, verdict
 from runtime.studies.compare.cases import Case
 from runtime.studies.compare.loop import knowledge, run_case
 from runtime.studies.compare.paper_law import DerivedLaw
@@ -226,21 +226,18 @@ def test_the_table_uses_the_committed_picks():
             assert not entries[name].tuned
 
 
-def test_the_docs_block_is_the_rendering_of_the_committed_results():
-    data = ROOT / "docs" / "data" / "compare.json"
-    doc = (ROOT / "docs" / "comparison.md").read_text()
-    if not data.exists():
-        pytest.skip("no committed results yet (make compare)")
-    ref = json.loads(data.read_text())
-    for text, md, begin, end in (
-            (doc, report.markdown(ref), report.DOCS_BEGIN, report.DOCS_END),
-            ((ROOT / "README.md").read_text(), report.readme_markdown(ref),
-             report.README_BEGIN, report.README_END)):
-        block = text[text.index(begin) + len(begin):text.index(end)]
-        assert block.strip() == md.strip(), "run make compare (or re-render the blocks)"
+def test_the_committed_results_hold_every_controller_and_its_far_starts():
+    """results/compare.json (what make docs renders docs/comparison.md and the README from;
+    tests/test_docs.py checks the pages against it) is a full run of today's registry."""
+    ref = json.loads((ROOT / "results" / "compare.json").read_text())
     names = {r["controller"] for r in ref["rows"]}
-    assert names == set(ref["controllers"]) and len(ref["far_starts"]) == len(names)
+    assert names == set(ref["controllers"]) == set(registry.entries())
+    assert {f["controller"] for f in ref["far_starts"]} == names
     assert all(f["runs"] >= 200 for f in ref["far_starts"])
+    for r in ref["rows"]:
+        missing = [k for k in ROW_KEYS if k not in r]
+        assert not missing, (r["controller"], r["scenario"], missing)
+    assert {n: r["pick"] for n, r in ref["tuning"].items()} == registry.committed_picks()
 
 
 def test_the_verdict_reads_the_rows():
@@ -263,9 +260,7 @@ def test_the_verdict_reads_the_rows():
 
 
 def test_quick_compare_writes_the_table_and_figures(tmp_path):
-    ref = tmp_path / "ref.json"
-    assert main(["--out", str(tmp_path), "--quick", "--processes", "1",
-                 "--reference", str(ref)]) == 0
+    assert main(["--out", str(tmp_path), "--quick", "--processes", "1"]) == 0
     rep = json.loads((tmp_path / "compare.json").read_text())
     names = set(registry.entries())
     assert {r["controller"] for r in rep["rows"]} == names
@@ -278,7 +273,6 @@ def test_quick_compare_writes_the_table_and_figures(tmp_path):
     for f in rep["far_starts"]:
         assert all(k in f for k in FAR_KEYS) and f["runs"] == 4
         assert 0 <= f["limit_respected"] <= f["in_ball"] <= f["runs"]
-    assert json.loads(ref.read_text())["rows"]
     assert (tmp_path / "compare.md").read_text().startswith("### Every run")
     for name in rep["figures"]:
         assert (tmp_path / name).stat().st_size > 10_000

@@ -1,5 +1,6 @@
 """The comparison's Markdown: every table and verdict number of docs/comparison.md's
-generated block, as a function of the results JSON (``docs/data/compare.json``).
+generated block and the README's verdict, as functions of the results JSON
+(``results/compare.json``, rendered by ``make docs``).
 
 :func:`markdown` renders the block from the committed reference results, so the page
 can be re-rendered without re-running the study (and a test checks that the page
@@ -313,14 +314,10 @@ def readme_markdown(ref: dict) -> str:
     return " ".join(parts)
 
 
-README_BEGIN, README_END = "<!-- compare-readme:begin -->", "<!-- compare-readme:end -->"
-
-
-def update_docs(path: Path, md: str, begin: str = DOCS_BEGIN, end: str = DOCS_END) -> None:
-    """Replace the block between ``begin`` and ``end`` (default :data:`DOCS_BEGIN`,
-    :data:`DOCS_END`) of ``path``."""
+def update_docs(path: Path, md: str) -> None:
+    """Replace the block between :data:`DOCS_BEGIN` and :data:`DOCS_END` of ``path``."""
     text = path.read_text()
-    a, b = text.index(begin) + len(begin), text.index(end)
+    a, b = text.index(DOCS_BEGIN) + len(DOCS_BEGIN), text.index(DOCS_END)
     path.write_text(text[:a] + "\n" + md + "\n" + text[b:])
 
 

@@ -1,7 +1,7 @@
 """Every controller on every case and on the far starts: ``compare.json``, the tables, the figures.
 
 ``python -m runtime.studies.compare --out out/compare [--quick] [--processes N]
-[--reference docs/data/compare.json] [--docs docs/comparison.md]`` (``make compare``).
+[--docs docs/comparison.md]`` (``make compare``).
 The controllers are :func:`.registry.entries` (the derived laws as printed and tuned,
 the peers at their committed tuning picks); the cases :func:`.cases.cases` and
 :func:`.cases.far_start_cases`.  Runs in a pool of processes (default: the cores
@@ -14,9 +14,10 @@ less so.
 :func:`.metrics.row` plus ``family``, ``features``, ``tuned``, ``variant``,
 ``implementation``, ``setting``), ``far_starts`` (one per controller: ``controller``,
 ``family``, ``runs``, ``in_ball``, ``limit_respected``), ``far_start_runs`` (every far
-start), ``controllers``, ``cases``, ``settings``.  ``--reference`` writes the compact
-subset the docs are rendered from (committed as ``docs/data/compare.json``);
-``--docs`` renders the generated block of ``docs/comparison.md`` from it.
+start), ``controllers``, ``cases``, ``settings``.  :func:`reference` is the part the docs
+are rendered from (``python -m docsgen refresh compare`` commits it as
+``results/compare.json``); ``--docs`` renders the study's block of ``docs/comparison.md``
+from the same part, exactly as ``make docs`` does.
 """
 
 from __future__ import annotations
@@ -213,14 +214,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--processes", type=int, default=min(2, len(os.sched_getaffinity(0))))
     ap.add_argument("--controllers", nargs="*", default=None, help="a subset (default: all)")
     ap.add_argument("--no-far", action="store_true", help="skip the far starts")
-    ap.add_argument("--reference", type=Path, default=None,
-                    help="also write the compact results the docs are rendered from here "
-                         "(docs/data/compare.json)")
     ap.add_argument("--docs", type=Path, default=None,
                     help="render the generated block of this Markdown file "
                          "(docs/comparison.md) from the results")
-    ap.add_argument("--readme", type=Path, default=None,
-                    help="render the verdict block of this file (README.md) from the results")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     entries = _entries()
@@ -253,16 +249,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = jsonable(out)
     (args.out / "compare.json").write_text(json.dumps(out, indent=1, allow_nan=False) + "\n")
     ref = reference(out)
-    if args.reference is not None:
-        args.reference.parent.mkdir(parents=True, exist_ok=True)
-        args.reference.write_text(json.dumps(ref, indent=1, allow_nan=False) + "\n")
     md = report.markdown(ref)
     (args.out / "compare.md").write_text(report.full_table(out["rows"]) + "\n\n" + md)
     if args.docs is not None:
         report.update_docs(args.docs, md)
-    if args.readme is not None:
-        report.update_docs(args.readme, report.readme_markdown(ref), report.README_BEGIN,
-                           report.README_END)
     print(md)
     log(f"wrote {args.out}/compare.json, compare.md and {len(figures)} figures in "
         f"{out['wall_s']:.0f} s")

@@ -1,7 +1,7 @@
 """What the comparison's numbers say: the best laws and peers, and issue 20's targets.
 
 Pure functions of the results (``compare.json`` or its committed subset,
-``docs/data/compare.json``), so the docs' verdict is rendered, never typed:
+``results/compare.json``), so the docs' verdict is rendered, never typed:
 
 * the **best tuned derived law**: of the derived laws with tuned gains, the one with
   the least geometric mean of late RMS |d| over the table's scenarios (a run that did

@@ -131,26 +131,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="a small campaign (the test's)")
     ap.add_argument("--seed", type=int, default=None,
                     help="seed of the sampled cases (default: 0, the quick campaign's 1)")
-    ap.add_argument("--reference", type=Path, default=None,
-                    help="also write the compact results the docs are rendered from here "
-                         "(docs/data/robustness.json)")
     ap.add_argument("--docs", type=Path, default=None,
                     help="render the generated block of this file (docs/robustness.md)")
-    ap.add_argument("--readme", type=Path, default=None,
-                    help="render the robustness block of this file (README.md)")
     args = ap.parse_args(argv)
     kw = {} if args.seed is None else {"seed": args.seed}
     c = Campaign.quick(**kw) if args.quick else Campaign.full(**kw)
     rep = run_campaign(c, args.out)
-    small = report.compact(rep | {"runs": rep["runs"]})
-    if args.reference is not None:
-        args.reference.parent.mkdir(parents=True, exist_ok=True)
-        args.reference.write_text(json.dumps(small, indent=1) + "\n")
     if args.docs is not None:
-        report.update_docs(args.docs, report.docs_markdown(small))
-    if args.readme is not None:
-        report.update_docs(args.readme, report.readme_markdown(small), report.README_BEGIN,
-                           report.README_END)
+        report.update_docs(args.docs, report.docs_markdown(report.compact(rep)))
     print(report.summary_markdown(rep | {"monte_carlo": rep["monte_carlo"]
                                          | {"runs": rep["runs"]}}))
     print(f"wrote {args.out}/report.json, summary.md and {len(rep['figures'])} figures in "

@@ -1,6 +1,6 @@
 """``summary.md`` of the robustness campaign and the generated blocks of docs/robustness.md
 and the README, all functions of the campaign's report (or its committed compact form,
-``docs/data/robustness.json``)."""
+``results/robustness.json``, rendered by ``make docs``)."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ def chi_table(runs: list[dict]) -> list[dict]:
 
 
 def compact(rep: dict) -> dict:
-    """The committed subset of the report (docs/data/robustness.json): everything but the
+    """The committed subset of the report (results/robustness.json): everything but the
     per-run records, plus the chi(0) table."""
     mc = rep["monte_carlo"]
     return {"settings": rep["settings"], "wall_s": rep["wall_s"],
@@ -54,10 +54,10 @@ def docs_markdown(rep: dict) -> str:
     return text.split("\n", 2)[2]  # without the title
 
 
-def update_docs(path: Path, md: str, begin: str = DOCS_BEGIN, end: str = DOCS_END) -> None:
-    """Replace the block between ``begin`` and ``end`` of ``path``."""
+def update_docs(path: Path, md: str) -> None:
+    """Replace the block between :data:`DOCS_BEGIN` and :data:`DOCS_END` of ``path``."""
     text = path.read_text()
-    a, b = text.index(begin) + len(begin), text.index(end)
+    a, b = text.index(DOCS_BEGIN) + len(DOCS_BEGIN), text.index(DOCS_END)
     path.write_text(text[:a] + "\n" + md + "\n" + text[b:])
 
 
@@ -159,34 +159,3 @@ def summary_markdown(rep: dict) -> str:
               f"{_g(l1['max_abs_theta'])} | {_g(l1['max_abs_u1_error'])} | "
               f"{_g(l1['max_abs_v1_error'], '.6g')} |", ""]
     return "\n".join(lines)
-
-
-README_BEGIN, README_END = "<!-- robustness-readme:begin -->", "<!-- robustness-readme:end -->"
-
-
-def readme_markdown(rep: dict) -> str:
-    """The README's robustness paragraph (its generated block), from the compact report."""
-    agg = rep["monte_carlo"]["aggregate"]
-    p = agg.get("paper_ic")
-    dom = [agg[g] for g in ("domain_circle", "domain_sine") if g in agg]
-    parts = []
-    if p:
-        worst = p["final_abs_d"]["max"] if p.get("final_abs_d") else None
-        parts.append(f"On the reference integrator, from the paper's initial state "
-                     f"{p['in_ball']} of {p['runs']} sampled robots (l, r, m, I over their "
-                     f"ranges) end in the ball (|d| <= 5 cm; worst final |d| "
-                     f"{_g(worst * 1e3 if worst is not None else None)} mm).")
-    if dom:
-        n = sum(a["runs"] for a in dom)
-        parts.append(f"From initial states across the domain (|d(0)| <= 0.8 R, |theta(0)|, "
-                     f"|beta(0)| <= 1.2): {sum(a['in_ball'] for a in dom)} of {n} end in the "
-                     f"ball, {sum(a['left_domain'] for a in dom)} leave the domain, and for "
-                     f"{sum(a['solver_failure'] for a in dom)} the integrator cannot follow the "
-                     "solution (the robust gain chi reaches 1e3-1e20 there: not established).")
-    lost = []
-    for eff, sw in rep["sweeps"].items():
-        lo = sw["lost"]
-        lost.append(f"{eff} {lo['last_size_in_ball']} / {lo['first_size_out_of_ball']}")
-    parts.append("Ball kept up to / lost at, per sweep: " + "; ".join(lost)
-                 + " (units and integration in docs/robustness.md).")
-    return " ".join(parts)

@@ -232,16 +232,13 @@ from runtime.studies.robustness._markdown import (  # noqa: E402  (re-exported)
     CHI_BINS,
     DOCS_BEGIN,
     DOCS_END,
-    README_BEGIN,
-    README_END,
     chi_table,
     compact,
     docs_markdown,
-    readme_markdown,
     summary_markdown,
     update_docs,
 )
 
-__all__ = ["CHI_BINS", "DOCS_BEGIN", "DOCS_END", "README_BEGIN", "README_END", "chi_table",
+__all__ = ["CHI_BINS", "DOCS_BEGIN", "DOCS_END", "chi_table",
            "compact", "design_figure", "docs_markdown", "long_run_figure", "mc_figures",
-           "readme_markdown", "summary_markdown", "sweep_figure", "update_docs"]
+           "summary_markdown", "sweep_figure", "update_docs"]
