@@ -112,7 +112,8 @@ def summary_markdown(rep: dict) -> str:
               f"last {rep['settings']['sweep_window']:g} s; in the ball = the whole late "
               "window inside it.", "",
               "| effect | integration | last size in ball | first size out of ball | first "
-              "size leaving domain | units |", "|---|---|---|---|---|---|"]
+              "size not completed (domain exit or solver failure: status below) | units |",
+              "|---|---|---|---|---|---|"]
     for eff, sw in rep["sweeps"].items():
         lo = sw["lost"]
         lines.append(f"| {eff} | {sw['integration']} | {lo['last_size_in_ball']} | "
