@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint docs sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected fuzz clean
+.PHONY: all derive report test lint docs sim c-export c-check c-bench mcu-levers bench robustness compare compare-tune sampled sampled-campaign audit corrected offset-free fuzz clean
 
 all: test
 
@@ -18,8 +18,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+# generated/ only (a few seconds); the derivation report's 50-digit checks and audits
+# are `make report` (tests/test_report.py checks the committed report is current).
 derive: $(STAMP)
-	$(PY) -m derive --out generated --report docs/derivation-report.md
+	$(PY) -m derive --out generated
+
+report: derive
+	$(PY) -m derive --out generated --report docs/derivation-report.md --report-only
 
 test: $(STAMP)
 	$(PY) -m pytest -q
@@ -35,25 +40,21 @@ docs: $(STAMP)
 sim: $(STAMP)
 	$(PY) -m runtime.sim paper --out out/paper
 
-# SHARE_RECIPROCALS=1: the bundle from a derivation with shared reciprocals
-# (python -m derive --share-reciprocals, in out/generated-reciprocals): about a
-# quarter fewer cycles per step on a Cortex-M; it rounds differently from the
-# committed generated/ that the Python runtime uses (derive/emit.py).
-RECIP_GEN := out/generated-reciprocals
 c-export: $(STAMP)
-ifeq ($(SHARE_RECIPROCALS),1)
-	$(PY) -m derive --out $(RECIP_GEN) --share-reciprocals
-	$(PY) -m runtime.export --dest $(DEST) --generated $(RECIP_GEN)
-else
 	$(PY) -m runtime.export --dest $(DEST)
-endif
 
 c-check: c-export
 	$(MAKE) -C $(DEST) check
 
-# Instructions per nhtrack_step on the emulated Cortex-M7 / M4F (also part of c-check).
+# Instructions per nhtrack_step_validated (and nhtrack_step) on the emulated
+# Cortex-M7 / M4F, with a labelled cycle estimate (also part of c-check).
 c-bench: c-export
 	$(MAKE) -C $(DEST) bench
+
+# What each emission pass and compiler option does to a step on the MCU: every
+# variant derived, exported and measured under QEMU (docs/embedded-cost.md; ~10 min).
+mcu-levers: $(STAMP)
+	$(PY) -m bench.mcu levers --out out/mcu-levers --docs docs/embedded-cost.md
 
 bench: $(STAMP)
 	$(PY) -m bench --out out/bench
@@ -84,13 +85,21 @@ sampled-campaign: $(STAMP)
 	$(PY) -m runtime.studies.sampled campaign --out out/sampled
 
 # Adversarial search for states where dV5/dt exceeds each law's bound (15):
-# out/audit/audit.json (see derive/audit_search.py; the short version is in make test).
+# out/audit/audit.json (see derive/audit_search.py; the short version is in make test);
+# the offset-free law's rows then go into docs/offset-free-law.md's marked block.
 audit: $(STAMP)
 	$(PY) -m derive.audit_search --out out/audit
+	$(PY) -m derive.offset_free_report --audit out/audit/audit.json --docs docs/offset-free-law.md
 
 # The corrected law (k_b = 1) against the paper's on Section V, reference integrator.
 corrected: $(STAMP)
 	$(PY) -m runtime.studies.corrected --out out/corrected --docs docs/corrected-law.md
+
+# The offset-free law against the paper's where the paper's law keeps an offset (circle at
+# l = 1.3, 0.8, 1.4, friction, a slope): reference integrator and 1 kHz sampled data
+# (docs/offset-free-law.md's marked block).
+offset-free: $(STAMP)
+	$(PY) -m runtime.studies.offset_free --out out/offset_free --docs docs/offset-free-law.md
 
 # The C API under libFuzzer + ASan + UBSan, on a fresh export of the bundle:
 # the double, float and h = identity builds in parallel, FUZZ_SECONDS each

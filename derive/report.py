@@ -1,6 +1,6 @@
 """Write docs/derivation-report.md: what the derivation found, checked against the paper.
 
-Run by ``make derive`` (``python -m derive --report docs/derivation-report.md``).
+Run by ``make report`` (``python -m derive --report docs/derivation-report.md --report-only``).
 Deterministic: seeded points, numbers rounded to three significant digits.
 """
 
@@ -92,16 +92,21 @@ def corrected_summary(build: ControllerBuild) -> list[dict]:
 OPS_BEFORE_VARIANTS = 1386
 
 
-def damping_cost(manifest: dict) -> dict:
-    """CasADi instructions of the generated controllers with and without the R_b damping."""
+def damping_cost(build: ControllerBuild) -> dict:
+    """CasADi instructions of the derived controllers with and without the R_b damping.
+
+    As derived (before the emission passes of derive/emission.py, which rewrite the
+    graph for the MCU): ``build`` is the h = tan controller.
+    """
     names = {HFunction.TAN: "nhtrack_controller", HFunction.IDENTITY: "nhtrack_controller_lin"}
     out = {}
     for h, name in names.items():
+        with_ = (build.controller if h is HFunction.TAN
+                 else build_controller(DeriveConfig(h=h)).controller).n_instructions()
         without = build_controller(DeriveConfig(h=h), damping=False).controller
-        with_ = manifest["functions"][name]["n_instructions"]
-        out[h.value] = {"function": name, "with_damping": with_,
+        out[h.value] = {"function": name, "with_damping": int(with_),
                         "without_damping": int(without.n_instructions()),
-                        "damping_costs": with_ - int(without.n_instructions())}
+                        "damping_costs": int(with_) - int(without.n_instructions())}
     return out
 
 
@@ -152,14 +157,15 @@ def render(build: ControllerBuild, manifest: dict) -> str:
         f"v1* = {_fmt(e['worst_state']['v1_ref'])}, bhat = {_fmt(e['worst_state']['bhat'])}, "
         f"l = {_fmt(e['worst_state']['l'])} |" for e in corr)
     corr_block = json.dumps(corr, indent=1, sort_keys=True)
-    cost = damping_cost(manifest)
+    cost = damping_cost(build)
     cost_block = json.dumps({"instructions": cost, "before_variants": OPS_BEFORE_VARIANTS},
                             indent=1, sort_keys=True)
     ct = cost["tan"]
+    passes = ", ".join(k for k, on in manifest.get("emission", {}).items() if on) or "none"
     return f"""<!-- {manifest['_stamp']} -->
 # Derivation report
 
-Everything below is computed by `derive/` (`make derive` regenerates this file).
+Everything below is computed by `derive/` (`make report` regenerates this file).
 Comparisons are by value, with 50-digit arithmetic (mpmath) at seeded random
 points inside the domain |d| < R, |theta|, |beta| < pi/2, 1 - curv d > 0, with
 random gains **k2 != k3**, and again with k3 = k2. "Agrees" means a relative
@@ -394,14 +400,15 @@ search of both over the six families (`out/audit/audit.json`).
 
 ### What the correction costs
 
-Operations: the damping costs {ct['damping_costs']} CasADi instructions in the generated
+Operations: the damping costs {ct['damping_costs']} CasADi instructions in the derived
 controller ({ct['with_damping']} with it, {ct['without_damping']} from the same derivation
 with the damping left out, `build_controller(..., damping=False)`;
 h = identity: {cost['identity']['with_damping']} vs {cost['identity']['without_damping']}):
 L_g3 V4 is already computed for Lambda_1, so the damping is a square, three
 products and an addition (plus its diagnostic). All Step 4 variants together
 (sampled-data boundary layer, damping, torque limits with held adaptation,
-plausibility flag, sliding projection) took the controller from
+plausibility flag, sliding projection, the offset-free law's offset estimates,
+docs/offset-free-law.md) took the controller from
 {OPS_BEFORE_VARIANTS} to {ct['with_damping']} instructions.
 
 What the damping changes along Section V is a simulation, so it is not computed here
@@ -414,7 +421,21 @@ the transient within 1e-5 relative, |damping_b| <= 7.1e-4 over the run.
 {cost_block}
 ```
 
+## The offset-free law
+
+`LawVariant.OFFSET_FREE` is a third point of the same generated law: delta1 = 0
+(adaptation of 1/l by projection alone), the R_b damping above, and estimates what of
+the constant part of the unknown dynamics per velocity channel, added inside
+B1_hat^-1 [...] of (13) with the update law that `derive.step4.update_law_offset`
+solves from dV5/dt (what_dot = -gamma_w u~, projected onto |what_i| <= w_max_i) and
+chi raised by sup ||w0|| over that box (`offset_norm_bound`). Inert at gamma_w = w_max
+= 0 (the other variants). Its derivation, proof, ultimate bound, steady state, audit
+(`make audit`) and closed-loop figures (`make offset-free`) are in
+docs/offset-free-law.md.
+
 ## Operation counts of the generated functions
+
+As emitted (after the emission passes of derive/emission.py: {passes}):
 
 | function | CasADi instructions | C file |
 |---|---|---|

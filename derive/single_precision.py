@@ -107,14 +107,18 @@ def check_single_precision(text: str) -> None:
 
 
 def write_float_c(out_dir: Path, stem: str, functions: Iterable[ca.Function],
-                  stamp: str) -> tuple[str, str]:
-    """Generate ``<stem>.c/.h`` in single precision into ``out_dir``; return the names."""
+                  stamp: str, **c_text: bool) -> tuple[str, str]:
+    """Generate ``<stem>.c/.h`` in single precision into ``out_dir``; return the names.
+
+    ``c_text``: the options of ``postprocess_c`` (derive/emission.py), as the double build.
+    """
     cg = ca.CodeGenerator(f"{stem}.c", FLOAT_OPTIONS)
     for f in float_functions(functions):
         cg.add(f)
     cg.generate(str(out_dir) + os.sep)
     names = (f"{stem}.c", f"{stem}.h")
-    for name, fix in zip(names, (postprocess_c, postprocess_h), strict=True):
+    fixes = (lambda text, h: postprocess_c(text, h, **c_text), postprocess_h)
+    for name, fix in zip(names, fixes, strict=True):
         p = Path(out_dir) / name
         # Strict-flag fixes first: the float rewrite then covers the text they add.
         p.write_text(f"/* {stamp} Single precision: derive/single_precision.py. */\n"

@@ -90,29 +90,36 @@ def mcu_table(res: dict) -> str:
     """Flash, RAM, stack and instructions per step per target, precision and optimization
     (``results/mcu.json``)."""
     lines = ["| target | precision | opt | flash [B] | RAM [B] | stack, nhtrack_step_validated "
-             "/ nhtrack_step [B] | instructions per nhtrack_step (mean, paper trajectory) |",
+             "/ nhtrack_step [B] | instructions per nhtrack_step_validated / nhtrack_step "
+             "(mean, paper trajectory) |",
              "|---|---|---|---|---|---|---|"]
     for r in res["targets"]:
+        v = r.get("instructions_validated")
         lines.append(f"| {r['target']} | {r['precision']} | {r['opt']} | "
                      f"{format_value(r['flash'], 'space')} | {r['ram']} | "
                      f"{r['stack_step_validated']} / {r['stack_step']} | "
+                     f"{'-' if v is None else format_value(v, 'space')} / "
                      f"{format_value(r['instructions'], 'space')} |")
     return "\n".join(lines)
 
 
 def mcu_bench_table(res: dict) -> str:
-    """Instructions per ``nhtrack_step`` per target (``results/mcu.json``)."""
-    lines = ["| target | precision | opt | nhtrack_step, paper trajectory: mean (min / max) | "
-             "nhtrack_step_validated, mean | vdiv in one traced step |",
+    """Instructions per ``nhtrack_step_validated`` (the firmware call) and ``nhtrack_step``
+    per target, and one traced ``nhtrack_step_validated`` (``results/mcu.json``)."""
+    lines = ["| target | precision | opt | nhtrack_step_validated, paper trajectory: mean "
+             "(min / max) | nhtrack_step, mean | one traced nhtrack_step_validated: vdiv, "
+             "est. cycles |",
              "|---|---|---|---|---|---|"]
     for r in res["targets"]:
-        b = r["bench"]["step_paper"]
-        v = r.get("instructions_validated")
+        b = r["bench"].get("step_validated_paper", r["bench"]["step_paper"])
+        mix = r.get("mix", {})
+        cyc = mix.get("cycles_estimate")
         lines.append(f"| {r['target']} | {r['precision']} | {r['opt']} | "
                      f"{format_value(b['mean'], 'space')} ({format_value(b['min'], 'space')} / "
                      f"{format_value(b['max'], 'space')}) | "
-                     f"{'-' if v is None else format_value(v, 'space')} | "
-                     f"{r.get('mix', {}).get('vdiv', '-')} |")
+                     f"{format_value(r['instructions'], 'space')} | "
+                     f"{mix.get('vdiv', '-')}, "
+                     f"{'-' if cyc is None else format_value(round(cyc), 'space')} |")
     return "\n".join(lines)
 
 
@@ -128,3 +135,37 @@ def bench_targets(targets: list[dict]) -> str:
                      f"{_g(t['margin'])}) |")
     return "\n".join(lines)
 
+
+
+# --- the vehicles of derive/pipeline (docs/vehicles.md) -----------------------------------
+
+
+def vehicles_derive_table(res: dict) -> str:
+    """Per vehicle: chain length, unknowns, instructions, derive time, identity
+    (``results/vehicles.json``, ``python -m derive.vehicles``)."""
+    lines = ["| vehicle | chain length | unknowns (drift; input gains) | law instructions "
+             "| derive [s] | nominal identity (max rel, 50 digits) |",
+             "|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        lines.append(
+            f"| `{r['vehicle']}` | {r['chain_length']} "
+            f"| {', '.join(r['drift_parameters']) or '-'}; {', '.join(r['input_gains'])} "
+            f"| {format_value(r['instructions'], 'space')} | {r['derive_s_fresh_median']:.2f} "
+            f"| {_g(r['nominal_identity_max_rel'], '.1e')} |")
+    return "\n".join(lines)
+
+
+def vehicles_circle_table(res: dict, loop: str = "circle") -> str:
+    """The kinematic (``loop="circle"``) or dynamic (``"dynamic"``) closed loop on the
+    circle: final d, the steady state measured and by its formula at R and R - d."""
+    lines = ["| vehicle | final d [mm] | late RMS d [mm] | figure | measured | formula at R "
+             "| formula at R - d | formula |", "|---|---|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        c = r[loop]
+        for k, v in c["measured"].items():
+            lines.append(
+                f"| `{r['vehicle']}` | {_g(1e3 * c['d_final'], '.4g')} "
+                f"| {_g(1e3 * c['d_rms_late'], '.4g')} | {k} | {v:.7f} "
+                f"| {c['predicted_R'][k]:.7f} | {c['predicted_R_minus_d'][k]:.7f} "
+                f"| `{r['formulas'][k]}` |")
+    return "\n".join(lines)

@@ -31,11 +31,15 @@
 #include "nhtrack_controller_f32.h"
 #define LAW nhtrack_controller_f32
 #define DOM nhtrack_controller_domain_f32
+#define LAW_SZ_IW nhtrack_controller_f32_SZ_IW
+#define LAW_SZ_W nhtrack_controller_f32_SZ_W
 typedef casadi_real_f32 gen_real;
 #else
 #include "nhtrack_controller.h"
 #define LAW nhtrack_controller
 #define DOM nhtrack_controller_domain
+#define LAW_SZ_IW nhtrack_controller_SZ_IW
+#define LAW_SZ_W nhtrack_controller_SZ_W
 typedef casadi_real gen_real;
 #endif
 
@@ -158,6 +162,7 @@ static void paper_point(long i, point *pt)
     const double *y = replay_table[i];
     pt->st.bhat = (nhtrack_real)y[1];
     pt->st.chat = (nhtrack_real)y[2];
+    pt->st.what1 = pt->st.what2 = 0; /* the paper's preset: no offset compensation */
     pt->m.s = (nhtrack_real)y[3];
     pt->m.d = (nhtrack_real)y[4];
     pt->m.theta = (nhtrack_real)y[5];
@@ -187,6 +192,7 @@ static void random_point(point *pt)
     pt->c.curv_3 = (nhtrack_real)uniform(-1, 1);
     pt->st.bhat = (nhtrack_real)uniform(1 / 1.4, 1 / 0.8);
     pt->st.chat = (nhtrack_real)uniform(1 / 0.6, 1 / 0.2);
+    pt->st.what1 = pt->st.what2 = 0; /* inside the preset's box w_max = 0 */
 }
 
 static const nhtrack_params *bench_prm;
@@ -194,12 +200,12 @@ static const nhtrack_real bench_ts = (nhtrack_real)1e-3;
 static volatile nhtrack_real sink;
 
 /* The generated law and domain functions alone, at a point. */
-static void law_args(const point *pt, nhtrack_real q[4], nhtrack_real v[2], nhtrack_real e[2],
+static void law_args(const point *pt, nhtrack_real q[4], nhtrack_real v[2], nhtrack_real e[4],
                      nhtrack_real r[2], nhtrack_real c[4])
 {
     q[0] = pt->m.s; q[1] = pt->m.d; q[2] = pt->m.theta; q[3] = pt->m.beta;
     v[0] = pt->m.v1; v[1] = pt->m.v2;
-    e[0] = pt->st.bhat; e[1] = pt->st.chat;
+    e[0] = pt->st.bhat; e[1] = pt->st.chat; e[2] = pt->st.what1; e[3] = pt->st.what2;
     r[0] = pt->r.v1; r[1] = pt->r.v1_dot;
     c[0] = pt->c.curv; c[1] = pt->c.curv_1; c[2] = pt->c.curv_2; c[3] = pt->c.curv_3;
 }
@@ -217,10 +223,13 @@ static void measure_point(const point *pt, stats *s, const nhtrack_config *cfg)
     nhtrack_state st = pt->st;
     nhtrack_output out;
     nhtrack_status status = NHTRACK_OK;
-    nhtrack_real q[4], v[2], e[2], r[2], c[4], margin[NHTRACK_N_MARGINS];
-    nhtrack_real tau[2], est_dot[2], est_next[2], diag[NHTRACK_SIZE_DIAG];
+    nhtrack_real q[4], v[2], e[4], r[2], c[4], margin[NHTRACK_N_MARGINS];
+    nhtrack_real tau[2], est_dot[NHTRACK_SIZE_EST_DOT], est_next[NHTRACK_SIZE_EST_NEXT], diag[NHTRACK_SIZE_DIAG];
     const gen_real *arg[8];
     gen_real *res[4];
+    /* The work vectors CasADi's calling convention asks for (the law's is the larger). */
+    casadi_int iw[LAW_SZ_IW + 1];
+    gen_real w[LAW_SZ_W + 1];
     int ret = 0;
 
     MEASURE(&s[0], status = nhtrack_step(&st, bench_prm, &pt->m, &pt->r, &pt->c, bench_ts, &out));
@@ -238,16 +247,17 @@ static void measure_point(const point *pt, stats *s, const nhtrack_config *cfg)
     law_args(pt, q, v, e, r, c);
     arg[0] = q; arg[1] = e; arg[2] = r; arg[3] = c; arg[4] = p;
     res[0] = margin;
-    MEASURE(&s[2], ret = DOM(arg, res, NULL, NULL, 0));
+    MEASURE(&s[2], ret = DOM(arg, res, iw, w, 0));
     arg[0] = q; arg[1] = v; arg[2] = e; arg[3] = r; arg[4] = c; arg[5] = p; arg[6] = &bench_ts;
     res[0] = tau; res[1] = est_dot; res[2] = est_next; res[3] = diag;
-    MEASURE(&s[3], ret = LAW(arg, res, NULL, NULL, 0));
+    MEASURE(&s[3], ret = LAW(arg, res, iw, w, 0));
     sink = tau[0] + (nhtrack_real)ret + (nhtrack_real)status;
 }
 
 
-/* Trace build: one nhtrack_step between two marker calls, at the state of the
- * paper trajectory at t = 10 s (QEMU -singlestep -d exec; tools/trace_mix.awk). */
+/* Trace build: one nhtrack_step_validated (the firmware call) between two marker
+ * calls, at the state of the paper trajectory at t = 10 s (QEMU -singlestep -d exec;
+ * tools/trace_mix.awk). */
 void nhtrack_bench_mark(int k);
 __attribute__((noinline)) void nhtrack_bench_mark(int k)
 {
@@ -257,15 +267,20 @@ __attribute__((noinline)) void nhtrack_bench_mark(int k)
 static int trace_one(void)
 {
     nhtrack_params prm;
+    nhtrack_config cfg;
     nhtrack_output out;
     point pt;
     nhtrack_status st;
     paper_params(&prm);
+    if (nhtrack_configure(&cfg, &prm, NULL) != NHTRACK_OK) {
+        printf("# invalid parameters\n");
+        return 1;
+    }
     paper_point(N_PAPER / 2, &pt);
     nhtrack_bench_mark(1);
-    st = nhtrack_step(&pt.st, &prm, &pt.m, &pt.r, &pt.c, bench_ts, &out);
+    st = nhtrack_step_validated(&pt.st, &cfg, &pt.m, &pt.r, &pt.c, bench_ts, &out);
     nhtrack_bench_mark(2);
-    printf("# traced one nhtrack_step: status %d\n", (int)st);
+    printf("# traced one nhtrack_step_validated: status %d\n", (int)st);
     return 0;
 }
 int main(void)
