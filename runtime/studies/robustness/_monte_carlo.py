@@ -55,7 +55,7 @@ def _chi(cases: Sequence[RolloutCase], states: np.ndarray) -> np.ndarray:
         return np.zeros(0)
     ctrl = Controller(cases[0].controller)
     jets = np.array([_curv_jet(k.path, x[0]) for k, x in zip(cases, states, strict=True)])
-    out = ctrl.batch(states[:, :4], states[:, 4:6], states[:, 6:8],
+    out = ctrl.batch(states[:, :4], states[:, 4:6], states[:, 6:10],
                      np.array([[k.v1_ref, 0.0] for k in cases]), jets, threads=1)
     chi = out.column("chi")
     return np.where(out.ok, chi, np.nan)
