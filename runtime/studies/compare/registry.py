@@ -117,6 +117,9 @@ _LAW_GAINS = (("k", 0.1, 10.0), ("kp", 0.1, 10.0), ("gamma1", 0.05, 50.0),
               ("delta1", 1e-3, 1.0))
 _LAW_FEATURES = ("adaptive_wheelbase", "curvature_feedforward", "robust")
 
+#: The offset estimates' gains search the interval `make audit` certifies the law over
+#: (its free-gain families: gamma_w,i in [0.1, 1e4]), which holds the printed 5000;
+#: delta1 = 0 and w_max are the law's structure and known bounds, not gains.
 #: The derived laws, in table order (adding one is one entry here).
 DERIVED: tuple[DerivedSpec, ...] = (
     DerivedSpec("paper", _LAW_FEATURES, (),
@@ -127,7 +130,7 @@ DERIVED: tuple[DerivedSpec, ...] = (
                 "the sampled law plus the damping k_b that dominates R_b, 1 kHz"),
     DerivedSpec("offset_free", _LAW_FEATURES + ("integral", "offset_estimate"),
                 (("k", 0.1, 10.0), ("kp", 0.1, 10.0), ("gamma1", 0.05, 50.0),
-                 ("gamma_w1", 1e-3, 1e3), ("gamma_w2", 1e-3, 1e3)),
+                 ("gamma_w1", 0.1, 1e4), ("gamma_w2", 0.1, 1e4)),
                 "the corrected law with delta1 = 0 and estimates of the constant unknown "
                 "dynamics (integral compensation), 1 kHz"),
 )
