@@ -2,7 +2,8 @@
 
 Paths and initial states are those of the project's scenarios: Section V's circle
 (``Scenario.paper()``), ``scenarios/sinusoidal.toml`` and ``scenarios/waypoints.toml``
-(rebuilt here from the same values, so the comparison needs no files).  Every
+(rebuilt here from the same values, the waypoint case one metre into its path:
+:data:`WAYPOINTS_S0`; so the comparison needs no files).  Every
 case runs the controllers every ``Ts = 1 ms`` (zero-order hold; the MPC updates
 at its own slower rate inside that) and integrates the plant by RK4 at
 ``Ts / substeps``.
@@ -48,6 +49,12 @@ SHIFT_TIME, SHIFT_FACTOR = 15.0, 0.9
 #: a geared servo whose current loop is not ideal; 20 ms is 2.5x the period of the
 #: peers' 5 Hz steering loop, so it is felt but does not destabilise a PD tuned without it.
 STEER_LAG = 0.02
+#: Arc length the waypoint case starts at [m]. The toml's s(0) = 0 puts the robot on
+#: the open path's first end: a controller whose first torque is negative (the robot at
+#: rest, v1 = 0) backs up by a fraction of a micrometre and the run "leaves the domain"
+#: at t = Ts (s < 0, where the path and its curvature are not defined), a verdict on the
+#: start rather than on the tracking. One metre in, the same for every controller.
+WAYPOINTS_S0 = 1.0
 #: Far starts: runs per path, horizon [s], the actuator limit every controller is told
 #: [N m] (as the sampled-data campaign's, docs/robustness.md), the seed.
 FAR_RUNS_PER_PATH, FAR_T_FINAL, FAR_TORQUE_LIMIT, FAR_SEED = 100, 10.0, (100.0, 100.0), 20
@@ -105,12 +112,13 @@ def _sinusoidal() -> Scenario:
 
 
 def _waypoints() -> Scenario:
+    """``scenarios/waypoints.toml`` started :data:`WAYPOINTS_S0` into the path."""
     return scenario_from_dict({
         "name": "waypoints",
         "path": {"type": "waypoints", "points": [[0.0, 0.0], [8.0, 3.0], [16.0, -2.0],
                                                  [24.0, 4.0], [32.0, 0.0], [40.0, 2.0]]},
         "speed": {"v": 2.0},
-        "initial": {"q": [0.0, 0.5, 0.2, 0.0]},
+        "initial": {"q": [WAYPOINTS_S0, 0.5, 0.2, 0.0]},
         "controller": {"preset": "paper"},
         "integration": {"t_final": 30.0}})
 
@@ -139,7 +147,8 @@ def cases(quick: bool = False) -> list[Case]:
         Case("sinusoidal", _sinusoidal(), description="curv = 0.15 sin(2 pi s / 15 m), "
              "speed ramp 1 -> 2.5 m/s, q(0) = (0, -0.8, 0.3, 0), paper robot"),
         Case("waypoints", _waypoints(), t_final=30.0, description="quintic spline through "
-             "6 waypoints at 2 m/s, q(0) = (0, 0.5, 0.2, 0), paper robot; ends at the end"),
+             "6 waypoints at 2 m/s, q(0) = (1 m, 0.5, 0.2, 0) (one metre into the path), paper "
+             "robot; ends at the end"),
         Case("circle_noise", circle, noise_sigma=NOISE_SIGMA, group="uncertainty",
              description="Section V circle, noise sigma = 1 cm / 0.01 rad / 1 cm/s / "
              "0.01 rad/s on (s, d, theta, beta, v1, v2), every sample"),
