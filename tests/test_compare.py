@@ -215,6 +215,29 @@ def test_the_compass_search_finds_a_known_optimum_within_its_budget():
                for d in done.values())
 
 
+def test_every_case_starts_inside_its_path():
+    # On an open path of finite length the ends bound the domain: a start at s = 0 leaves
+    # it as soon as a controller's first torque backs the robot up by a hair.
+    for case in cases_mod.cases():
+        path, s0 = case.scenario.path.path, case.scenario.initial.q[0]
+        if not path.closed and math.isfinite(path.length):
+            assert 0.5 <= s0 <= path.length - 0.5, (case.name, s0)
+
+
+def test_the_offset_free_law_is_tuned_like_the_others():
+    # Its searched gains start at the variant's printed values, inside their intervals
+    # (a Param outside raises), and the search had the same budget as every controller's.
+    t = registry.tunables()["offset_free_tuned"]
+    printed = ControllerParams.paper().with_variant(LawVariant.OFFSET_FREE)
+    assert t.start["gamma_w1"] == printed.gamma_w[0] and t.start["k"] == printed.k2
+    picks = json.loads(registry.TUNING_JSON.read_text())["controllers"]
+    assert picks["offset_free_tuned"]["evaluated"] <= tuning.BUDGET
+    assert {r["budget"] for r in picks.values()} == {tuning.BUDGET}
+    law = registry.entries()["offset_free_tuned"].make(
+        knowledge(Case("c", Scenario.paper(), t_final=0.1)))
+    assert law.params.delta1 == 0.0 and len(law.est0) == 4
+
+
 def test_the_table_uses_the_committed_picks():
     picks = registry.committed_picks()
     entries = registry.entries()
