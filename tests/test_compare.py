@@ -23,7 +23,7 @@ from runtime.sim.plant import Plant, RobotParams
 from runtime.sim.scenario import Mode, Scenario
 from runtime.studies import compare
 from runtime.studies.compare import cases as cases_mod
-from runtime.studies.compare import lqr, nmpc, registry, tuning, verdict
+from runtime.studies.compare import lqr, nmpc, registry, runner, tuning, verdict
 from runtime.studies.compare.cases import Case
 from runtime.studies.compare.loop import knowledge, run_case
 from runtime.studies.compare.paper_law import DerivedLaw
@@ -261,6 +261,18 @@ def test_the_committed_results_hold_every_controller_and_its_far_starts():
         missing = [k for k in ROW_KEYS if k not in r]
         assert not missing, (r["controller"], r["scenario"], missing)
     assert {n: r["pick"] for n, r in ref["tuning"].items()} == registry.committed_picks()
+
+
+def test_far_starts_are_taken_over_only_for_unchanged_controllers_and_cases():
+    far = {"runs_per_path": 100, "seed": 20}
+    d = {"description": "x", "setting": {"a": 1.0}, "variant": None, "tuned": True}
+    prev = {"settings": {"far": far},
+            "controllers": {"same": d, "moved": dict(d, setting={"a": 2.0})},
+            "far_start_runs": [{"controller": "same", "case": "f0"},
+                               {"controller": "moved", "case": "f0"}]}
+    now = {"same": d, "moved": d, "new": d}
+    assert list(runner.reusable_far(prev, far, now)) == ["same"]
+    assert runner.reusable_far(prev, dict(far, seed=21), now) == {}
 
 
 def test_the_verdict_reads_the_rows():

@@ -130,6 +130,17 @@ def far_table(ref: dict) -> str:
     return "\n".join(lines)
 
 
+def far_reused_text(ref: dict) -> str:
+    """Which controllers' far starts an earlier run gave (``--far-from``), if any."""
+    fr = ref.get("far_reused")
+    if not fr:
+        return ""
+    names = ", ".join(f"`{n}`" for n in fr["controllers"])
+    return (f"The far starts of {names} are taken over from an earlier run of the same cases "
+            f"with the same gains (`--far-from {fr['from']}`); a plain `make compare` "
+            "re-runs every one.\n")
+
+
 def tuning_table(ref: dict) -> str:
     tun = ref.get("tuning", {})
     if not tun:
@@ -268,7 +279,7 @@ def markdown(ref: dict) -> str:
         "",
         "### Settling time into the ball [s]\n", matrix(rows, "settling_time", 1.0, "scenario"),
         "",
-        "### Far starts\n", far_table(ref), "",
+        "### Far starts\n", far_table(ref), "", far_reused_text(ref),
         "### The controllers and their compute\n", controllers_table(ref), "",
         f"CPU time: `time.thread_time_ns` around each update (the timer pair alone reads "
         f"{_fmt(s['timer_overhead_us'])} us); load average at the start "
@@ -281,7 +292,7 @@ def markdown(ref: dict) -> str:
         ("Derived laws registered but not in this build's `LawVariant`: "
          + ", ".join(f"`{p}`" for p in pending) + "." if pending else
          "Every registered derived law is in the table."), "",
-        f"`make compare` wall time: {ref['wall_s']:.0f} s.", ""]
+        f"Wall time of the run: {ref['wall_s']:.0f} s.", ""]
     return "\n".join(parts)
 
 

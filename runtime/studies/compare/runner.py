@@ -155,6 +155,29 @@ def run_far(far_list: Sequence[Case], names: Sequence[str], processes: int, log=
     """Every far start of every controller, and the per-controller tallies."""
     jobs = [(c, n) for n in names for c in far_list]
     runs = _pool_run(_far_task, jobs, processes, log, "far starts")
+    return tally_far(names, runs), runs
+
+
+def reusable_far(prev: dict, far_settings: dict, describe: dict[str, dict]) -> dict[str, list]:
+    """The far-start runs of an earlier ``compare.json`` that this run may take over: per
+    controller whose description and setting ``prev`` holds unchanged, if its far starts
+    were the same cases (``settings["far"]`` equal).  Empty if the cases differ."""
+    if prev.get("settings", {}).get("far") != far_settings:
+        return {}
+    out = {}
+    for name, d in describe.items():
+        p = prev.get("controllers", {}).get(name)
+        if p is None or any(p.get(k) != d.get(k) for k in ("description", "setting",
+                                                             "variant", "tuned")):
+            continue
+        runs = [r for r in prev.get("far_start_runs", []) if r["controller"] == name]
+        if runs:
+            out[name] = runs
+    return out
+
+
+def tally_far(names: Sequence[str], runs: list[dict]) -> list[dict]:
+    """One far-start tally per controller of ``names`` from its runs."""
     entries = _entries()
     tallies = []
     for n in names:
@@ -164,7 +187,7 @@ def run_far(far_list: Sequence[Case], names: Sequence[str], processes: int, log=
                         "in_ball": sum(r["in_ball"] for r in rs),
                         "limit_respected": sum(r["limit_respected"] for r in rs),
                         "completed": sum(r["status"] == "completed" for r in rs)})
-    return tallies, runs
+    return tallies
 
 
 def substep_check(case_list: Sequence[Case], rows: list[dict], names: Sequence[str],
@@ -196,7 +219,8 @@ def substep_check(case_list: Sequence[Case], rows: list[dict], names: Sequence[s
 def reference(out: dict) -> dict:
     """The compact results the docs are rendered from (committed)."""
     rows = [{k: r.get(k) for k in REFERENCE_KEYS if k in r} for r in out["rows"]]
-    return {"rows": rows, "far_starts": out["far_starts"], "controllers": out["controllers"],
+    return {"rows": rows, "far_starts": out["far_starts"], "far_reused": out.get("far_reused"),
+            "controllers": out["controllers"],
             "cases": out["cases"], "settings": out["settings"], "tuning": out["tuning"],
             "substep_check": {k: v for k, v in out["substep_check"].items() if k != "runs"},
             "wall_s": out["wall_s"]}
@@ -214,6 +238,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--processes", type=int, default=min(2, len(os.sched_getaffinity(0))))
     ap.add_argument("--controllers", nargs="*", default=None, help="a subset (default: all)")
     ap.add_argument("--no-far", action="store_true", help="skip the far starts")
+    ap.add_argument("--far-from", type=Path, default=None,
+                    help="an earlier compare.json: take over its far-start runs of the "
+                         "controllers it holds with the same description and setting, if "
+                         "its far starts were the same cases (named in far_reused; make "
+                         "compare never passes it)")
     ap.add_argument("--docs", type=Path, default=None,
                     help="render the generated block of this Markdown file "
                          "(docs/comparison.md) from the results")
@@ -232,14 +261,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"controllers on {args.processes} processes")
     rows, traces = run_all(case_list, names, args.processes, log)
     check = substep_check(case_list, rows, names, args.processes, log)
-    far, far_runs = run_far(far_list, names, args.processes, log) if far_list else ([], [])
+    describe = {n: {**_describe(entries[n]), "description": entries[n].description,
+                    "setting": entries[n].setting} for n in names}
+    reused = {}
+    if args.far_from is not None and far_list:
+        reused = reusable_far(json.loads(args.far_from.read_text()),
+                              settings(args.quick)["far"], describe)
+        log(f"far starts taken over from {args.far_from}: {sorted(reused)}")
+    fresh = [n for n in names if n not in reused]
+    far_runs = (run_far(far_list, fresh, args.processes, log)[1]
+                if far_list and fresh else [])
+    far_runs = [r for n in names for r in (reused[n] if n in reused else
+                                          [x for x in far_runs if x["controller"] == n])]
+    far = tally_far(names, far_runs) if far_list else []
     args.out.mkdir(parents=True, exist_ok=True)
     figures = report.figures(case_list, rows, traces, args.out)
     tuning_json = (json.loads(registry.TUNING_JSON.read_text())
                    if registry.TUNING_JSON.exists() else {"controllers": {}})
     out = {"rows": rows, "far_starts": far, "far_start_runs": far_runs,
-           "controllers": {n: {**_describe(entries[n]), "description": entries[n].description,
-                               "setting": entries[n].setting} for n in names},
+           "far_reused": ({"from": str(args.far_from), "controllers": sorted(reused)}
+                          if reused else None),
+           "controllers": describe,
            "cases": {c.name: c.description for c in case_list},
            "settings": settings(args.quick), "figures": figures, "substep_check": check,
            "tuning": {n: {k: r[k] for k in ("parameters", "pick", "pick_cost", "start_cost",
