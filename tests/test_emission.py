@@ -37,7 +37,7 @@ def _domain_point(rng: np.random.Generator) -> dict[str, np.ndarray]:
     return {"q": [rng.uniform(0, 50), rng.uniform(-4, 4), rng.uniform(-1.3, 1.3),
                   rng.uniform(-1.3, 1.3)],
             "v": rng.uniform(-3, 3, 2), "est": [rng.uniform(1 / 1.4, 1 / 0.8),
-                                                 rng.uniform(1 / 0.6, 1 / 0.2)],
+                                                 rng.uniform(1 / 0.6, 1 / 0.2), 0.0, 0.0],
             "ref": [rng.uniform(0.5, 5), rng.uniform(-1, 1)],
             "path": [rng.uniform(-0.15, 0.15), *rng.normal(0, 0.05, 3)],
             "p": p,

@@ -100,10 +100,11 @@ def test_compiled_run_agrees_with_the_sx_engine(case):
     """A short run on both backends: every state within 1e-7 over the run (the transient,
     where the robust term's boundary layer is ~1e-4 wide; measured up to 2e-8 in v2 on
     Section V) and 1e-8 at the end (measured up to 3.4e-9 in chat, still adapting at
-    0.5 s), the refined torque peaks within 1e-5 N m (the torque is the states'
-    difference times the robust term's gain chi^2 / delta2, 1e3-1e4 in the transient;
-    measured 1.6e-7 on Section V, 1.4e-6 N m on the CSV track's tau2 of 2.2 N m), the
-    same status."""
+    0.5 s), the refined torque peaks within 1e-4 N m (the torque is the states'
+    difference times the robust term's gain chi^2 / delta2, 1e3-1e4 in the transient, so
+    the states' 1e-7 allows 1e-3; measured 1.6e-7 on Section V and, since the law carries
+    the offset estimates, 4.7e-5 N m on the CSV track's tau2 peak of 2.2 N m: the
+    generated law's rounding differs between C and the SX machine), the same status."""
     sc = CASES[case]()
     a = engine.run(sc, backend=COMPILED)
     b = engine.run(sc, backend=SX)
@@ -117,7 +118,7 @@ def test_compiled_run_agrees_with_the_sx_engine(case):
     pa, pb = a.metadata["peaks"], b.metadata["peaks"]
     for ch in ("tau1", "tau2"):
         for key in ("min", "max"):
-            assert abs(pa[ch][key] - pb[ch][key]) < 1e-5, (ch, key)
+            assert abs(pa[ch][key] - pb[ch][key]) < 1e-4, (ch, key)
 
 
 @needs_compiled

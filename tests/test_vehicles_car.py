@@ -108,6 +108,9 @@ def test_every_object_equals_todays_at_random_states(car_pipeline, car_today):
     assert not bad, bad
 
 
+@pytest.mark.xfail(strict=True, reason="the generated law gained the offset-free variant (the "
+                   "offset estimates what1, what2, their gains and boxes) that derive/pipeline "
+                   "does not have yet (PHASE_B.md, item 1)")
 def test_the_compiled_law_equals_todays(build_tan):
     from derive.pipeline.assemble import build_vehicle_controller
     from derive.vehicles import vehicle

@@ -57,10 +57,11 @@ REFERENCE_KEYS = ("controller", "scenario", "group", "family", "features", "tune
                   "implementation", "completed", "status", "reason", "d_rms_late",
                   "d_max_late", "theta_max_late", "u1_error_max_late", "u1_error_rms_late",
                   "settling_time", "peak_tau", "peak_tau_after_1s", "rms_tau_late",
-                  "tau2_tv_late", "rate_hz", "step_us_median", "cpu_us_median", "cpu_us_p99",
+                  "tau2_tv_late", "rate_hz", "step_us_median", "step_us_p99", "cpu_us_median",
+                  "cpu_us_p99",
                   "d_max_after_event", "solve_cpu_ms_median", "solve_cpu_ms_p99",
                   "iterations_median", "iterations_max", "solves", "solve_failures",
-                  "bhat_final")
+                  "bhat_final", "est_final")
 
 
 @functools.cache
