@@ -30,6 +30,7 @@ from typing import Any
 #: same from ``results/compare.json``.
 LEGACY_BLOCKS = {
     "compare": ("compare", None, "runtime.studies.compare.report:markdown", {}),
+    "robustness": ("robustness", None, "runtime.studies.robustness.report:docs_markdown", {}),
 }
 
 #: Pages a study writes whole (with its results as fenced ``json NAME`` blocks): a source

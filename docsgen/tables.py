@@ -9,7 +9,6 @@ this repository use for results no study renders itself.
 from __future__ import annotations
 
 import math
-import statistics
 
 from docsgen.expr import format_value
 
@@ -17,69 +16,6 @@ from docsgen.expr import format_value
 def _g(x: float | None, spec: str = ".3g") -> str:
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) \
         else format_value(x, spec)
-
-
-# --- the comparison ----------------------------------------------------------------
-
-
-def _late_error_ranking(rows: list[dict]) -> dict[str, list[dict]]:
-    """Per scenario, the completed runs sorted by late RMS |d|."""
-    out: dict[str, list[dict]] = {}
-    for r in rows:
-        if r.get("completed") and r.get("d_rms_late") is not None:
-            out.setdefault(r["scenario"], []).append(r)
-    return {sc: sorted(rs, key=lambda r: r["d_rms_late"]) for sc, rs in out.items()}
-
-
-def compare_verdict(rep: dict, reference: str | None = None) -> str:
-    """The comparison's verdict in a paragraph: who tracks best in how many scenarios, by
-    how much, what each costs per step, which runs failed (from ``compare.json``)."""
-    from runtime.studies.compare.report import REFERENCE
-
-    ref = reference or REFERENCE
-    rows = rep["rows"]
-    ranking = _late_error_ranking(rows)
-    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
-    wins: dict[str, int] = {}
-    for rs in ranking.values():
-        wins[rs[0]["controller"]] = wins.get(rs[0]["controller"], 0) + 1
-    order = sorted(wins, key=lambda c: -wins[c])
-    won = "; ".join(f"`{c}` in {wins[c]}" for c in order)
-    # ours against the best other controller, per scenario where both completed
-    ratios = []
-    for rs in ranking.values():
-        mine = next((r for r in rs if r["controller"] == ref), None)
-        other = next((r for r in rs if r["controller"] != ref
-                      and not r["controller"].startswith("paper")), None)
-        if mine and other and mine["d_rms_late"] > 0:
-            ratios.append(other["d_rms_late"] / mine["d_rms_late"])
-    cost = {}
-    for r in rows:
-        if r.get("step_us_median") is not None:
-            cost.setdefault(r["controller"], []).append(r["step_us_median"])
-    costs = ", ".join(f"`{c}` {_g(statistics.median(v))} us"
-                      for c, v in sorted(cost.items(), key=lambda kv: statistics.median(kv[1])))
-    tv = {}
-    for r in rows:
-        if r.get("tau2_tv_late") is not None:
-            tv.setdefault(r["controller"], []).append(r["tau2_tv_late"])
-    smooth = ", ".join(f"`{c}` {_g(statistics.median(v), '.2g')}"
-                       for c, v in sorted(tv.items(), key=lambda kv: statistics.median(kv[1])))
-    failed = [f"{r['controller']} on {r['scenario']} ({r['status']})" for r in rows
-              if not r.get("completed")]
-    text = (f"Over the {len(scenarios)} scenarios, the smallest tracking error after the "
-            f"transient (RMS |d|) is reached by {won}.")
-    if ratios:
-        text += (f" The best controller other than the paper's law ends with "
-                 f"{_g(min(ratios))} to {_g(max(ratios))} times the late RMS |d| of "
-                 f"`{ref}` (median {_g(statistics.median(ratios))}).")
-    if smooth:
-        text += (" How much the steering torque moves after the transient (total variation, "
-                 f"N m/s, median over the scenarios): {smooth}.")
-    text += f" Controller time per update (median over the scenarios): {costs}."
-    text += (f" Runs that did not complete: {', '.join(failed)}." if failed
-             else " Every run completed.")
-    return text
 
 
 # --- Section V -------------------------------------------------------------------------

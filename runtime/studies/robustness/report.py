@@ -1,4 +1,5 @@
-"""Figures and ``summary.md`` of the robustness campaign (:mod:`runtime.studies.robustness`).
+"""Figures of the robustness campaign (:mod:`runtime.studies.robustness`); ``summary.md``
+and the generated blocks of the docs are :mod:`._markdown` (re-exported here).
 
 Everything here reads the campaign's report (the JSON-able dict of
 :func:`runtime.studies.robustness.run_campaign`) plus the time series the report leaves
@@ -214,8 +215,7 @@ def long_run_figure(lr: dict, trace: np.ndarray, out: Path) -> str:
         ax1.plot(t, _floor(np.abs(trace[:, j]), 1e-14), lw=0.6, label=label)
     ax1.set_yscale("log")
     ax1.legend(fontsize=8)
-    ax1.set_title(f"{lr['t_final']:.0f} s on the circle (compiled rollout, dt = "
-                  f"{lr['dt'] * 1e6:.0f} us)")
+    ax1.set_title(f"{lr['t_final']:.0f} s on the circle (reference integrator)")
     ax2.plot(t, trace[:, 4], label="bhat")
     ax2.plot(t, trace[:, 5], label="chat")
     for v in lr["bhat_interval"] + lr["chat_interval"]:
@@ -228,92 +228,17 @@ def long_run_figure(lr: dict, trace: np.ndarray, out: Path) -> str:
     return "long_run.png"
 
 
-def _g(x, fmt=".3g") -> str:
-    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
+from runtime.studies.robustness._markdown import (  # noqa: E402  (re-exported)
+    CHI_BINS,
+    DOCS_BEGIN,
+    DOCS_END,
+    chi_table,
+    compact,
+    docs_markdown,
+    summary_markdown,
+    update_docs,
+)
 
-
-def summary_markdown(rep: dict) -> str:
-    """``summary.md``: the tables the CLI prints."""
-    mc, lines = rep["monte_carlo"], []
-    lines += ["# Robustness campaign summary", "",
-              f"Wall time {rep['wall_s']:.0f} s; ball |d| <= {rep['settings']['ball']['d']} m, "
-              f"|theta| <= {rep['settings']['ball']['theta']} rad, |u1 - v1*| <= "
-              f"{rep['settings']['ball']['u1']} m/s.", "", "## Monte Carlo", "",
-              "| group | runs | in domain | in ball | left domain (under-resolved) | "
-              "max final \\|d\\| | max final \\|theta\\| | max final \\|u1-v1*\\| | "
-              "max final \\|v1-v1*\\| | max time to ball |", "|" + "---|" * 10]
-    for name, a in mc["aggregate"].items():
-        def mx(k, a=a):
-            return _g(a[k]["max"]) if a.get(k) else "-"
-        lines.append(f"| {name} | {a['runs']} | {a['stays_in_domain']} | {a['in_ball']} | "
-                     f"{a['left_domain']} ({a['under_resolved_exits']}) | {mx('final_abs_d')} | "
-                     f"{mx('final_abs_theta')} | {mx('final_abs_u1_error')} | "
-                     f"{mx('final_abs_v1_error')} | {mx('time_to_ball')} |")
-    ex = mc["aggregate"]["all"]["exits_by_reason"]
-    lines += ["", "Exits by reason: " + (", ".join(f"{k}: {v}" for k, v in ex.items()) or
-                                          "none"), ""]
-    dc, rf = mc["dt_check"], mc["refinement"]
-    lines += [f"dt check ({len(dc['runs'])} completed runs at dt/2 = {dc['dt_half']:.3g} s): "
-              f"max change of final |d| {_g(dc['max_delta_final_abs_d'])} m, |theta| "
-              f"{_g(dc['max_delta_final_abs_theta'])}, |u1-v1*| "
-              f"{_g(dc['max_delta_final_abs_u1_error'])}; status changes "
-              f"{dc['status_changes']}.", "",
-              f"Failures re-run ({len(rf['runs'])}): {rf['survive_at_dt_half']} stay in the "
-              f"domain at dt/2; with the first {rf['t1']} s at {rf['fine_dt']:.3g} s, "
-              f"{rf['survive_resolved']} stay in the domain and {rf['in_ball_resolved']} end "
-              f"in the ball; in the Python loop with |tau_i| <= {rf['saturated_limit']:g} N m "
-              f"(controller every {rep['settings']['sweep_Ts']:g} s), "
-              f"{rf['survive_saturated']} stay in the domain and {rf['in_ball_saturated']} end "
-              "in the ball.", "", "## Non-parametric sweeps (paper scenario)", "",
-              f"Python loop, path frame, controller every {rep['settings']['sweep_Ts']:g} s "
-              f"(zero-order hold), {rep['settings']['sweep_t_final']:g} s runs "
-              f"({rep['settings']['saturation_t_final']:g} s for saturation); 'late' = the "
-              f"last {rep['settings']['sweep_window']:g} s; in the ball = the whole late "
-              "window inside it.", "",
-              "| effect | last size in ball | first size out of ball | first size leaving "
-              "domain | units |", "|---|---|---|---|---|"]
-    for eff, sw in rep["sweeps"].items():
-        lo = sw["lost"]
-        lines.append(f"| {eff} | {lo['last_size_in_ball']} | {lo['first_size_out_of_ball']} | "
-                     f"{lo['first_size_leaving_domain']} | {sw['units']} |")
-    for eff, sw in rep["sweeps"].items():
-        lines += ["", f"### {eff}", "", "| size | status | late max \\|d\\| | late max "
-                  "\\|theta\\| | late max \\|u1-v1*\\| | late max \\|v1-v1*\\| | late peak "
-                  "\\|tau\\| | time to ball |", "|---|---|---|---|---|---|---|---|"]
-        for p in sw["points"]:
-            tau = p["late_peak_abs_tau"]
-            lines.append(f"| {p['size']} | {p['status']} | {_g(p['late_max_abs_d'])} | "
-                         f"{_g(p['late_max_abs_theta'])} | {_g(p['late_max_abs_u1_error'])} | "
-                         f"{_g(p['late_max_abs_v1_error'])} | {_g(tau[0])}, {_g(tau[1])} | "
-                         f"{_g(p['time_to_ball'])} |")
-    lines += ["", "## Design sweeps (final errors at t_final)", ""]
-    for name, sw in rep["design"].items():
-        fit = sw.get("fit_final_abs_d")
-        lines += [f"### {name} (x = {sw['x']})" + (
-            f": final |d| ~ {fit['slope']:.3g} x + {fit['intercept']:.3g}" if fit else ""),
-            "", "| value | x | final \\|d\\| | final \\|v1-v1*\\| | late \\|u1-v1*\\| | "
-            "in ball |", "|---|---|---|---|---|---|"]
-        key = {"b0": "abs_b_minus_b0", "l": "abs_b_minus_b0", "c0": "abs_c_minus_c0"}.get(
-            name, "value")
-        for p in sw["points"]:
-            lines.append(f"| {p['value']} | {_g(p[key])} | {_g(p['final_abs_d'])} | "
-                         f"{_g(p['final_abs_v1_error'])} | {_g(p['late_max_abs_u1_error'])} | "
-                         f"{p['in_ball']} |")
-        lines.append("")
-    lr = rep["long_run"]
-    f1, l1 = lr["first_minute_after_transient"], lr["last_minute"]
-    lines += ["## Long run", "",
-              f"{lr['t_final']:.0f} s, dt = {lr['dt']:.3g} s ({lr['steps']} steps, "
-              f"{lr['wall_s']:.0f} s wall): {lr['status']}; all finite: {lr['all_finite']}; "
-              f"estimates in their intervals: {lr['estimates_in_intervals']} (bhat "
-              f"{_g(lr['bhat_range'][0], '.5f')}..{_g(lr['bhat_range'][1], '.5f')}, chat "
-              f"{_g(lr['chat_range'][0], '.5f')}..{_g(lr['chat_range'][1], '.5f')}).", "",
-              "| window | max \\|d\\| | max \\|theta\\| | max \\|u1-v1*\\| | max \\|v1-v1*\\| |",
-              "|---|---|---|---|---|",
-              f"| first minute from {f1['from']:.0f} s | {_g(f1['max_abs_d'], '.6g')} | "
-              f"{_g(f1['max_abs_theta'])} | {_g(f1['max_abs_u1_error'])} | "
-              f"{_g(f1['max_abs_v1_error'], '.6g')} |",
-              f"| last minute from {l1['from']:.0f} s | {_g(l1['max_abs_d'], '.6g')} | "
-              f"{_g(l1['max_abs_theta'])} | {_g(l1['max_abs_u1_error'])} | "
-              f"{_g(l1['max_abs_v1_error'], '.6g')} |", ""]
-    return "\n".join(lines)
+__all__ = ["CHI_BINS", "DOCS_BEGIN", "DOCS_END", "chi_table",
+           "compact", "design_figure", "docs_markdown", "long_run_figure", "mc_figures",
+           "summary_markdown", "sweep_figure", "update_docs"]
