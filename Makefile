@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected fuzz clean
+.PHONY: all derive test lint sim c-export c-check c-bench bench robustness compare compare-tune sampled sampled-campaign audit corrected physics deps-mujoco fuzz clean
 
 all: test
 
@@ -17,6 +17,15 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
+
+# The optional MuJoCo extra (pip install -e '.[dev,mujoco]'): `make physics` and the
+# MuJoCo tests need it (they skip without it); .ci/run installs it.
+MUJOCO_STAMP := $(VENV)/.installed-mujoco
+$(MUJOCO_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[dev,mujoco]'
+	touch $(MUJOCO_STAMP)
+
+deps-mujoco: $(MUJOCO_STAMP)
 
 derive: $(STAMP)
 	$(PY) -m derive --out generated --report docs/derivation-report.md
@@ -50,7 +59,7 @@ c-check: c-export
 c-bench: c-export
 	$(MAKE) -C $(DEST) bench
 
-bench: $(STAMP)
+bench: $(MUJOCO_STAMP)
 	$(PY) -m bench --out out/bench
 
 robustness: $(STAMP)
@@ -76,6 +85,11 @@ sampled-campaign: $(STAMP)
 # out/audit/audit.json (see derive/audit_search.py; the short version is in make test).
 audit: $(STAMP)
 	$(PY) -m derive.audit_search --out out/audit
+
+# The compiled law and the comparison's peers on a MuJoCo car: agreement with the
+# project's plant, then friction, speed, steering stop and noise (docs/physics.md).
+physics: $(MUJOCO_STAMP)
+	$(PY) -m runtime.studies.physics --out out/physics --docs docs/physics.md
 
 # The corrected law (k_b = 1) against the paper's on Section V, reference integrator.
 corrected: $(STAMP)
