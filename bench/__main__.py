@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench import call_overhead, rollout_profile, sympy_baselines, user_path
+from bench import call_overhead, physics, rollout_profile, sympy_baselines, user_path
 from runtime import ControllerParams
 from runtime.control import build
 
@@ -267,6 +267,8 @@ TARGETS = (
     # The world-frame projection on the CSV track against the built-in numerical paths.
     ("path_csv_projection_vs_builtin >= 0.8", lambda r: r["path_csv_projection_vs_builtin"],
      ">=", 0.8),
+    # The 1 kHz loop with the compiled law on the MuJoCo car, CPU time of one process.
+    ("mujoco_law_realtime_factor >= 50", lambda r: r["mujoco_law_realtime_factor"], ">=", 50.0),
 )
 
 
@@ -314,6 +316,10 @@ def table(r: dict) -> str:
         ("path_7km_table_mb", "MB", "table of a 7 km closed path"),
         ("path_csv_projection_vs_builtin", "x", "world-frame RK4 rate, CSV / built-in paths"),
         ("sim_csv_lap_s", "s", "CSV track lap (87.6 s simulated), reference"),
+        ("mujoco_law_realtime_factor", "x", "law at 1 kHz on the MuJoCo car, sim / CPU time"),
+        ("mujoco_law_realtime_factor_wall", "x", "  the same against the wall clock"),
+        ("mujoco_step_us", "us", "  one mj_step of the car (0.5 ms), CPU"),
+        ("mujoco_loop_overhead_us", "us", "  the rest of a 1 ms period (law, sensors, ...)"),
     ]
     prof = r.get("rollout_profile", {})
     lines = [f"{'key':<38} {'value':>12}  what", "-" * 90]
@@ -371,6 +377,7 @@ def main(argv=None) -> int:
         repeat=args.repeat))
     r.update(stage("user path", lambda: user_path.measure(args.slow_repeat)))
     r.update(stage("monte carlo", lambda: bench_monte_carlo(args.slow_repeat)))
+    r.update(stage("mujoco car", lambda: physics.measure(args.slow_repeat)))
     r["targets"] = evaluate_targets(r)
     r["bench_wall_s"] = time.perf_counter() - t_start
     args.out.mkdir(parents=True, exist_ok=True)

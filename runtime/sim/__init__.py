@@ -9,6 +9,9 @@
   continuous or sampled data);
 - :mod:`.rollout` -- the compiled closed loop (a whole trajectory per C call;
   ``rollout/csrc/nhtrack_rollout_driver.c``);
+- :mod:`.mujoco_car` -- the same robot as a MuJoCo model written from its parameters
+  (tyre contact, friction, a steering stop; the optional extra ``nhtrack[mujoco]``,
+  imported only when a car is built);
 - :mod:`.hooks` -- measurement noise and actuator saturation around the law;
 - :mod:`.result` -- :class:`SimResult`; :mod:`.figures` -- the paper's figures;
 - :mod:`.cli` -- ``python -m runtime.sim`` and the ``nhtrack-sim`` script.

@@ -7,7 +7,9 @@
 - :mod:`.reference_check` -- the robustness Monte Carlo's cases on the reference
   integrator (``python -m runtime.studies.reference_check``);
 - :mod:`.corrected` -- the corrected law (k_b = 1) against the paper's on Section V
-  (``make corrected``, docs/corrected-law.md).
+  (``make corrected``, docs/corrected-law.md);
+- :mod:`.physics` -- the compiled law and the comparison's peers on a MuJoCo car
+  (``make physics``, docs/physics.md).
 
 The comparison with peer controllers and the sampled-data study belong here too.
 May import :mod:`runtime.sim` and :mod:`runtime.control`; nothing imports this

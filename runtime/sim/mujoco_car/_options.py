@@ -38,7 +38,8 @@ class CarOptions:
         paper's domain |beta| < pi/2 does).
     timestep : float
         MuJoCo's physics step [s], in (0, 1e-3]: the controller period must be a
-        whole number of steps.
+        whole number of steps.  Default 0.5 ms, two per 1 kHz control period (the
+        physics study halves it to check the figures it reports).
     front_load : float
         Share of the weight the front wheel carries at rest, in (0, 1): the centre
         of mass sits ``front_load * l`` ahead of P.  The paper's model puts the mass
@@ -81,7 +82,7 @@ class CarOptions:
 
     mu: float = 1.0
     steer_limit: float | None = None
-    timestep: float = 2.5e-4
+    timestep: float = 5e-4
     front_load: float = 0.5
     com_height: float | None = None
     track: float = 0.8

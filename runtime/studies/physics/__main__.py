@@ -142,8 +142,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                          "(docs/physics.md) and the summary next to it (--results)")
     ap.add_argument("--results", type=Path, default=Path("docs/physics-results.json"))
     ap.add_argument("--no-render", action="store_true", help="skip MuJoCo's own renderer")
+    ap.add_argument("--from-json", type=Path, default=None, metavar="PHYSICS_JSON",
+                    help="run nothing: summarize and render an existing physics.json")
     args = ap.parse_args(argv)
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    if args.from_json is not None:
+        full = json.loads(args.from_json.read_text())
+        publish(full, args.out, args.docs, args.results)
+        return 0
     t0 = time.perf_counter()
     names = list(controllers.CONTROLLERS)
     out = args.out
@@ -179,18 +185,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     full["wall_s"] = time.perf_counter() - t0
     full = clean(full)
     (out / "physics.json").write_text(json.dumps(full, indent=1, allow_nan=False) + "\n")
-    summary = clean(report.summarize(full))
-    summary["lap"] = full.get("lap")
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
-    md = report.markdown(summary)
-    (out / "physics.md").write_text(md)
-    if args.docs is not None:
-        args.results.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
-        report.update_docs(args.docs, md)
-    print(md)
+    publish(full, out, args.docs, args.results)
     log(f"physics: wrote {out}/physics.json, summary.json, physics.md and {len(figs)} figures "
         f"in {full['wall_s']:.0f} s")
     return 0
+
+
+def publish(full: dict, out: Path, docs: Path | None, results: Path) -> None:
+    """The summary and its Markdown from the full report: ``out/summary.json`` and
+    ``out/physics.md``; with ``docs``, also ``results`` (the committed summary) and the
+    generated block of ``docs``."""
+    out.mkdir(parents=True, exist_ok=True)
+    summary = clean(report.summarize(full))
+    summary["lap"] = full.get("lap")
+    text = json.dumps(summary, indent=1, allow_nan=False) + "\n"
+    (out / "summary.json").write_text(text)
+    md = report.markdown(summary)
+    (out / "physics.md").write_text(md)
+    if docs is not None:
+        results.write_text(text)
+        report.update_docs(docs, md)
+    print(md)
 
 
 if __name__ == "__main__":

@@ -3,8 +3,8 @@
 The check of the model and of the torque mapping, before any friction or stop is
 swept.  The MuJoCo car is set as close to the paper's assumptions as a physical
 car gets (:func:`agreement_car`): high friction (no tyre slides), the centre of mass
-at ground level (traction shifts no load, so Section V's launch of up to ~110 N
-does not lift the front wheel of a 1 kg robot), no steering stop, no torque limit
+at ground level (traction shifts no load, so Section V's launch does not lift the
+front wheel of a 1 kg robot), no steering stop, no torque limit
 and an ideal torque source (the paper's), a small physics step.  The project's
 plant runs the comparison's 1 kHz ZOH loop (RK4 at 50 us).  Both run the same
 :class:`~.controllers.LawTracker` (the sampled variant, Section V's gains, not tuned

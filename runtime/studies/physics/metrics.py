@@ -19,11 +19,10 @@ import numpy as np
 
 #: A run keeps tracking when it completes and its late max |d| stays below this [m]:
 #: a quarter of Section V's initial offset (1 m) and five times the robustness
-#: campaign's ball (5 cm); every controller's late error on the project's own plant
-#: is below a tenth of it (docs/comparison.md).
+#: campaign's ball (5 cm).
 D_TRACKING = 0.25
 #: Causes of a loss of tracking (:func:`cause`), in the order they are tested.
-CAUSES = ("friction", "slip", "steering_stop", "chi", "other")
+CAUSES = ("friction", "plant", "slip", "steering_stop", "chi", "other")
 #: A run is friction-limited when the path's sharpest corner needs more grip than
 #: the tyres have at its speed: (v1*)^2 max|curv| / g > mu.
 GRAVITY = 9.81
@@ -102,11 +101,13 @@ def row(*, engine: str, controller: str, scenario: str, mu: float | None, v1_ref
     return out
 
 
-def cause(r: dict) -> str:
+def cause(r: dict, plant: dict | None = None) -> str:
     """Why a run lost tracking, in the order of :data:`CAUSES`.
 
     * ``friction`` -- the tyres cannot hold the path's sharpest corner at this speed
       (:func:`friction_needed` above ``mu``): no controller can;
+    * ``plant`` -- the same controller loses it on the project's own plant too (the row
+      ``plant``: the same path, speed and noise), so the engine is not the reason;
     * ``slip`` -- the grip would do, but the rear axle slid (``slip_max`` above
       0.1 m/s, twenty times the contact's creep on Section V);
     * ``steering_stop`` -- the steering sat on its stop for more than a tenth of the run;
@@ -117,6 +118,8 @@ def cause(r: dict) -> str:
     mu = r["mu"]
     if mu is not None and r["friction_needed"] is not None and r["friction_needed"] > mu:
         return "friction"
+    if plant is not None and not tracking(plant):
+        return "plant"
     if r["slip_max"] is not None and r["slip_max"] > 0.1:
         return "slip"
     if r["stop_fraction"] is not None and r["stop_fraction"] > 0.1:

@@ -12,6 +12,8 @@ import math
 import statistics
 from pathlib import Path
 
+from runtime.studies.physics import metrics
+
 DOCS_BEGIN, DOCS_END = "<!-- physics:begin -->", "<!-- physics:end -->"
 CONDITIONS = (("stop", 0.6, False), ("no_stop", None, False), ("stop_noise", 0.6, True))
 _CONDITION_TEXT = {"stop": "steering stop 0.6 rad, no noise",
@@ -36,7 +38,7 @@ def _condition(row: dict) -> str | None:
 
 def summarize(full: dict) -> dict:
     """The small summary of the full report (module docstring)."""
-    rows = full["rows"]
+    rows = verdicts(full["rows"])
     mus = full["settings"]["mu"]
     speeds = full["settings"]["speeds"]
     controllers = full["settings"]["controllers"]
@@ -105,6 +107,22 @@ def summarize(full: dict) -> dict:
                             if k not in ("friction_needed",)}),
         "wall_s": _r(full.get("wall_s")),
     }
+
+
+def verdicts(rows: list[dict]) -> list[dict]:
+    """The rows with ``tracking`` and ``cause`` decided again (:func:`.metrics.cause`, with
+    the plant's row of the same controller, path, speed and noise)."""
+    plant = {(r["controller"], r["scenario"], r["v1_ref"], r["noise"]): r for r in rows
+             if r["engine"] == "plant"}
+    out = []
+    for r in rows:
+        r = dict(r)
+        r["tracking"] = metrics.tracking(r)
+        p = plant.get((r["controller"], r["scenario"], r["v1_ref"], r["noise"]))
+        r["cause"] = None if r["tracking"] else metrics.cause(
+            r, p if r["engine"] == "mujoco" else None)
+        out.append(r)
+    return out
 
 
 def _brief(r: dict) -> dict:

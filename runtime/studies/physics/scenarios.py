@@ -34,9 +34,9 @@ SPEEDS = (1.0, 3.0, 5.0)
 BETA_LIMIT = 0.6
 #: Run length and start of the late window [s].
 T_FINAL, T_LATE = 20.0, 10.0
-#: The physics step of the sweep [s] (two per 1 ms control period; the halving check
-#: is in :mod:`.convergence`).
-TIMESTEP = 5e-4
+#: The physics step of the sweep [s]: the car's default, two per 1 ms control period
+#: (the halving check is in :mod:`.convergence`).
+TIMESTEP = CarOptions().timestep
 #: Seed of the sensor noise: the same draws for every controller, engine and setting.
 SEED = 0
 #: The track of examples/ (relative to the repository root).
