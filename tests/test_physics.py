@@ -79,14 +79,15 @@ def test_the_plant_runs_are_the_comparisons_loop_with_the_same_tracker():
 
 def test_a_loss_is_explained_by_friction_first_then_by_the_plant():
     base = {"completed": True, "d_max_late": 1.0, "mu": 0.15, "friction_needed": 0.18,
-            "slip_max": 0.5, "stop_fraction": 0.5, "chi_max": 1e9}
+            "slip_at_loss": 0.5, "stop_at_loss": 0.9, "chi_at_loss": 1e9}
     assert not metrics.tracking(base)
     assert metrics.cause(base) == "friction"
     ok = dict(base, mu=0.6)
     assert metrics.cause(ok, plant={"completed": False, "d_max_late": None}) == "plant"
     assert metrics.cause(ok) == "slip"
-    assert metrics.cause(dict(ok, slip_max=0.01)) == "steering_stop"
-    assert metrics.cause(dict(ok, slip_max=0.01, stop_fraction=0.0)) == "chi"
+    assert metrics.cause(dict(ok, slip_at_loss=0.01)) == "steering_stop"
+    assert metrics.cause(dict(ok, slip_at_loss=0.01, stop_at_loss=0.0)) == "chi"
+    assert metrics.cause(dict(ok, slip_at_loss=0.01, stop_at_loss=0.0, chi_at_loss=50)) == "other"
     assert metrics.friction_needed(3.0, 0.2) == pytest.approx(9 * 0.2 / 9.81)
 
 
@@ -102,7 +103,7 @@ def test_the_compiled_law_closes_the_loop_on_the_mujoco_car():
     # The launch saturates the drive (2 N m, about the traction limit at mu = 1).
     assert row["peak_tau"][0] == pytest.approx(2.0) and row["limited_fraction"] > 0
     assert row["slip_max"] < 0.1 and row["beta_max"] <= 0.61
-    assert row["realtime_factor"] > 0 and row["tracking"]
+    assert row["realtime_factor"] > 0 and row["tracking"] and row["t_lost"] is None
 
 
 @needs_mujoco

@@ -50,7 +50,7 @@ class LawTracker(Tracker):
     ``(b0, c0)`` (an estimate beyond those two, of a variant that has more, starts
     at 0) and advance by ``est_next``.  :meth:`stats` gives the largest robust gain
     ``chi`` and the share of calls that were torque-limited, from the law's
-    diagnostics.
+    diagnostics (and ``chi`` at every call).
     """
 
     def __init__(self, know: Knowledge, variant: LawVariant):
@@ -71,13 +71,12 @@ class LawTracker(Tracker):
         diag = artifacts.layout().output("diag").entries
         self._chi_i = diag.index("chi")
         self._lim_i = (diag.index("limited1"), diag.index("limited2"))
-        self._chi_max = 0.0
+        self._chi: list[float] = []
         self._limited = 0
-        self._calls = 0
 
     def reset(self, m: Measurement) -> None:
         self.est = list(self.est0)
-        self._chi_max, self._limited, self._calls = 0.0, 0, 0
+        self._chi, self._limited = [], 0
 
     def step(self, m: Measurement) -> tuple[float, float]:
         q, v, est, ref, path, tau, est_next, diag = self._mv
@@ -90,17 +89,18 @@ class LawTracker(Tracker):
         if self.kernel():
             raise self.kernel.error()
         self.est = list(est_next)
-        chi = diag[self._chi_i]
-        if chi > self._chi_max:
-            self._chi_max = chi
-        self._calls += 1
+        self._chi.append(diag[self._chi_i])
         if diag[self._lim_i[0]] or diag[self._lim_i[1]]:
             self._limited += 1
         return tau[0], tau[1]
 
     def stats(self) -> dict:
-        return {"chi_max": self._chi_max, "est_final": list(self.est),
-                "law_limited_fraction": self._limited / self._calls if self._calls else None}
+        """``chi``: the robust gain at every call; ``chi_max`` its largest; the final
+        estimates; the share of calls the law itself reported torque-limited."""
+        n = len(self._chi)
+        return {"chi": self._chi, "chi_max": max(self._chi, default=0.0),
+                "est_final": list(self.est),
+                "law_limited_fraction": self._limited / n if n else None}
 
 
 def law(variant: LawVariant) -> Entry:

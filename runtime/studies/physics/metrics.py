@@ -23,6 +23,14 @@ import numpy as np
 D_TRACKING = 0.25
 #: Causes of a loss of tracking (:func:`cause`), in the order they are tested.
 CAUSES = ("friction", "plant", "slip", "steering_stop", "chi", "other")
+#: Lateral slip of P [m/s] above which the rear axle slides rather than creeps: well
+#: above the contact's creep below the friction limit (the agreement, docs/physics.md).
+SLIP_SLIDING = 0.1
+#: The derived law's robust gain chi above which it has run away: far above its values
+#: in Section V's transient on the project's plant (docs/sampled-data.md).
+CHI_RUNAWAY = 1e4
+#: The window before the loss of tracking in which its cause is looked for [s].
+LOSS_WINDOW = 1.0
 #: A run is friction-limited when the path's sharpest corner needs more grip than
 #: the tyres have at its speed: (v1*)^2 max|curv| / g > mu.
 GRAVITY = 9.81
@@ -96,8 +104,43 @@ def row(*, engine: str, controller: str, scenario: str, mu: float | None, v1_ref
     }
     if "chi_max" in stats:
         out["chi_max"] = _f(stats["chi_max"])
+    out.update(_loss_window(data, completed, stats))
     out["tracking"] = tracking(out)
     out["cause"] = None if out["tracking"] else cause(out)
+    return out
+
+
+def _loss_window(data: dict, completed: bool, stats: dict) -> dict:
+    """When tracking was lost and what the car did in the second before: ``t_lost`` is
+    the first time after which |d| stays above :data:`D_TRACKING` to the end (the run's
+    end if it stopped early and never was), ``None`` if it never was lost; the slip,
+    the stop, the torque limit and (for the law) chi over ``[t_lost - LOSS_WINDOW,
+    t_lost]``."""
+    t, d = data["t"], np.abs(data["d"])
+    if not len(t):
+        return {"t_lost": None}
+    above = d > D_TRACKING
+    if above[-1]:
+        below = np.nonzero(~above)[0]
+        i = below[-1] + 1 if len(below) else 0
+    elif not completed:
+        i = len(t) - 1
+    else:
+        return {"t_lost": None}
+    t_lost = float(t[i])
+    w = (t >= t_lost - LOSS_WINDOW) & (t <= t_lost)
+    out = {"t_lost": t_lost,
+           "slip_at_loss": _f(_max_abs(data["v_lat"][w])) if "v_lat" in data else 0.0,
+           "stop_at_loss": _f(np.mean(data["steer_stop"][w] > 0)) if "steer_stop" in data
+           else 0.0}
+    cut = np.zeros(int(w.sum()), dtype=bool)
+    for k in ("1", "2"):
+        cut |= np.abs(data[f"tau{k}_demand"][w] - data[f"tau{k}"][w]) > 1e-12
+    out["torque_cut_at_loss"] = _f(cut.mean()) if len(cut) else None
+    chi = stats.get("chi")
+    if chi is not None and len(chi):
+        chi = np.asarray(chi)[:len(t)]
+        out["chi_at_loss"] = _f(np.max(chi[w[:len(chi)]])) if w[:len(chi)].any() else None
     return out
 
 
@@ -108,11 +151,12 @@ def cause(r: dict, plant: dict | None = None) -> str:
       (:func:`friction_needed` above ``mu``): no controller can;
     * ``plant`` -- the same controller loses it on the project's own plant too (the row
       ``plant``: the same path, speed and noise), so the engine is not the reason;
-    * ``slip`` -- the grip would do, but the rear axle slid (``slip_max`` above
-      0.1 m/s, twenty times the contact's creep on Section V);
-    * ``steering_stop`` -- the steering sat on its stop for more than a tenth of the run;
-    * ``chi`` -- the derived law's robust gain ran away (``chi_max`` above 1e4, a
-      hundred times its transient value on the project's plant);
+    * ``slip`` -- the grip would do, but in the second before the loss the rear axle
+      slid (lateral slip of P above :data:`SLIP_SLIDING`);
+    * ``steering_stop`` -- in that second the steering sat on its stop more than half
+      of the time;
+    * ``chi`` -- in that second the derived law's robust gain ran away (above
+      :data:`CHI_RUNAWAY`);
     * ``other`` -- none of these (the row's ``reason`` says how the run ended).
     """
     mu = r["mu"]
@@ -120,10 +164,10 @@ def cause(r: dict, plant: dict | None = None) -> str:
         return "friction"
     if plant is not None and not tracking(plant):
         return "plant"
-    if r["slip_max"] is not None and r["slip_max"] > 0.1:
+    if (r.get("slip_at_loss") or 0.0) > SLIP_SLIDING:
         return "slip"
-    if r["stop_fraction"] is not None and r["stop_fraction"] > 0.1:
+    if (r.get("stop_at_loss") or 0.0) > 0.5:
         return "steering_stop"
-    if r.get("chi_max") is not None and r["chi_max"] > 1e4:
+    if (r.get("chi_at_loss") or 0.0) > CHI_RUNAWAY:
         return "chi"
     return "other"
