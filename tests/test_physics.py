@@ -32,9 +32,14 @@ ROW_KEYS = ("engine", "controller", "scenario", "mu", "v1_ref", "beta_limit", "n
             "completed", "reason", "d_rms_late", "d_max_late", "slip_max", "peak_tau",
             "late_peak_tau", "limited_fraction", "beta_max", "realtime_factor")
 
+try:
+    import mujoco  # noqa: F401
+    _HAVE_MUJOCO = True
+except ImportError:
+    _HAVE_MUJOCO = False
 needs_mujoco = pytest.mark.skipif(
-    not __import__("importlib").util.find_spec("mujoco"),
-    reason="the MuJoCo car needs the optional extra: pip install 'nhtrack[mujoco]'")
+    not _HAVE_MUJOCO, reason="the MuJoCo car needs the optional extra: "
+                             "pip install 'nhtrack[mujoco]'")
 
 
 def test_the_controllers_module_never_sees_the_true_robot():

@@ -11,6 +11,8 @@ docs/physics.md and the committed docs/physics-results.json.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import enum
 import json
 import os
 import platform
@@ -22,7 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.sim.mujoco_car import CarOptions
 from runtime.studies._json import clean
+from runtime.studies.compare.cases import NOISE_SIGMA, TORQUE_LIMIT
 from runtime.studies.physics import (
     agreement,
     controllers,
@@ -71,7 +75,7 @@ def lap(out: Path, render_gl: bool, log=print) -> dict:
     run = scenarios.Run("mujoco", LAP["controller"], LAP["scenario"], LAP["v1_ref"],
                         noise=False, mu=LAP["mu"], beta_limit=LAP["beta_limit"])
     case = PhysicsCase(LAP["scenario"], sc, run.car(), t_final=t_lap, tau_max=run.tau_max)
-    res = run_mujoco(case, lambda k: controllers.make(run.controller, k), qpos_every=100)
+    res = run_mujoco(case, lambda k: controllers.make(run.controller, k), qpos_every=200)
     s = np.linspace(0.0, path.length, 2000)
     xy = np.column_stack([np.asarray(a, dtype=float) for a in path.position(s)])
     D = res.data
@@ -116,15 +120,13 @@ def settings(names: Sequence[str], quick: bool) -> dict:
         "compiled_controllers": [n for n in names if controllers.CONTROLLERS[n].compiled],
         "scenarios": paths, "mu": mus, "speeds": speeds, "beta_limit": scenarios.BETA_LIMIT,
         "timestep": scenarios.TIMESTEP, "Ts": 1e-3, "t_final": scenarios.T_FINAL,
-        "t_late": scenarios.T_LATE, "tau_max": list(scenarios.Run(
-            "plant", "x", "circle", 1.0, False).tau_max),
-        "noise_sigma": list(scenarios.Run("plant", "x", "circle", 1.0, True).noise_sigma),
+        "t_late": scenarios.T_LATE, "tau_max": list(TORQUE_LIMIT),
+        "noise_sigma": list(NOISE_SIGMA),
         "d_tracking": metrics.D_TRACKING,
         "friction_needed": {p: {f"{v:g}": metrics.friction_needed(v, scenarios.curvature_max(p))
                                 for v in speeds} for p in paths},
-        "car": clean({k: (v.value if hasattr(v, "value") else v) for k, v in
-                      scenarios.Run("mujoco", "x", "circle", 1.0, False, 1.0, 0.6)
-                      .car().__dict__.items()}),
+        "car": {k: (v.value if isinstance(v, enum.Enum) else v)
+                for k, v in dataclasses.asdict(CarOptions()).items()},
         "mujoco": mujoco.__version__, "python": platform.python_version(),
         "loadavg": list(os.getloadavg()), "cores": len(os.sched_getaffinity(0)),
     }

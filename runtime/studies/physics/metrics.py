@@ -104,30 +104,40 @@ def row(*, engine: str, controller: str, scenario: str, mu: float | None, v1_ref
     }
     if "chi_max" in stats:
         out["chi_max"] = _f(stats["chi_max"])
-    out.update(_loss_window(data, completed, stats))
+    out.update(_loss_window(data, completed, stats, t_late))
     out["tracking"] = tracking(out)
     out["cause"] = None if out["tracking"] else cause(out)
     return out
 
 
-def _loss_window(data: dict, completed: bool, stats: dict) -> dict:
-    """When tracking was lost and what the car did in the second before: ``t_lost`` is
-    the first time after which |d| stays above :data:`D_TRACKING` to the end (the run's
-    end if it stopped early and never was), ``None`` if it never was lost; the slip,
-    the stop, the torque limit and (for the law) chi over ``[t_lost - LOSS_WINDOW,
-    t_lost]``."""
+def _loss_window(data: dict, completed: bool, stats: dict, t_late: float) -> dict:
+    """When tracking was lost and what the car did in the second before.
+
+    ``t_lost``: the start of the excursion of |d| above :data:`D_TRACKING` that makes
+    the run lose tracking (the first one reaching into the late window of a completed
+    run; the one the run ends in otherwise, or the run's end if it stops inside the
+    bound), ``None`` if the run keeps tracking.  Over ``[t_lost - LOSS_WINDOW, t_lost]``:
+    the largest lateral slip of P, the share of samples on the steering stop and with
+    a torque cut, and (for the law) the largest chi.
+    """
     t, d = data["t"], np.abs(data["d"])
     if not len(t):
         return {"t_lost": None}
     above = d > D_TRACKING
-    if above[-1]:
-        below = np.nonzero(~above)[0]
-        i = below[-1] + 1 if len(below) else 0
-    elif not completed:
+    if completed:
+        late_above = np.nonzero(above & (t >= t_late))[0]
+        if not len(late_above):
+            return {"t_lost": None}
+        i = int(late_above[0])
+    elif above[-1]:
         i = len(t) - 1
     else:
-        return {"t_lost": None}
-    t_lost = float(t[i])
+        i = None
+    if i is None:
+        t_lost = float(t[-1])
+    else:
+        below = np.nonzero(~above[:i + 1])[0]
+        t_lost = float(t[below[-1] + 1] if len(below) else t[0])
     w = (t >= t_lost - LOSS_WINDOW) & (t <= t_lost)
     out = {"t_lost": t_lost,
            "slip_at_loss": _f(_max_abs(data["v_lat"][w])) if "v_lat" in data else 0.0,
@@ -140,7 +150,8 @@ def _loss_window(data: dict, completed: bool, stats: dict) -> dict:
     chi = stats.get("chi")
     if chi is not None and len(chi):
         chi = np.asarray(chi)[:len(t)]
-        out["chi_at_loss"] = _f(np.max(chi[w[:len(chi)]])) if w[:len(chi)].any() else None
+        wc = w[:len(chi)]
+        out["chi_at_loss"] = _f(np.max(chi[wc])) if wc.any() else None
     return out
 
 

@@ -90,7 +90,20 @@ def summarize(full: dict) -> dict:
         if r["engine"] == "mujoco" and not r["tracking"]:
             key = f"{r['controller']}/{r['cause']}"
             causes[key] = causes.get(key, 0) + 1
+    counts = {}
+    for c in controllers:
+        for cond, _, _ in CONDITIONS:
+            mine = [r for r in rows if r["engine"] == "mujoco" and r["controller"] == c
+                    and _condition(r) == cond]
+            feasible = [r for r in mine if r["friction_needed"] <= r["mu"]]
+            counts[f"{c}/{cond}"] = {
+                "runs": len(mine), "tracking": sum(r["tracking"] for r in mine),
+                "feasible": len(feasible),
+                "tracking_feasible": sum(r["tracking"] for r in feasible)}
+        plant = [r for r in rows if r["engine"] == "plant" and r["controller"] == c]
+        counts[f"{c}/plant"] = {"runs": len(plant), "tracking": sum(r["tracking"] for r in plant)}
     return {
+        "counts": counts,
         "agreement": _round(agreement),
         "convergence": _round({k: v for k, v in full["convergence"].items() if k != "rows"}),
         "cells": cells, "first_loss": first,
@@ -276,6 +289,35 @@ def findings_md(s: dict) -> str:
     for c, sc, v, mu, need, cause in sorted(early):
         out.append(f"  - {c} on the {sc} at {v} m/s loses tracking at mu = {mu:g} (needed: "
                    f"{_num(need)}), cause {cause}")
+    wins, settings_n = {}, 0
+    groups = {}
+    for cell in s["cells"]:
+        for mu, b in cell["mujoco"].items():
+            key = (cell["scenario"], cell["v1_ref"], cell["condition"], mu)
+            groups.setdefault(key, []).append((cell["controller"], b))
+    for members in groups.values():
+        kept = [(b["d_rms_late"], c) for c, b in members if b["tracking"]]
+        if kept:
+            settings_n += 1
+            best = min(kept)[1]
+            wins[best] = wins.get(best, 0) + 1
+    if settings_n:
+        ranking = ", ".join(f"{c} {n}" for c, n in sorted(wins.items(), key=lambda x: -x[1]))
+        out.append(f"- The smallest late RMS |d| among the controllers that keep tracking, "
+                   f"over the {settings_n} MuJoCo settings (path, speed, friction, stop, "
+                   f"noise) where at least one does: {ranking}.")
+    plant_only = []
+    for cell in s["cells"]:
+        p, mj = cell["plant"], cell["mujoco"].get("1")
+        if cell["condition"] in ("stop", "stop_noise") and p and mj and (
+                not p["tracking"]) and mj["tracking"]:
+            plant_only.append(f"{cell['controller']} on the {cell['scenario']} at "
+                              f"{cell['v1_ref']:g} m/s ({_CONDITION_TEXT[cell['condition']]}: "
+                              f"late RMS |d| {_mm(p['d_rms_late'])} mm on the plant, "
+                              f"{_mm(mj['d_rms_late'])} mm on MuJoCo at mu = 1)")
+    if plant_only:
+        out.append("- Lost on the project's plant but kept on the MuJoCo car: "
+                   + "; ".join(plant_only) + ".")
     rt = s["realtime"]
     ded = rt["dedicated"]
     if ded:
@@ -288,6 +330,21 @@ def findings_md(s: dict) -> str:
                    f"{_num(rt['law_min'])}-{_num(rt['law_max'])}x (median "
                    f"{_num(rt['law_median'])}x).")
     return "\n".join(out)
+
+
+def counts_md(s: dict) -> str:
+    lines = ["| controller | project's plant | " + " | ".join(
+        f"MuJoCo, {_CONDITION_TEXT[c]}" for c, _, _ in CONDITIONS) + " |",
+        "|" + "---|" * (2 + len(CONDITIONS))]
+    for c in s["settings"]["controllers"]:
+        p = s["counts"][f"{c}/plant"]
+        cells = [f"{p['tracking']} / {p['runs']}"]
+        for cond, _, _ in CONDITIONS:
+            x = s["counts"][f"{c}/{cond}"]
+            cells.append(f"{x['tracking']} / {x['runs']} ({x['tracking_feasible']} / "
+                         f"{x['feasible']} where the friction holds the path)")
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def convergence_md(c: dict) -> str:
@@ -315,6 +372,10 @@ def markdown(s: dict) -> str:
         "", "### Agreement: Section V on MuJoCo and on the project's plant", "",
         agreement_md(s["agreement"]), "", "### Convergence of the sweep's step", "",
         convergence_md(s["convergence"]), "", "### Findings", "", findings_md(s), "",
+        "### Runs that keep tracking", "",
+        "Runs (all paths, speeds and frictions) whose late max |d| stays within the "
+        "tracking bound, of all; in brackets the same among the runs whose friction can "
+        "hold the path's sharpest corner at their speed.", "", counts_md(s), "",
         "### Where each controller first loses tracking", "",
         "Per speed: the highest friction at which tracking is lost (scanning mu = "
         + ", ".join(f"{m:g}" for m in st["mu"]) + "), with its cause; 'kept': it tracks at "
