@@ -646,9 +646,17 @@ def test_fast_math_does_not_compile(bundle, tmp_path, cc, flag):
                                str(bundle / "nhtrack.c"), "-o", str(tmp_path / "x.o")],
                               capture_output=True, text=True)
         assert proc.returncode != 0 and "-ffast-math" in proc.stderr, proc.stderr
-    proc = subprocess.run([cc, "-std=c99", f"-I{bundle}", "-c", str(bundle / "nhtrack.c"),
-                           "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    # The generated controller files refuse it too, on their own (a project that
+    # vendors them with its own flags).
+    for ctrl in ("nhtrack_controller.c", "nhtrack_controller_f32.c"):
+        proc = subprocess.run([cc, "-std=c99", flag, f"-I{bundle}", "-c", str(bundle / ctrl),
+                               "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+        assert proc.returncode != 0 and f"{ctrl} must not be compiled with -ffast-math" \
+            in proc.stderr, proc.stderr
+    for src in ("nhtrack.c", "nhtrack_controller.c", "nhtrack_controller_f32.c"):
+        proc = subprocess.run([cc, "-std=c99", f"-I{bundle}", "-c", str(bundle / src),
+                               "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
 
 
 @needs_cc
@@ -730,3 +738,21 @@ def test_single_precision_rewrite_and_check(tmp_path):
         subprocess.run(["cc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror",
                         "-Wmissing-prototypes", "-Wdouble-promotion", "-c",
                         str(tmp_path / names[0]), "-o", str(tmp_path / "toy.o")], check=True)
+
+
+def test_readme_carries_the_reference_figures_when_not_measured(bundle):
+    """Exported without measuring (or without the ARM tools), the bundle's README has the
+    committed reference figures, labelled as such, with the numbers of results/mcu.json;
+    an export that measured drops them (its own rows are in the figures block)."""
+    from runtime.export._bundle import REFERENCE_BLOCK, drop_block
+
+    ref = json.loads((Path(__file__).resolve().parents[1] / "results" / "mcu.json").read_text())
+    text = (bundle / "README.md").read_text()
+    assert "**Reference figures**, measured by `make c-check` when this version" in text
+    for row in ref["targets"]:
+        flash = f"{row['flash']:,d}".replace(",", " ")
+        assert f"| {row['target']} | {row['precision']} | {row['opt']} | {flash} |" in text
+        assert f"{row['bench']['step_paper']['mean']:,d}".replace(",", " ") in text
+    assert "cc -std=c99 -O2 -ffp-contract=off -I. main.c nhtrack.c" in text
+    dropped = drop_block(text, REFERENCE_BLOCK)
+    assert "reference-figures:begin" not in dropped and "## Cost per step" in dropped

@@ -127,9 +127,9 @@ def test_mujoco_and_the_plant_agree_through_section_vs_transient():
 
 
 def test_docs_physics_md_is_the_rendering_of_the_committed_results():
-    results = json.loads((ROOT / "docs" / "physics-results.json").read_text())
+    results = json.loads((ROOT / "results" / "physics.json").read_text())
     text = (ROOT / "docs" / "physics.md").read_text()
     block = text.split(report.DOCS_BEGIN, 1)[1].split(report.DOCS_END, 1)[0]
     assert block.strip() == report.markdown(results).strip(), (
-        "docs/physics.md is stale: run make physics (or python -m runtime.studies.physics "
-        "--from-json out/physics/physics.json --docs docs/physics.md)")
+        "docs/physics.md is stale: run make physics (or make docs after "
+        "python -m docsgen refresh physics)")

@@ -4,8 +4,9 @@ Stages, in order: the agreement (Section V on MuJoCo and on the plant, with its
 variants and halvings); the real-time factor (the law on the sweep's car, repeated
 in this process before the pool starts); the sweep and the halving check of its
 step (one pool); a lap of the CSV track on MuJoCo (the animations); the figures; the
-full ``physics.json`` and the summary, and with ``--docs`` the generated block of
-docs/physics.md and the committed docs/physics-results.json.
+full ``physics.json`` and the summary (``summary.json``, committed as
+``results/physics.json`` by ``python -m docsgen refresh physics``), and with ``--docs``
+the generated block of docs/physics.md.
 """
 
 from __future__ import annotations
@@ -141,8 +142,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--processes", type=int, default=min(2, len(os.sched_getaffinity(0))))
     ap.add_argument("--docs", type=Path, default=None,
                     help="also write the generated block of this Markdown file "
-                         "(docs/physics.md) and the summary next to it (--results)")
-    ap.add_argument("--results", type=Path, default=Path("docs/physics-results.json"))
+                         "(docs/physics.md; `python -m docsgen refresh physics` then "
+                         "commits the summary as results/physics.json)")
     ap.add_argument("--no-render", action="store_true", help="skip MuJoCo's own renderer")
     ap.add_argument("--from-json", type=Path, default=None, metavar="PHYSICS_JSON",
                     help="run nothing: summarize and render an existing physics.json")
@@ -150,7 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     log = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     if args.from_json is not None:
         full = json.loads(args.from_json.read_text())
-        publish(full, args.out, args.docs, args.results)
+        publish(full, args.out, args.docs)
         return 0
     t0 = time.perf_counter()
     names = list(controllers.CONTROLLERS)
@@ -187,16 +188,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     full["wall_s"] = time.perf_counter() - t0
     full = clean(full)
     (out / "physics.json").write_text(json.dumps(full, indent=1, allow_nan=False) + "\n")
-    publish(full, out, args.docs, args.results)
+    publish(full, out, args.docs)
     log(f"physics: wrote {out}/physics.json, summary.json, physics.md and {len(figs)} figures "
         f"in {full['wall_s']:.0f} s")
     return 0
 
 
-def publish(full: dict, out: Path, docs: Path | None, results: Path) -> None:
+def publish(full: dict, out: Path, docs: Path | None) -> None:
     """The summary and its Markdown from the full report: ``out/summary.json`` and
-    ``out/physics.md``; with ``docs``, also ``results`` (the committed summary) and the
-    generated block of ``docs``."""
+    ``out/physics.md``; with ``docs``, also the generated block of ``docs``."""
     out.mkdir(parents=True, exist_ok=True)
     summary = clean(report.summarize(full))
     summary["lap"] = full.get("lap")
@@ -205,7 +205,6 @@ def publish(full: dict, out: Path, docs: Path | None, results: Path) -> None:
     md = report.markdown(summary)
     (out / "physics.md").write_text(md)
     if docs is not None:
-        results.write_text(text)
         report.update_docs(docs, md)
     print(md)
 
