@@ -10,7 +10,8 @@ Modules: :mod:`.controllers` (the registry: one entry per controller),
 closed loop), :mod:`.metrics` (one row per run), :mod:`.runner` (the runs, a process
 pool), :mod:`.agreement` (Section V on MuJoCo and on the plant), :mod:`.convergence`
 (the halving of the physics step), :mod:`.figures` and :mod:`.render` (pictures),
-:mod:`.report` (the summary JSON and the Markdown block), ``__main__`` (the study).
+:mod:`.summary` (the committed summary JSON), :mod:`.report` (its Markdown block),
+``__main__`` (the study).
 May import :mod:`runtime.sim`, :mod:`runtime.control` and
 :mod:`runtime.studies.compare` (its peers, knowledge, cases and loop).
 """

@@ -38,6 +38,7 @@ from runtime.studies.physics import (
     report,
     runner,
     scenarios,
+    summary,
 )
 from runtime.studies.physics.loop import PhysicsCase, run_mujoco
 
@@ -198,11 +199,11 @@ def publish(full: dict, out: Path, docs: Path | None) -> None:
     """The summary and its Markdown from the full report: ``out/summary.json`` and
     ``out/physics.md``; with ``docs``, also the generated block of ``docs``."""
     out.mkdir(parents=True, exist_ok=True)
-    summary = clean(report.summarize(full))
-    summary["lap"] = full.get("lap")
-    text = json.dumps(summary, indent=1, allow_nan=False) + "\n"
+    small = clean(summary.summarize(full))
+    small["lap"] = full.get("lap")
+    text = json.dumps(small, indent=1, allow_nan=False) + "\n"
     (out / "summary.json").write_text(text)
-    md = report.markdown(summary)
+    md = report.markdown(small)
     (out / "physics.md").write_text(md)
     if docs is not None:
         report.update_docs(docs, md)
