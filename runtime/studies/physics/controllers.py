@@ -46,11 +46,10 @@ class LawTracker(Tracker):
 
     The controller is built from ``know.params`` with the variant's fields and the
     actuator limit ``know.tau_max`` (the law saturates and holds its update laws
-    while limited).  The estimates are the law's own state: they start at
-    ``(b0, c0)`` (an estimate beyond those two, of a variant that has more, starts
-    at 0) and advance by ``est_next``.  :meth:`stats` gives the largest robust gain
-    ``chi`` and the share of calls that were torque-limited, from the law's
-    diagnostics (and ``chi`` at every call).
+    while limited).  The estimates are the law's own state, as many as the kernel
+    has: they start at :func:`initial_estimates` and advance by ``est_next``.
+    :meth:`stats` gives the robust gain ``chi`` at every call and its largest value,
+    and the share of calls that were torque-limited, from the law's diagnostics.
     """
 
     def __init__(self, know: Knowledge, variant: LawVariant):
@@ -63,8 +62,7 @@ class LawTracker(Tracker):
         self.controller = Controller(self.params)
         k = self.kernel = self.controller.kernel()
         k.Ts[0] = know.Ts
-        n_est = len(k.est)
-        self.est0 = tuple([self.params.b0, self.params.c0] + [0.0] * (n_est - 2))
+        self.est0 = initial_estimates(self.params, len(k.est))
         self.est = list(self.est0)
         self._mv = tuple(memoryview(a) for a in (k.q, k.v, k.est, k.ref, k.path, k.tau,
                                                   k.est_next, k.diag))
@@ -101,6 +99,17 @@ class LawTracker(Tracker):
         return {"chi": self._chi, "chi_max": max(self._chi, default=0.0),
                 "est_final": list(self.est),
                 "law_limited_fraction": self._limited / n if n else None}
+
+
+def initial_estimates(params, n: int) -> tuple[float, ...]:
+    """The law's estimates at the start: ``params.initial_estimates()`` where the law
+    documents them (a variant with more estimate states than bhat, chat), else
+    ``(b0, c0)``; states beyond those two start at 0."""
+    given = getattr(params, "initial_estimates", None)
+    est = list(given()) if callable(given) else [params.b0, params.c0]
+    if len(est) > n:
+        raise ValueError(f"initial estimates {est}: the law has only {n} estimate states")
+    return tuple(float(x) for x in est + [0.0] * (n - len(est)))
 
 
 def law(variant: LawVariant) -> Entry:
