@@ -154,29 +154,36 @@ def mcu_table(res: dict) -> str:
     """Flash, RAM, stack and instructions per step per target, precision and optimization
     (``results/mcu.json``)."""
     lines = ["| target | precision | opt | flash [B] | RAM [B] | stack, nhtrack_step_validated "
-             "/ nhtrack_step [B] | instructions per nhtrack_step (mean, paper trajectory) |",
+             "/ nhtrack_step [B] | instructions per nhtrack_step_validated / nhtrack_step "
+             "(mean, paper trajectory) |",
              "|---|---|---|---|---|---|---|"]
     for r in res["targets"]:
+        v = r.get("instructions_validated")
         lines.append(f"| {r['target']} | {r['precision']} | {r['opt']} | "
                      f"{format_value(r['flash'], 'space')} | {r['ram']} | "
                      f"{r['stack_step_validated']} / {r['stack_step']} | "
+                     f"{'-' if v is None else format_value(v, 'space')} / "
                      f"{format_value(r['instructions'], 'space')} |")
     return "\n".join(lines)
 
 
 def mcu_bench_table(res: dict) -> str:
-    """Instructions per ``nhtrack_step`` per target (``results/mcu.json``)."""
-    lines = ["| target | precision | opt | nhtrack_step, paper trajectory: mean (min / max) | "
-             "nhtrack_step_validated, mean | vdiv in one traced step |",
+    """Instructions per ``nhtrack_step_validated`` (the firmware call) and ``nhtrack_step``
+    per target, and one traced ``nhtrack_step_validated`` (``results/mcu.json``)."""
+    lines = ["| target | precision | opt | nhtrack_step_validated, paper trajectory: mean "
+             "(min / max) | nhtrack_step, mean | one traced nhtrack_step_validated: vdiv, "
+             "est. cycles |",
              "|---|---|---|---|---|---|"]
     for r in res["targets"]:
-        b = r["bench"]["step_paper"]
-        v = r.get("instructions_validated")
+        b = r["bench"].get("step_validated_paper", r["bench"]["step_paper"])
+        mix = r.get("mix", {})
+        cyc = mix.get("cycles_estimate")
         lines.append(f"| {r['target']} | {r['precision']} | {r['opt']} | "
                      f"{format_value(b['mean'], 'space')} ({format_value(b['min'], 'space')} / "
                      f"{format_value(b['max'], 'space')}) | "
-                     f"{'-' if v is None else format_value(v, 'space')} | "
-                     f"{r.get('mix', {}).get('vdiv', '-')} |")
+                     f"{format_value(r['instructions'], 'space')} | "
+                     f"{mix.get('vdiv', '-')}, "
+                     f"{'-' if cyc is None else format_value(round(cyc), 'space')} |")
     return "\n".join(lines)
 
 
