@@ -69,19 +69,22 @@ bench: $(MUJOCO_STAMP)
 	$(PY) -m bench --out out/bench
 
 robustness: $(STAMP)
-	$(PY) -m runtime.studies.robustness --out out/robustness
+	$(PY) -m runtime.studies.robustness --out out/robustness --docs docs/robustness.md
+	$(PY) -m docsgen refresh robustness
+	$(PY) -m docsgen
 
-# The paper's law against pure pursuit, Stanley and NMPC (docs/comparison.md); the
-# generated tables also go into docs/comparison.md's marked block, the rows into
-# results/compare.json, and the README's verdict is rendered from them (make docs).
+# The derived laws against their peers (docs/comparison.md): out/compare/compare.json and
+# the study's block of docs/comparison.md; then results/compare.json (its committed part)
+# and every page rendered from it (make docs).
 compare: $(STAMP)
 	$(PY) -m runtime.studies.compare --out out/compare --docs docs/comparison.md
 	$(PY) -m docsgen refresh compare
 	$(PY) -m docsgen
 
-# Re-run the peers' one tuning procedure (out/compare/tuning.json).
+# The one tuning procedure of every controller: out/compare/tuning.json and the committed
+# picks runtime/studies/compare/tuning.json (what make compare runs).
 compare-tune: $(STAMP)
-	$(PY) -m runtime.studies.compare.tuning --out out/compare
+	$(PY) -m runtime.studies.compare.tuning --out out/compare --commit
 # The paper's law and the sampled variant side by side (docs/sampled-data.md).
 sampled: $(STAMP)
 	$(PY) -m runtime.studies.sampled table --out out/sampled
