@@ -127,7 +127,7 @@ DERIVED: tuple[DerivedSpec, ...] = (
                 "the sampled law plus the damping k_b that dominates R_b, 1 kHz"),
     DerivedSpec("offset_free", _LAW_FEATURES + ("integral", "offset_estimate"),
                 (("k", 0.1, 10.0), ("kp", 0.1, 10.0), ("gamma1", 0.05, 50.0),
-                 ("gamma_w1", 1e-3, 1e3), ("gamma_w2", 1e-3, 1e3)),
+                 ("gamma_w1", 1e-3, 1e5), ("gamma_w2", 1e-3, 1e5)),
                 "the corrected law with delta1 = 0 and estimates of the constant unknown "
                 "dynamics (integral compensation), 1 kHz"),
 )
