@@ -29,7 +29,7 @@ def measure(repeat: int) -> dict:
     from runtime.studies.physics import controllers, runner, scenarios
     from runtime.studies.physics.loop import run_mujoco
 
-    run = scenarios.Run("mujoco", "law_sampled", "circle", 3.0, noise=False, mu=1.0,
+    run = scenarios.Run("mujoco", controllers.LAW, "circle", 3.0, noise=False, mu=1.0,
                         beta_limit=scenarios.BETA_LIMIT)
     case = runner.physics_case(run)
     make = lambda k: controllers.make(run.controller, k)  # noqa: E731

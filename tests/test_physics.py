@@ -18,6 +18,7 @@ import pytest
 
 from runtime.sim.scenario import Scenario
 from runtime.studies import physics
+from runtime.studies.compare import registry
 from runtime.studies.compare.cases import Case
 from runtime.studies.compare.knowledge import Knowledge
 from runtime.studies.compare.loop import run_case
@@ -52,7 +53,8 @@ def test_the_controllers_module_never_sees_the_true_robot():
             assert node.id not in ("RobotParams", "Plant", "MujocoCar"), node.id
 
 
-@pytest.mark.parametrize("name", [n for n in controllers.CONTROLLERS if n != "nmpc"])
+@pytest.mark.parametrize("name", [n for n in controllers.CONTROLLERS
+                                  if n not in controllers.SLOW])
 def test_every_entry_builds_a_tracker_from_knowledge(name):
     sc = Scenario.paper()
     know = Knowledge(params=sc.controller, path=sc.path.path, speed=sc.speed, Ts=1e-3,
@@ -67,17 +69,38 @@ def test_the_law_entry_is_the_compiled_law_with_the_actuator_limit():
     sc = Scenario.paper()
     know = Knowledge(params=sc.controller, path=sc.path.path, speed=sc.speed, Ts=1e-3,
                      tau_max=(2.0, math.inf))
-    law = controllers.make("law_sampled", know)
+    law = controllers.make(controllers.LAW, know)
     assert law.params.tau_max == (2.0, None) and law.params.kappa_ts == 2.0
     assert law.controller.backend.value == "compiled"
-    assert law.est0 == (sc.controller.b0, sc.controller.c0)
+    assert law.est0 == [sc.controller.b0, sc.controller.c0, 0.0, 0.0][:law.n_est]
+    # The offset-free law carries (bhat, chat, what1, what2) from its documented start.
+    of = controllers.make("offset_free_printed", know)
+    assert of.n_est == 4 and of.variant.value == "offset_free"
+    assert of.est0 == list(of.params.initial_estimates())
+
+
+def test_the_rows_are_the_comparisons_with_its_committed_picks():
+    rows = registry.entries()
+    picks = registry.committed_picks()
+    for name, entry in controllers.CONTROLLERS.items():
+        assert name in rows and entry.family == rows[name].family
+        assert entry.tuned == (name in picks)
+        if entry.tuned:
+            assert entry.setting == picks[name]
+    sc = Scenario.paper()
+    know = Knowledge(params=sc.controller, path=sc.path.path, speed=sc.speed, Ts=1e-3,
+                     tau_max=(2.0, 2.0))
+    tuned = controllers.make("sampled_tuned", know)
+    assert tuned.params.gamma1 == picks["sampled_tuned"]["gamma1"] != sc.controller.gamma1
+    with pytest.raises(ValueError, match="not rows of the comparison's registry"):
+        controllers.registry_entries(("sampled_printed", "nope_tuned"))
 
 
 def test_the_plant_runs_are_the_comparisons_loop_with_the_same_tracker():
-    run = Run("plant", "law_sampled", "circle", 3.0, noise=False)
+    run = Run("plant", controllers.LAW, "circle", 3.0, noise=False)
     row, data = runner.execute(run, t_final=1.0, t_late=0.5, keep=("d",))
     ref = run_case(Case("circle", Scenario.paper(), t_final=1.0, tau_max=(2.0, 2.0)),
-                   lambda k: controllers.make("law_sampled", k))
+                   lambda k: controllers.make(controllers.LAW, k))
     assert np.array_equal(data["d"], ref.data["d"])
     assert set(ROW_KEYS) <= set(row) and row["slip_max"] == 0.0 and row["mu"] is None
 
@@ -98,7 +121,7 @@ def test_a_loss_is_explained_by_friction_first_then_by_the_plant():
 
 @needs_mujoco
 def test_the_compiled_law_closes_the_loop_on_the_mujoco_car():
-    run = Run("mujoco", "law_sampled", "circle", 3.0, noise=False, mu=1.0, beta_limit=0.6)
+    run = Run("mujoco", controllers.LAW, "circle", 3.0, noise=False, mu=1.0, beta_limit=0.6)
     row, data = runner.execute(run, t_final=4.0, t_late=3.0, keep=("t", "d", "tau1"))
     assert row["completed"], row["reason"]
     assert set(ROW_KEYS) <= set(row)
@@ -109,6 +132,18 @@ def test_the_compiled_law_closes_the_loop_on_the_mujoco_car():
     assert row["peak_tau"][0] == pytest.approx(2.0) and row["limited_fraction"] > 0
     assert row["slip_max"] < 0.1 and row["beta_max"] <= 0.61
     assert row["realtime_factor"] > 0 and row["tracking"] and row["t_lost"] is None
+
+
+@needs_mujoco
+def test_the_offset_free_law_closes_the_loop_on_the_mujoco_car():
+    run = Run("mujoco", "offset_free_printed", "circle", 3.0, noise=False, mu=1.0,
+              beta_limit=0.6)
+    row, data = runner.execute(run, t_final=4.0, t_late=3.0)
+    assert row["completed"], row["reason"]
+    # Its four estimates advance through the compiled kernel (measured: late max |d|
+    # 4.6 mm at 3-4 s on the 2 N m actuator, the sampled law's 8.1 mm); 2 cm leaves room.
+    assert row["d_max_late"] < 0.02 and row["tracking"]
+    assert row["chi_max"] > 0 and row["beta_max"] <= 0.61
 
 
 @needs_mujoco

@@ -42,8 +42,9 @@ from runtime.studies.physics import (
 )
 from runtime.studies.physics.loop import PhysicsCase, run_mujoco
 
-#: The lap of the animation: the law on the CSV track at 3 m/s on mu = 0.6, with the stop.
-LAP = dict(controller="law_sampled", scenario="track", v1_ref=3.0, mu=0.6, beta_limit=0.6)
+#: The lap of the animation: the law (Section V's gains) on the CSV track at 3 m/s on
+#: mu = 0.6, with the stop.
+LAP = dict(controller=controllers.LAW, scenario="track", v1_ref=3.0, mu=0.6, beta_limit=0.6)
 #: Repeats of the dedicated real-time measurement.
 REALTIME_REPEAT = 5
 
@@ -52,7 +53,7 @@ def realtime(repeat: int = REALTIME_REPEAT, t_final: float = scenarios.T_FINAL) 
     """The compiled law on MuJoCo (Section V's car and start, mu = 1, the stop, the
     sweep's step and actuator limit), ``repeat`` runs in this process: CPU and wall
     real-time factors."""
-    run = scenarios.Run("mujoco", "law_sampled", "circle", 3.0, noise=False, mu=1.0,
+    run = scenarios.Run("mujoco", controllers.LAW, "circle", 3.0, noise=False, mu=1.0,
                         beta_limit=scenarios.BETA_LIMIT)
     case = runner.physics_case(run, t_final=t_final)
     cpu, wall = [], []

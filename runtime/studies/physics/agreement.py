@@ -31,8 +31,8 @@ from runtime.studies.compare.loop import run_case
 from runtime.studies.physics import controllers
 from runtime.studies.physics.loop import PhysicsCase, run_mujoco
 
-#: The controller of the agreement (the derived law's sampled variant).
-CONTROLLER = "law_sampled"
+#: The controller of the agreement (the derived law's sampled variant, Section V's gains).
+CONTROLLER = controllers.LAW
 #: After the transient [s] (Section V settles within ~1.1 s on the plant).
 T_TRANSIENT = 2.0
 T_FINAL = 20.0

@@ -1,33 +1,47 @@
-"""The controllers of the physics study: one registry, one entry per controller.
+"""The controllers of the physics study: rows of the comparison's one registry.
 
-Every entry builds a :class:`~runtime.studies.compare.tracker.Tracker` from a
+The study runs rows of :func:`runtime.studies.compare.registry.entries` by name (the
+comparison's table names), each built from a
 :class:`~runtime.studies.compare.knowledge.Knowledge` (the paper's bounds, the path,
 the speed reference, the period and the actuator limit; never the true robot), so
 that the MuJoCo loop (:mod:`.loop`) and the project's own plant (the comparison's
-loop) drive them alike.
+loop) drive them alike, with the settings the comparison's tuning committed
+(``runtime/studies/compare/tuning.json``; a row without a pick is not there).
 
-* The derived law, through :class:`runtime.control.Controller` as firmware calls it
-  (:class:`LawTracker`): every period the measured ``q, v``, the held estimates, the
-  reference and the curvature jet at the measured ``s`` go in; the torques and the
-  estimates advanced over ``Ts`` with their projection (``est_next``) come out.
-  One entry per :class:`runtime.control.LawVariant` (:func:`law`).
-* The comparison's peers, as the comparison builds them (:func:`peer`).
+* A derived law (``family == "derived"``) runs as :class:`LawTracker`: the
+  comparison's :class:`~runtime.studies.compare.paper_law.DerivedLaw` (the compiled C
+  through :class:`runtime.control.Controller`, the same variant, gains and initial
+  estimates) that also reads the law's diagnostics, the robust gain ``chi`` and the
+  torque-limited flags, which the study uses to explain a loss of tracking.
+* A peer runs as the registry builds it.
 
-A new controller is one line in :data:`CONTROLLERS`: ``law(LawVariant.X)`` for a
-variant of the derived law, ``peer(module.Class)`` for a Tracker of
-:mod:`runtime.studies.compare`.
+Which rows: :data:`NAMES` (table order).  A row is one name there; a name the
+registry lacks (a derived law without a committed tuned pick, a variant this build
+does not have) is an error naming the rows it has.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
-from runtime.control import Controller, LawVariant, artifacts
-from runtime.studies.compare import nmpc, pure_pursuit, stanley
+from runtime.control import LawVariant, artifacts
+from runtime.studies.compare import registry
 from runtime.studies.compare.knowledge import Knowledge, Measurement
+from runtime.studies.compare.paper_law import DerivedLaw
 from runtime.studies.compare.tracker import Tracker
+
+#: The rows the study runs, in table order: the sampled law with the tuned gains of the
+#: comparison (the fair fight's setting) and as printed (Section V's gains: the
+#: agreement's, the real-time factor's and the lap's law), the offset-free law as
+#: printed (the tuning has committed no pick for it), and the comparison's peers with
+#: their tuned picks.
+NAMES = ("sampled_printed", "sampled_tuned", "offset_free_printed", "lqr", "lqr_adaptive",
+         "nmpc_offset_free", "pure_pursuit", "stanley")
+#: The law of the agreement, the real-time factor, the lap and the halving check.
+LAW = "sampled_printed"
+#: Rows whose update solves an optimisation (IPOPT at 20 Hz): the sweep starts them first.
+SLOW = ("nmpc_offset_free",)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,36 +50,26 @@ class Entry:
 
     make: Callable[[Knowledge], Tracker]
     description: str
+    family: str
+    tuned: bool
+    #: The tuning's setting it runs with (None: a law as printed).
+    setting: dict | None = None
     #: Whether the study counts its compute time toward the real-time factor target
     #: (the compiled law at 1 kHz; the peers are Python and the MPC solves IPOPT).
     compiled: bool = False
 
 
-class LawTracker(Tracker):
-    """A variant of the derived law, called every ``Ts`` through :class:`Controller`.
+class LawTracker(DerivedLaw):
+    """A derived law as the comparison runs it, plus its diagnostics at every call.
 
-    The controller is built from ``know.params`` with the variant's fields and the
-    actuator limit ``know.tau_max`` (the law saturates and holds its update laws
-    while limited).  The estimates are the law's own state, as many as the kernel
-    has: they start at :func:`initial_estimates` and advance by ``est_next``.
-    :meth:`stats` gives the robust gain ``chi`` at every call and its largest value,
-    and the share of calls that were torque-limited, from the law's diagnostics.
+    :meth:`stats` adds the robust gain ``chi`` at every call and its largest value,
+    and the share of calls that were torque-limited, from the law's ``diag`` output.
     """
 
-    def __init__(self, know: Knowledge, variant: LawVariant):
-        super().__init__(know)
-        self.variant = LawVariant(variant)
-        self.name = f"law_{self.variant.value}"
-        limits = tuple(float(x) if math.isfinite(x) else None for x in know.tau_max)
-        self.params = dataclasses.replace(know.params.with_variant(self.variant),
-                                          tau_max=limits)
-        self.controller = Controller(self.params)
-        k = self.kernel = self.controller.kernel()
-        k.Ts[0] = know.Ts
-        self.est0 = initial_estimates(self.params, len(k.est))
-        self.est = list(self.est0)
-        self._mv = tuple(memoryview(a) for a in (k.q, k.v, k.est, k.ref, k.path, k.tau,
-                                                  k.est_next, k.diag))
+    def __init__(self, know: Knowledge, variant: LawVariant,
+                 gains: Mapping[str, float] | None = None, name: str | None = None):
+        super().__init__(know, variant, gains=gains, name=name)
+        self._diag = memoryview(self.kernel.diag)
         diag = artifacts.layout().output("diag").entries
         self._chi_i = diag.index("chi")
         self._lim_i = (diag.index("limited1"), diag.index("limited2"))
@@ -73,68 +77,56 @@ class LawTracker(Tracker):
         self._limited = 0
 
     def reset(self, m: Measurement) -> None:
-        self.est = list(self.est0)
+        super().reset(m)
         self._chi, self._limited = [], 0
 
     def step(self, m: Measurement) -> tuple[float, float]:
-        q, v, est, ref, path, tau, est_next, diag = self._mv
-        q[0], q[1], q[2], q[3] = m.s, m.d, m.theta, m.beta
-        v[0], v[1] = m.v1, m.v2
-        for i, e in enumerate(self.est):
-            est[i] = e
-        ref[0], ref[1] = m.v_ref, m.v_ref_dot
-        path[0], path[1], path[2], path[3] = m.curv
-        if self.kernel():
-            raise self.kernel.error()
-        self.est = list(est_next)
+        tau = super().step(m)
+        diag = self._diag
         self._chi.append(diag[self._chi_i])
         if diag[self._lim_i[0]] or diag[self._lim_i[1]]:
             self._limited += 1
-        return tau[0], tau[1]
+        return tau
 
     def stats(self) -> dict:
         """``chi``: the robust gain at every call; ``chi_max`` its largest; the final
         estimates; the share of calls the law itself reported torque-limited."""
         n = len(self._chi)
-        return {"chi": self._chi, "chi_max": max(self._chi, default=0.0),
-                "est_final": list(self.est),
+        return {**super().stats(), "chi": self._chi, "chi_max": max(self._chi, default=0.0),
                 "law_limited_fraction": self._limited / n if n else None}
 
 
-def initial_estimates(params, n: int) -> tuple[float, ...]:
-    """The law's estimates at the start: ``params.initial_estimates()`` where the law
-    documents them (a variant with more estimate states than bhat, chat), else
-    ``(b0, c0)``; states beyond those two start at 0."""
-    given = getattr(params, "initial_estimates", None)
-    est = list(given()) if callable(given) else [params.b0, params.c0]
-    if len(est) > n:
-        raise ValueError(f"initial estimates {est}: the law has only {n} estimate states")
-    return tuple(float(x) for x in est + [0.0] * (n - len(est)))
+def _setting_text(e: registry.Entry) -> str:
+    """``; tuned pick: k = 1, ...`` (the setting a row runs with), empty for a printed law."""
+    if not e.setting:
+        return ""
+    label = "tuned pick" if e.tuned else "starting setting (no committed pick)"
+    return f"; {label}: " + ", ".join(f"{k} = {v:g}" for k, v in e.setting.items())
 
 
-def law(variant: LawVariant) -> Entry:
-    """The registry entry of a variant of the derived law."""
-    variant = LawVariant(variant)
-    return Entry(lambda k: LawTracker(k, variant),
-                 f"the derived law, LawVariant.{variant.name}, compiled C through "
-                 "runtime.control.Controller at 1 kHz", compiled=True)
+def _entry(e: registry.Entry) -> Entry:
+    if e.family == "derived":
+        variant = LawVariant[e.variant]
+        gains = None if e.setting is None else dict(e.setting)
+        make = lambda k, v=variant, g=gains, n=e.name: LawTracker(k, v, g, n)  # noqa: E731
+        return Entry(make, f"{e.description} (compiled C through runtime.control."
+                     f"Controller){_setting_text(e)}", e.family, e.tuned, gains,
+                     compiled=True)
+    return Entry(e.make, f"{e.description}{_setting_text(e)}", e.family, e.tuned, e.setting)
 
 
-def peer(cls: Callable[[Knowledge], Tracker], description: str = "") -> Entry:
-    """The registry entry of a Tracker of :mod:`runtime.studies.compare`."""
-    return Entry(cls, description or (cls.__doc__ or cls.__name__).strip().splitlines()[0])
+def registry_entries(names=NAMES) -> dict[str, Entry]:
+    """The rows ``names`` of the comparison's registry, as the study runs them."""
+    rows = registry.entries()
+    missing = [n for n in names if n not in rows]
+    if missing:
+        raise ValueError(f"controllers {missing}: not rows of the comparison's registry "
+                         f"(it has {list(rows)}; a tuned row needs a committed pick)")
+    return {n: _entry(rows[n]) for n in names}
 
 
 #: The controllers, in table order (docs/physics.md).
-CONTROLLERS: dict[str, Entry] = {
-    "law_sampled": law(LawVariant.SAMPLED),
-    "pure_pursuit": peer(pure_pursuit.PurePursuit, "pure pursuit + low-level PI/PD, 1 kHz "
-                         "(runtime.studies.compare)"),
-    "stanley": peer(stanley.Stanley, "Stanley (front axle) + low-level PI/PD, 1 kHz "
-                    "(runtime.studies.compare)"),
-    "nmpc": peer(nmpc.NMPC, "nonlinear MPC (CasADi + IPOPT) at 20 Hz + low-level PI/PD "
-                 "(runtime.studies.compare)"),
-}
+CONTROLLERS: dict[str, Entry] = registry_entries()
 
 
 def make(name: str, know: Knowledge) -> Tracker:

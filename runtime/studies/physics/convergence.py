@@ -12,6 +12,7 @@ from __future__ import annotations
 import itertools
 import math
 
+from runtime.studies.physics.controllers import LAW
 from runtime.studies.physics.scenarios import BETA_LIMIT, TIMESTEP, Run
 
 #: The measures compared (scalars of a row).
@@ -19,7 +20,7 @@ MEASURES = ("d_rms_late", "d_max_late", "theta_max_late", "slip_max", "slip_max_
             "beta_max", "limited_fraction", "front_slip_max")
 
 
-def sample(controllers=("law_sampled", "pure_pursuit"), paths=("circle", "track"),
+def sample(controllers=(LAW, "pure_pursuit"), paths=("circle", "track"),
            mu=(1.0, 0.3), speeds=(3.0, 5.0)) -> list[Run]:
     return [Run("mujoco", c, p, v, noise=False, mu=m, beta_limit=BETA_LIMIT)
             for c, p, m, v in itertools.product(controllers, paths, mu, speeds)]

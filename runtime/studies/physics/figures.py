@@ -10,8 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-_COLORS = {"law_sampled": "tab:red", "pure_pursuit": "tab:green", "stanley": "tab:purple",
-           "nmpc": "tab:blue"}
+#: One colour per row of the study (the derived laws in reds and oranges, the peers apart).
+_COLORS = {"sampled_printed": "tab:red", "sampled_tuned": "tab:orange",
+           "offset_free_printed": "tab:brown", "lqr": "tab:cyan", "lqr_adaptive": "tab:olive",
+           "nmpc_offset_free": "tab:blue", "pure_pursuit": "tab:green", "stanley": "tab:purple"}
 
 
 def _plt():
@@ -134,8 +136,8 @@ def slip_figure(rows: list[dict], scenarios: list[str], controllers: list[str],
         ax.set_xlabel("friction mu")
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("max lateral slip of P [m/s]")
-    fig.legend(fontsize=7, loc="upper center", ncol=4)
-    fig.tight_layout(rect=(0, 0, 1, 0.82))
+    fig.legend(fontsize=7, loc="upper center", ncol=6)
+    fig.tight_layout(rect=(0, 0, 1, 0.74))
     path = out / "slip.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -207,10 +207,18 @@ def counts_md(s: dict) -> str:
     return "\n".join(lines)
 
 
+def controllers_md(s: dict) -> str:
+    """The rows of the run: the comparison's table names and what each runs with."""
+    st = s["settings"]
+    lines = ["| controller | what it is, and the setting it runs with |", "|---|---|"]
+    lines += [f"| {c} | {st['descriptions'][c]} |" for c in st["controllers"]]
+    return "\n".join(lines)
+
+
 def convergence_md(c: dict) -> str:
     lines = [f"The sweep's physics step {_num(c['timestep'] * 1e3)} ms against "
-             f"{_num(c['timestep_half'] * 1e3)} ms on {c['runs']} runs (the law and pure "
-             "pursuit, circle and track, mu 1 and 0.3, 3 and 5 m/s, with the stop):", "",
+             f"{_num(c['timestep_half'] * 1e3)} ms on {c['runs']} runs (the sampled law as "
+             "printed and pure pursuit, circle and track, mu 1 and 0.3, 3 and 5 m/s, with the stop):", "",
              "| measure | largest change | relative | run |", "|---|---|---|---|"]
     for m in c["measures"]:
         lines.append(f"| {m['name']} | {_num(m['max_abs_change'])} | {_num(m['max_rel_change'])} | "
@@ -229,6 +237,7 @@ def markdown(s: dict) -> str:
         f"physics step {_num(st['timestep'] * 1e3)} ms, control period 1 ms, "
         f"actuator limit {st['tau_max'][0]:g} / {st['tau_max'][1]:g} N m, "
         f"tracking bound: late max |d| <= {st['d_tracking'] * 1e3:g} mm.",
+        "", "### Controllers", "", controllers_md(s),
         "", "### Agreement: Section V on MuJoCo and on the project's plant", "",
         agreement_md(s["agreement"]), "", "### Convergence of the sweep's step", "",
         convergence_md(s["convergence"]), "", "### Findings", "", findings_md(s), "",

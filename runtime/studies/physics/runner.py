@@ -4,7 +4,7 @@ A MuJoCo run is :func:`~.loop.run_mujoco` on the car of the run; a plant run is 
 comparison's closed loop (:func:`runtime.studies.compare.loop.run_case`: RK4 on the
 project's derived plant at 0.25 ms, ZOH at 1 kHz), the same controllers through the
 same Tracker interface, with the same sensor noise and actuator limit.  Rows keep
-the order of the design; the MPC runs start first (they take longest).
+the order of the design; the MPC runs start first (they take longest, :data:`.controllers.SLOW`).
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ def run_all(runs: Sequence[Run], processes: int, log=print,
     the physics step of each run (default the sweep's)."""
     steps = [TIMESTEP] * len(runs) if timesteps is None else list(timesteps)
     jobs = list(zip(runs, steps, strict=True))
-    order = sorted(range(len(runs)), key=lambda i: runs[i].controller != "nmpc")
+    order = sorted(range(len(runs)), key=lambda i: runs[i].controller not in controllers.SLOW)
     rows: dict[int, dict] = {}
     t0 = time.perf_counter()
     if processes <= 1:
