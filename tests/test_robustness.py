@@ -126,7 +126,8 @@ def test_ball_and_time_to_ball():
 
 def _kernel_call(ctrl, q):
     k = ctrl.kernels[-1] if isinstance(ctrl, HookedController) else ctrl.kernel()
-    k.q[:], k.v[:], k.est[:], k.ref[:], k.path[:] = q, (0, 0), (0.91, 2, 0, 0), (3, 0), (0.2, 0, 0, 0)
+    k.q[:], k.v[:], k.est[:] = q, (0, 0), (0.91, 2, 0, 0)
+    k.ref[:], k.path[:] = (3, 0), (0.2, 0, 0, 0)
     assert k() == 0
     return k
 

@@ -218,7 +218,8 @@ def controllers_md(s: dict) -> str:
 def convergence_md(c: dict) -> str:
     lines = [f"The sweep's physics step {_num(c['timestep'] * 1e3)} ms against "
              f"{_num(c['timestep_half'] * 1e3)} ms on {c['runs']} runs (the sampled law as "
-             "printed and pure pursuit, circle and track, mu 1 and 0.3, 3 and 5 m/s, with the stop):", "",
+             "printed and pure pursuit, circle and track, mu 1 and 0.3, 3 and 5 m/s, with "
+             "the stop):", "",
              "| measure | largest change | relative | run |", "|---|---|---|---|"]
     for m in c["measures"]:
         lines.append(f"| {m['name']} | {_num(m['max_abs_change'])} | {_num(m['max_rel_change'])} | "
