@@ -5,7 +5,7 @@ the derived law, through :class:`runtime.control.Controller` at 1 kHz as firmwar
 would call it, and by the comparison's peers, on tyres with friction, slip and a
 steering stop; the same controllers on the project's own plant are the reference.
 
-Modules: :mod:`.controllers` (the registry: one entry per controller),
+Modules: :mod:`.controllers` (the rows of the comparison's registry the study runs),
 :mod:`.scenarios` (paths, speeds, the sweep's design), :mod:`.loop` (the MuJoCo
 closed loop), :mod:`.metrics` (one row per run), :mod:`.runner` (the runs, a process
 pool), :mod:`.agreement` (Section V on MuJoCo and on the plant), :mod:`.convergence`
