@@ -34,10 +34,9 @@ from runtime.studies.compare.tracker import Tracker
 #: The rows the study runs, in table order: the sampled law with the tuned gains of the
 #: comparison (the fair fight's setting) and as printed (Section V's gains: the
 #: agreement's, the real-time factor's and the lap's law), the offset-free law as
-#: printed (the tuning has committed no pick for it), and the comparison's peers with
-#: their tuned picks.
-NAMES = ("sampled_printed", "sampled_tuned", "offset_free_printed", "lqr", "lqr_adaptive",
-         "nmpc_offset_free", "pure_pursuit", "stanley")
+#: printed and tuned, and the comparison's peers with their tuned picks.
+NAMES = ("sampled_printed", "sampled_tuned", "offset_free_printed", "offset_free_tuned",
+         "lqr", "lqr_adaptive", "nmpc_offset_free", "pure_pursuit", "stanley")
 #: The law of the agreement, the real-time factor, the lap and the halving check.
 LAW = "sampled_printed"
 #: Rows whose update solves an optimisation (IPOPT at 20 Hz): the sweep starts them first.

@@ -12,7 +12,8 @@ import numpy as np
 
 #: One colour per row of the study (the derived laws in reds and oranges, the peers apart).
 _COLORS = {"sampled_printed": "tab:red", "sampled_tuned": "tab:orange",
-           "offset_free_printed": "tab:brown", "lqr": "tab:cyan", "lqr_adaptive": "tab:olive",
+           "offset_free_printed": "tab:brown",
+           "offset_free_tuned": "tab:pink", "lqr": "tab:cyan", "lqr_adaptive": "tab:olive",
            "nmpc_offset_free": "tab:blue", "pure_pursuit": "tab:green", "stanley": "tab:purple"}
 
 
