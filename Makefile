@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive report test lint docs sim c-export c-check c-bench mcu-levers bench robustness compare compare-tune sampled sampled-campaign audit corrected offset-free fuzz clean
+.PHONY: all derive report test lint docs sim c-export c-check c-bench mcu-levers bench robustness compare compare-tune sampled sampled-campaign audit corrected offset-free physics deps-mujoco fuzz clean
 
 all: test
 
@@ -17,6 +17,15 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
+
+# The optional MuJoCo extra (pip install -e '.[dev,mujoco]'): `make physics` and the
+# MuJoCo tests need it (they skip without it); .ci/run installs it.
+MUJOCO_STAMP := $(VENV)/.installed-mujoco
+$(MUJOCO_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[dev,mujoco]'
+	touch $(MUJOCO_STAMP)
+
+deps-mujoco: $(MUJOCO_STAMP)
 
 # generated/ only (a few seconds); the derivation report's 50-digit checks and audits
 # are `make report` (tests/test_report.py checks the committed report is current).
@@ -56,7 +65,7 @@ c-bench: c-export
 mcu-levers: $(STAMP)
 	$(PY) -m bench.mcu levers --out out/mcu-levers --docs docs/embedded-cost.md
 
-bench: $(STAMP)
+bench: $(MUJOCO_STAMP)
 	$(PY) -m bench --out out/bench
 
 robustness: $(STAMP)
@@ -90,6 +99,13 @@ sampled-campaign: $(STAMP)
 audit: $(STAMP)
 	$(PY) -m derive.audit_search --out out/audit
 	$(PY) -m derive.offset_free_report --audit out/audit/audit.json --docs docs/offset-free-law.md
+
+# The compiled law and the comparison's peers on a MuJoCo car: agreement with the
+# project's plant, then friction, speed, steering stop and noise (docs/physics.md).
+physics: $(MUJOCO_STAMP)
+	$(PY) -m runtime.studies.physics --out out/physics --docs docs/physics.md
+	$(PY) -m docsgen refresh physics
+	$(PY) -m docsgen
 
 # The corrected law (k_b = 1) against the paper's on Section V, reference integrator.
 corrected: $(STAMP)

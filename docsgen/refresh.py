@@ -300,6 +300,7 @@ PRODUCERS: dict[str, Callable[[], dict]] = {
     "robustness": _copy("out/robustness/report.json", _robustness_keep, "make robustness"),
     "bench": _copy("out/bench/bench.json", _bench_keep, "make bench"),
     "mcu": mcu,
+    "physics": _copy("out/physics/summary.json", lambda rep: rep, "make physics"),
     "vehicles": _copy("out/vehicles/derive.json", lambda rep: rep, "python -m derive.vehicles"),
 }
 

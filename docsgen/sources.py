@@ -30,6 +30,8 @@ from typing import Any
 #: same from ``results/compare.json``.
 LEGACY_BLOCKS = {
     "compare": ("compare", None, "runtime.studies.compare.report:markdown", {}),
+    # make physics --docs: runtime.studies.physics.report.markdown(summary.json).
+    "physics": ("physics", None, "runtime.studies.physics.report:markdown", {}),
     "robustness": ("robustness", None, "runtime.studies.robustness.report:docs_markdown", {}),
 }
 
