@@ -273,6 +273,12 @@ def test_far_starts_are_taken_over_only_for_unchanged_controllers_and_cases():
     now = {"same": d, "moved": d, "new": d}
     assert list(runner.reusable_far(prev, far, now)) == ["same"]
     assert runner.reusable_far(prev, dict(far, seed=21), now) == {}
+    # A derived law whose generated law changed (another derive/ source hash) is re-run.
+    law = dict(d, law_source="aaaa")
+    prev["controllers"]["law"] = law
+    prev["far_start_runs"].append({"controller": "law", "case": "f0"})
+    assert "law" in runner.reusable_far(prev, far, {"law": law})
+    assert runner.reusable_far(prev, far, {"law": dict(law, law_source="bbbb")}) == {}
 
 
 def test_the_verdict_reads_the_rows():

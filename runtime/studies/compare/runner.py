@@ -38,6 +38,7 @@ from pathlib import Path
 
 import casadi
 
+from runtime.control.artifacts import manifest
 from runtime.studies.compare import cases as cases_mod
 from runtime.studies.compare import nmpc, registry
 from runtime.studies.compare.cases import Case, cases, far_start_cases
@@ -161,15 +162,18 @@ def run_far(far_list: Sequence[Case], names: Sequence[str], processes: int, log=
 
 def reusable_far(prev: dict, far_settings: dict, describe: dict[str, dict]) -> dict[str, list]:
     """The far-start runs of an earlier ``compare.json`` that this run may take over: per
-    controller whose description and setting ``prev`` holds unchanged, if its far starts
-    were the same cases (``settings["far"]`` equal).  Empty if the cases differ."""
+    controller whose description and setting ``prev`` holds unchanged (for a derived law
+    also the generated law: ``law_source``, the derive/ source hash of the manifest), if
+    its far starts were the same cases (``settings["far"]`` equal).  Empty if the cases
+    differ."""
     if prev.get("settings", {}).get("far") != far_settings:
         return {}
     out = {}
     for name, d in describe.items():
         p = prev.get("controllers", {}).get(name)
         if p is None or any(p.get(k) != d.get(k) for k in ("description", "setting",
-                                                             "variant", "tuned")):
+                                                             "variant", "tuned",
+                                                             "law_source")):
             continue
         runs = [r for r in prev.get("far_start_runs", []) if r["controller"] == name]
         if runs:
@@ -262,8 +266,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"controllers on {args.processes} processes")
     rows, traces = run_all(case_list, names, args.processes, log)
     check = substep_check(case_list, rows, names, args.processes, log)
+    law_source = manifest()["derive_source_sha256"]  # a derived law changes with derive/
     describe = {n: {**_describe(entries[n]), "description": entries[n].description,
-                    "setting": entries[n].setting} for n in names}
+                    "setting": entries[n].setting,
+                    "law_source": law_source if entries[n].family == "derived" else None}
+                for n in names}
     reused = {}
     if args.far_from is not None and far_list:
         reused = reusable_far(json.loads(args.far_from.read_text()),
