@@ -31,7 +31,8 @@ The passes:
   once; the divisions become multiplications. Fewer cycles (a division is 14-30
   cycles), about the same number of instructions.
 - `larger_operand_first`: the C statements in Sethi-Ullman order (depth first from
-  each output, the operand with the larger subexpression first) instead of CasADi's;
+  each output, the outputs with the larger expressions first, the operand with the
+  larger subexpression first) instead of CasADi's;
   the same statements, so the same values bit for bit.
 
 The law is one basic block (its operations are the table's CasADi instructions), and

@@ -5,10 +5,14 @@ per operation, and reuses the ``a`` variables of values that died. The derived l
 is one basic block of about 1,500 operations whose temporaries outnumber the FPU's
 registers many times over, so the order decides how many of them a compiler must
 spill. :func:`larger_operand_first` reorders the statements the way Sethi and
-Ullman evaluate an expression tree: depth first from each output in turn, and of an
-operation's operands the one with the larger subexpression first (its temporaries
-die before the smaller one's begin). Shared subexpressions are computed where they
-are first needed, inputs read where they are first used.
+Ullman evaluate an expression tree: depth first from each output in turn (the
+outputs with the larger expressions first), and of an operation's operands the one
+with the larger subexpression first (its temporaries die before the smaller one's
+begin). Shared subexpressions are computed where they are first needed, inputs read
+where they are first used. The outputs are taken largest first (the ones that carry
+the reverse-mode sweep of d(alpha5)/dt), not in CasADi's output order, because that
+measured fewer executed instructions on both Cortex-M builds of the law (the
+larger-operand-first row of docs/embedded-cost.md is this order).
 
 Only the order of the statements and the names of the temporaries change (names are
 reassigned with CasADi's own reuse of dead variables); every statement is printed as
@@ -76,7 +80,12 @@ def _order(stmts: list[tuple[str, str, list[int]]]) -> list[int]:
         size[k] = 1 + sum(size[x] for x in dict.fromkeys(ops))
     done: set[int] = set()
     order: list[int] = []
-    for root in (k for k, s in enumerate(stmts) if s[0] == "out"):
+    # The outputs with the larger expressions first (ties in CasADi's order): the
+    # values a large output shares with smaller ones are then ready when those are
+    # evaluated, instead of the small outputs' partial trees waiting, live, for them.
+    roots = [k for k, s in enumerate(stmts) if s[0] == "out"]
+    roots.sort(key=lambda k: (-max((size[x] for x in stmts[k][2]), default=0), k))
+    for root in roots:
         stack = [(root, False)]
         while stack:
             k, expanded = stack.pop()

@@ -157,6 +157,21 @@ def test_larger_operand_first_keeps_every_statement():
     assert reorder_body(other) == other
 
 
+def test_larger_operand_first_takes_the_larger_output_first():
+    """res[0][0] needs one operation, res[0][1] three: the larger is evaluated (and
+    written) first, whatever CasADi's output order."""
+    from derive.c_order import reorder_body
+
+    body = ["  casadi_real a0, a1, a2;",
+            "  a0=arg[0]? arg[0][0] : 0;", "  a1=casadi_sq(a0);",
+            "  if (res[0]!=0) res[0][0]=a1;", "  a1=arg[0]? arg[0][1] : 0;",
+            "  a2=(a0*a1);", "  a2=(a2+a1);", "  a2=sin(a2);",
+            "  if (res[0]!=0) res[0][1]=a2;", "  return 0;"]
+    new = reorder_body(body)
+    writes = [line.split("]=")[0] for line in new if line.startswith("  if (res")]
+    assert writes == ["  if (res[0]!=0) res[0][1", "  if (res[0]!=0) res[0][0"]
+
+
 @pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
 def test_committed_c_is_the_serialized_law_bit_for_bit(tmp_path):
     """The C passes (order, hoisting) change no value: the committed C against CasADi's
