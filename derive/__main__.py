@@ -81,6 +81,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-hoist-pointer-tests", dest="hoist_pointer_tests",
                     action="store_false", help="test the C's argument and result pointers at "
                     "every entry, as CasADi writes it (derive/c_postprocess.py)")
+    ap.add_argument("--no-explicit-spills", dest="explicit_spills", action="store_false",
+                    help="leave the double controller's register allocation to the compiler "
+                    "instead of spilling explicitly (derive/c_spill.py)")
     args = ap.parse_args(argv)
     if args.report_only and args.report is None:
         ap.error("--report-only needs --report PATH")
@@ -96,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     man = generate(args.out, emission=Emission(
         share_trig=args.share_trig, share_reciprocals=args.share_reciprocals,
         larger_operand_first=args.larger_operand_first,
-        hoist_pointer_tests=args.hoist_pointer_tests))
+        hoist_pointer_tests=args.hoist_pointer_tests,
+        explicit_spills=args.explicit_spills and args.hoist_pointer_tests))
     dt = time.perf_counter() - t0
     for name, f in sorted(man["functions"].items()):
         print(f"  {name:28s} {f['n_instructions']:6d} instructions  ({f['c_file']})")

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import re
 
-from derive import c_order
+from derive import c_order, c_spill
 
 #: Canonical bodies of CasADi's scalar helpers: ``x > y ? x : y`` instead of ``fmax``.
 HELPERS = {
@@ -58,9 +58,11 @@ HELPERS = {
 _DEF = re.compile(r"^(?P<head>[A-Za-z_][\w \*]*?[ \*])(?P<name>[A-Za-z_]\w*)"
                   r"\((?P<params>[^()]*)\)\s*\{(?P<rest>.*)$")
 _IDENT = re.compile(r"[A-Za-z_]\w*")
-# A declaration at the top of a body: "  casadi_real a0, *w1=w+3;" (no call, no brace).
+# A declaration at the top of a body: "  casadi_real a0, *w1=w+3;" (no call, no brace;
+# derive/c_spill.py's "  volatile casadi_real spill[9];" too).
 _DECL = re.compile(
-    r"^\s+(?:const\s+)?(?:casadi_real|casadi_int|casadi_real_f32|int)\b[^(){}]*;\s*$")
+    r"^\s+(?:const\s+|volatile\s+)?(?:casadi_real|casadi_int|casadi_real_f32|int)\b"
+    r"[^(){}]*;\s*$")
 _INSERT_INCLUDE_BEFORE = "/* Add prefix to internal symbols */\n"
 #: GCC and clang define __FINITE_MATH_ONLY__ as 0 by default, 1 under the flags.
 _NO_FAST_MATH = ("#if defined(__FAST_MATH__) || (defined(__FINITE_MATH_ONLY__) && "
@@ -241,12 +243,14 @@ def hoist_pointer_tests(text: str) -> str:
 
 
 def postprocess_c(text: str, header: str, *, hoist: bool = True,
-                  larger_operand_first: bool = True) -> str:
+                  larger_operand_first: bool = True, spill_registers: int | None = None) -> str:
     """The CasADi ``.c`` text made strict-clean; ``header`` is its own header's file name.
 
     ``hoist``: test each pointer of an SX function once (:func:`hoist_pointer_tests`);
     ``larger_operand_first``: SX function bodies in that evaluation order
-    (derive/c_order.py).
+    (derive/c_order.py); ``spill_registers``: with ``hoist``, the SX function bodies
+    allocated to that many scalar variables with explicit spills (derive/c_spill.py),
+    None for no such pass.
     """
     text = _unmark_reciprocals(text)
     if larger_operand_first:
@@ -254,6 +258,13 @@ def postprocess_c(text: str, header: str, *, hoist: bool = True,
         text = "\n".join(c_order.larger_operand_first(lines, _split_functions(lines)))
     if hoist:
         text = hoist_pointer_tests(text)
+    if spill_registers is not None:
+        if not hoist:
+            raise ValueError("spill_registers needs hoist=True (derive/c_spill.py reads the "
+                             "hoisted bodies)")
+        lines = text.split("\n")
+        text = "\n".join(c_spill.explicit_spills(lines, _split_functions(lines),
+                                                 spill_registers))
     if _INSERT_INCLUDE_BEFORE not in text:
         raise ValueError("CasADi C layout changed: no 'Add prefix to internal symbols' comment")
     c_file = header[:-2] + ".c" if header.endswith(".h") else header

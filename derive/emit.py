@@ -108,7 +108,7 @@ def manifest(builds: dict[HFunction, ControllerBuild], c_files: Sequence[CFile],
     }
 
 
-def _write_c(tmp: Path, cf: CFile, stamp: str, **c_text: bool) -> None:
+def _write_c(tmp: Path, cf: CFile, stamp: str, **c_text: bool | int | None) -> None:
     cg = ca.CodeGenerator(f"{cf.stem}.c", C_OPTIONS)
     for f in cf.functions:
         cg.add(f)
@@ -157,7 +157,7 @@ def generate(out_dir: Path, cfg: DeriveConfig | None = None, *,
     with tempfile.TemporaryDirectory(dir=out_dir.parent, prefix=".derive-") as tmp_s:
         tmp = Path(tmp_s)
         for cf in c_files:
-            _write_c(tmp, cf, stamp, **emission.c_text())
+            _write_c(tmp, cf, stamp, **emission.c_text(spills=cf is c_files[0]))
         # Float build of the controller for single-precision FPUs (Cortex-M4F).
         f32_stem = f"{cfg.name}{SUFFIX}"
         write_float_c(tmp, f32_stem, c_files[0].functions, stamp, **emission.c_text())
