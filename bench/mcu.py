@@ -87,10 +87,13 @@ def parse_mix(text: str) -> dict:
     return out
 
 
-def run_bundle(dest: Path, configs: tuple[str, ...], arm_gen_flags: str = "") -> dict:
-    """``make`` the bench and trace of ``configs`` in the exported bundle ``dest``."""
+def run_bundle(dest: Path, configs: tuple[str, ...], arm_gen_flags: str = "",
+               make_vars: tuple[str, ...] = ()) -> dict:
+    """``make`` the bench and trace of ``configs`` in the exported bundle ``dest``;
+    ``make_vars``: more ``NAME=value`` assignments for the bundle's make."""
     targets = [f"build/bench/{c}{s}.txt" for c in configs for s in ("", "-mix")]
-    cmd = ["make", "-s", "-j2", "-C", str(dest), f"ARM_GEN_FLAGS={arm_gen_flags}", *targets]
+    cmd = ["make", "-s", "-j2", "-C", str(dest), f"ARM_GEN_FLAGS={arm_gen_flags}", *make_vars,
+           *targets]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout[-2000:]}{proc.stderr[-2000:]}")
@@ -142,10 +145,11 @@ class Variant:
     what: str
     emission: dict
     arm_gen_flags: str = ""
+    make_vars: tuple[str, ...] = ()
 
 
 NONE = {"share_trig": False, "share_reciprocals": False, "larger_operand_first": False,
-        "hoist_pointer_tests": False}
+        "hoist_pointer_tests": False, "explicit_spills": False}
 ALL = {k: True for k in NONE}
 VARIANTS = (
     Variant("derived", "the law as derived, CasADi's C as written", NONE),
@@ -157,10 +161,15 @@ VARIANTS = (
             {**NONE, "share_trig": True}),
     Variant("share_reciprocals", "each repeated divisor's reciprocal once",
             {**NONE, "share_reciprocals": True}),
-    Variant("all", "all four (the committed generated/)", ALL),
-    Variant("all_no_sched1", "all four, generated file with -fno-schedule-insns", ALL,
+    Variant("explicit_spills", "explicit spills of the double law (with hoist_pointer_tests, "
+            "which it needs)", {**NONE, "hoist_pointer_tests": True, "explicit_spills": True}),
+    Variant("all_but_spills", "all but explicit_spills", {**ALL, "explicit_spills": False}),
+    Variant("all", "all five (the committed generated/)", ALL),
+    Variant("all_m4_tune", "all five, the float law at GCC's Cortex-M4 tuning "
+            "(M4F_GEN_TUNE=)", ALL, "", ("M4F_GEN_TUNE=",)),
+    Variant("all_no_sched1", "all five, generated file with -fno-schedule-insns", ALL,
             "-fno-schedule-insns"),
-    Variant("all_gen_Os", "all four, generated file at -Os (the API at -O2)", ALL, "-Os"),
+    Variant("all_gen_Os", "all five, generated file at -Os (the API at -O2)", ALL, "-Os"),
 )
 
 
@@ -187,10 +196,10 @@ def levers(out_dir: Path) -> dict:
             t0 = time.perf_counter()
             gen = _variant_generated(tmp, v)
             dest = export(tmp / f"bundle-{v.name}", measure=False, generated_dir=gen)
-            res = run_bundle(dest, tuple(c for c, _ in TARGETS), v.arm_gen_flags)
+            res = run_bundle(dest, tuple(c for c, _ in TARGETS), v.arm_gen_flags, v.make_vars)
             man = json.loads((gen / "manifest.json").read_text())
             row = {"variant": v.name, "what": v.what, "emission": v.emission,
-                   "arm_gen_flags": v.arm_gen_flags,
+                   "arm_gen_flags": v.arm_gen_flags, "make_vars": list(v.make_vars),
                    "casadi_instructions": man["functions"]["nhtrack_controller"]["n_instructions"],
                    "builds": {}}
             for cfg, suffix in TARGETS:

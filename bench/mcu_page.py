@@ -15,7 +15,9 @@ The firmware call is `nhtrack_step_validated` (parameters validated once by
 (a calibrated count; QEMU does not depend on the machine's load, so these are exact
 and repeatable), the mean over the 20,001 states of the paper's 20 s sampled-data
 trajectory, built with `arm-none-eabi-gcc -O2` for a Cortex-M7 in double
-(`-mfpu=fpv5-d16`) and a Cortex-M4F in float (`-mfpu=fpv4-sp-d16`). "est. cycles" is
+(`-mfpu=fpv5-d16`) and a Cortex-M4F in float (`-mfpu=fpv4-sp-d16`; the generated float
+law with the bundle Makefile's `M4F_GEN_TUNE`, `-mtune=cortex-a8`, in every row but
+`all_m4_tune`: see below). "est. cycles" is
 the instruction-class model of the bundle's `tools/trace_mix.awk` applied to one
 traced call (the trajectory's state at t = 10 s): **an estimate**, not a measurement
 (zero wait states, no dual issue, no stall on a result dependency; `vdiv`/`vsqrt` 14
@@ -34,6 +36,12 @@ The passes:
   each output, the outputs with the larger expressions first, the operand with the
   larger subexpression first) instead of CasADi's;
   the same statements, so the same values bit for bit.
+- `explicit_spills`: the double law's register allocation done in the C
+  (`derive/c_spill.py`): at most 10 values in scalar variables, the one used furthest
+  ahead evicted into a `volatile` array read through one base pointer per 127 slots,
+  so GCC neither spills on its own nor needs an `add` for a far slot. The same values
+  bit for bit. Not applied to the float law: on the Cortex-M4F's 32 single registers it
+  executed more instructions than GCC's own allocation.
 
 The law is one basic block (its operations are the table's CasADi instructions), and
 its d(alpha5)/dt by reverse-mode AD keeps the forward sweep's values alive until the
@@ -45,8 +53,12 @@ compiles the generated file with `-fno-schedule-insns` (via the bundle Makefile'
 raises the register pressure (it helps the Cortex-M4F build a little and hurts the
 Cortex-M7's); `all_gen_Os` compiles it at `-Os`, which does not run that pass either:
 fewer instructions on the Cortex-M4F but more estimated cycles (at `-Os` the compiled
-law executes more divisions than the C writes: see its vdiv column). An instruction
-count is not a cycle count: the keys of `make bench` are the `all` row, plain `-O2`.
+law executes more divisions than the C writes: see its vdiv column). `all_m4_tune`
+builds the float law at GCC's own Cortex-M4 tuning, which does not use `vmla.f32`
+(multiply then add, each rounded, so the same values as `vmul.f32` + `vadd.f32`); the
+bundle's default `M4F_GEN_TUNE=-mtune=cortex-a8` does, with the Cortex-M4's instruction
+set (`-mcpu`). An instruction count is not a cycle count: the keys of `make bench` are
+the `all` row, the bundle's default `-O2` build.
 """
 
 

@@ -47,6 +47,12 @@ HOST_OPT ?= -O2
 # -fno-schedule-insns: what it changes is measured in the repository's
 # docs/embedded-cost.md); empty by default.
 ARM_GEN_FLAGS ?=
+# GCC's Cortex-M4 tuning does not use vmla.f32 (multiply then add, each rounded: not
+# fused, so the same values as vmul.f32 + vadd.f32); its Cortex-A8 tuning does, with
+# the instruction set still the Cortex-M4's (-mcpu). On the generated float controller
+# that executes fewer instructions and fewer estimated cycles per step (measured in the
+# repository's docs/embedded-cost.md); `make M4F_GEN_TUNE=` builds without it.
+M4F_GEN_TUNE ?= -mtune=cortex-a8
 
 HDRS := nhtrack.h nhtrack_layout.h nhtrack_params.h nhtrack_controller.h nhtrack_controller_f32.h nhtrack_plant.h
 
@@ -151,7 +157,7 @@ $(B)/$(1):
 $(B)/$(1)/nhtrack.o: nhtrack.c $(HDRS) | $(B)/$(1)
 	$(ARM_CC) $(STD) $(API_WARN) $($(2)_CPU) $($(2)_DEFS) -$(3) $(ARM_SECT) -c $$< -o $$@
 $(B)/$(1)/$($(2)_CTRL).o: $($(2)_CTRL).c $(HDRS) | $(B)/$(1)
-	$(ARM_CC) $(STD) $(GEN_WARN) $(if $(filter m4f,$(2)),$(F32_WARN)) $($(2)_CPU) -$(3) $(ARM_SECT) $(ARM_GEN_FLAGS) -c $$< -o $$@
+	$(ARM_CC) $(STD) $(GEN_WARN) $(if $(filter m4f,$(2)),$(F32_WARN) $(M4F_GEN_TUNE)) $($(2)_CPU) -$(3) $(ARM_SECT) $(ARM_GEN_FLAGS) -c $$< -o $$@
 $(B)/$(1)/nhtrack_plant.o: nhtrack_plant.c $(HDRS) | $(B)/$(1)
 	$(ARM_CC) $(STD) $(GEN_WARN) $($(2)_CPU) -$(3) $(ARM_SECT) -c $$< -o $$@
 $(B)/$(1)/main.o: main.c $(HDRS) | $(B)/$(1)

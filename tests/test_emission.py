@@ -1,6 +1,7 @@
-"""The emission passes (derive/emission.py): shared trigonometry (derive/trig.py) and
-the C pointer tests hoisted (derive/c_postprocess.py); shared reciprocals have their
-own module (tests/test_reciprocals.py).
+"""The emission passes (derive/emission.py): shared trigonometry (derive/trig.py), the
+C pointer tests hoisted (derive/c_postprocess.py), the C statement order
+(derive/c_order.py) and the explicit spills (derive/c_spill.py); shared reciprocals
+have their own module (tests/test_reciprocals.py).
 
 Each pass changes how a value is computed, never which value: the rewritten law
 agrees with the derived one at seeded points inside the domain to a few ulps, and
@@ -170,6 +171,48 @@ def test_larger_operand_first_takes_the_larger_output_first():
     new = reorder_body(body)
     writes = [line.split("]=")[0] for line in new if line.startswith("  if (res")]
     assert writes == ["  if (res[0]!=0) res[0][1", "  if (res[0]!=0) res[0][0"]
+
+
+def test_explicit_spills_need_the_hoisted_pointers():
+    with pytest.raises(ValueError, match="explicit_spills"):
+        Emission(hoist_pointer_tests=False)
+    assert not Emission(hoist_pointer_tests=False, explicit_spills=False).explicit_spills
+    with pytest.raises(ValueError, match="spill_registers"):
+        postprocess_c("", "x.h", hoist=False, spill_registers=8)
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
+def test_explicit_spills_keep_every_value(tmp_path):
+    """A function with more live values than 4 variables hold, spilled explicitly: at
+    most 4 scalar variables, the slots used, and the values CasADi's VM gives, bit for
+    bit (inputs read again after eviction, constants, a libm call, an input as output)."""
+    x = ca.SX.sym("x", 6)
+    terms = [x[i] * x[(i + 1) % 6] + 0.3 * i for i in range(6)]
+    acc = ca.sin(terms[0] * terms[1]) / (1.7 + terms[2] ** 2)
+    for t in terms[3:]:
+        acc = acc * t - terms[0] / (t + 2.5)
+    f = ca.Function("spilly", [x], [ca.vertcat(acc, terms[4] * acc, x[2]), sum(terms)],
+                    ["x"], ["r0", "r1"])
+    cg = ca.CodeGenerator("spilly.c", {"with_header": True})
+    cg.add(f)
+    cg.generate(str(tmp_path) + "/")
+    path = tmp_path / "spilly.c"
+    text = postprocess_c(path.read_text(), "spilly.h", spill_registers=4)
+    path.write_text(text)
+    body = text[text.index("static int casadi_f0"):]
+    body = body[:body.index("\n}\n")]
+    assert re.search(r"^  casadi_real a0, a1, a2, a3;$", body, re.M)
+    assert "spill0[" in body and "(const volatile casadi_real*)arg_0" in body
+    lib = tmp_path / "spilly.so"
+    subprocess.run(["cc", "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror",
+                    "-pedantic", "-shared", "-fPIC", str(path), "-o", str(lib), "-lm"],
+                   check=True)
+    ext = ca.external("spilly", str(lib))
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        arg = rng.normal(0, 2, 6)
+        for a, b in zip(f.call([arg]), ext.call([arg]), strict=True):
+            assert np.array_equal(np.array(a).view(np.int64), np.array(b).view(np.int64))
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
