@@ -11,8 +11,10 @@ with the larger subexpression first (its temporaries die before the smaller one'
 begin). Shared subexpressions are computed where they are first needed, inputs read
 where they are first used. The outputs are taken largest first (the ones that carry
 the reverse-mode sweep of d(alpha5)/dt), not in CasADi's output order, because that
-measured fewer executed instructions on both Cortex-M builds of the law (the
-larger-operand-first row of docs/embedded-cost.md is this order).
+measured fewer executed instructions on both Cortex-M builds of the law when the
+compiler allocates the registers; for a body that derive/c_spill.py then allocates
+explicitly, ``outputs="fewest_new"`` takes next the output that needs the fewest
+statements not yet evaluated, which measured fewer spills in that allocation.
 
 Only the order of the statements and the names of the temporaries change (names are
 reassigned with CasADi's own reuse of dead variables); every statement is printed as
@@ -72,7 +74,24 @@ def _parse(body: list[str]) -> list[tuple[str, str, list[int]]] | None:
     return out
 
 
-def _order(stmts: list[tuple[str, str, list[int]]]) -> list[int]:
+#: The orders of the outputs :func:`_order` knows (see the module's docstring).
+OUTPUT_ORDERS = ("largest", "fewest_new")
+
+
+def _new_statements(stmts, root: int, done: set[int]) -> int:
+    """How many statements not yet evaluated the output ``root`` needs."""
+    seen, stack = set(), [root]
+    while stack:
+        k = stack.pop()
+        if k not in done and k not in seen:
+            seen.add(k)
+            stack.extend(stmts[k][2])
+    return len(seen)
+
+
+def _order(stmts: list[tuple[str, str, list[int]]], outputs: str = "largest") -> list[int]:
+    if outputs not in OUTPUT_ORDERS:
+        raise ValueError(f"outputs={outputs!r}: must be one of {OUTPUT_ORDERS}")
     # Tree size of each value's expression (shared subexpressions counted per use):
     # the Sethi-Ullman need of an operand, up to ties.
     size = [0] * len(stmts)
@@ -80,12 +99,16 @@ def _order(stmts: list[tuple[str, str, list[int]]]) -> list[int]:
         size[k] = 1 + sum(size[x] for x in dict.fromkeys(ops))
     done: set[int] = set()
     order: list[int] = []
-    # The outputs with the larger expressions first (ties in CasADi's order): the
-    # values a large output shares with smaller ones are then ready when those are
-    # evaluated, instead of the small outputs' partial trees waiting, live, for them.
+    # "largest": the outputs with the larger expressions first; "fewest_new": next the
+    # output that needs the fewest statements not yet evaluated. Ties in CasADi's order.
     roots = [k for k, s in enumerate(stmts) if s[0] == "out"]
     roots.sort(key=lambda k: (-max((size[x] for x in stmts[k][2]), default=0), k))
-    for root in roots:
+    while roots:
+        if outputs == "fewest_new":
+            root = min(roots, key=lambda r: (_new_statements(stmts, r, done), r))
+        else:
+            root = roots[0]
+        roots.remove(root)
         stack = [(root, False)]
         while stack:
             k, expanded = stack.pop()
@@ -140,25 +163,26 @@ def _print(stmts: list[tuple[str, str, list[int]]], order: list[int],
     return decls + lines + [_RETURN]
 
 
-def reorder_body(body: list[str]) -> list[str]:
+def reorder_body(body: list[str], outputs: str = "largest") -> list[str]:
     """One function body in larger-operand-first order, or unchanged (see above)."""
     stmts = _parse(body)
     if stmts is None or not any(s[0] == "out" for s in stmts):
         return body
     decl_type = body[0].split()[0]
-    return _print(stmts, _order(stmts), decl_type)
+    return _print(stmts, _order(stmts, outputs), decl_type)
 
 
-def larger_operand_first(lines: list[str],
-                         functions: list[tuple[int, int, object]]) -> list[str]:
+def larger_operand_first(lines: list[str], functions: list[tuple[int, int, object]],
+                         outputs: str = "largest") -> list[str]:
     """The C lines with every SX function body reordered; ``functions`` as
-    ``c_postprocess._split_functions`` finds them (first line, last line, match)."""
+    ``c_postprocess._split_functions`` finds them (first line, last line, match);
+    ``outputs``: the order of the outputs (one of ``OUTPUT_ORDERS``)."""
     out, pos = [], 0
     for first, last, _m in functions:
         out += lines[pos:first + 1]
         if first == last:
             pos = first + 1
             continue
-        out += reorder_body(lines[first + 1:last])
+        out += reorder_body(lines[first + 1:last], outputs)
         pos = last
     return out + lines[pos:]

@@ -255,7 +255,9 @@ def postprocess_c(text: str, header: str, *, hoist: bool = True,
     text = _unmark_reciprocals(text)
     if larger_operand_first:
         lines = text.split("\n")
-        text = "\n".join(c_order.larger_operand_first(lines, _split_functions(lines)))
+        outputs = "largest" if spill_registers is None else "fewest_new"
+        text = "\n".join(c_order.larger_operand_first(lines, _split_functions(lines),
+                                                      outputs))
     if hoist:
         text = hoist_pointer_tests(text)
     if spill_registers is not None:

@@ -171,6 +171,12 @@ def test_larger_operand_first_takes_the_larger_output_first():
     new = reorder_body(body)
     writes = [line.split("]=")[0] for line in new if line.startswith("  if (res")]
     assert writes == ["  if (res[0]!=0) res[0][1", "  if (res[0]!=0) res[0][0"]
+    # The order for explicitly spilled bodies: the output needing fewer new statements.
+    new = reorder_body(body, outputs="fewest_new")
+    writes = [line.split("]=")[0] for line in new if line.startswith("  if (res")]
+    assert writes == ["  if (res[0]!=0) res[0][0", "  if (res[0]!=0) res[0][1"]
+    with pytest.raises(ValueError, match="outputs"):
+        reorder_body(body, outputs="random")
 
 
 def test_explicit_spills_need_the_hoisted_pointers():
