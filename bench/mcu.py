@@ -216,7 +216,10 @@ def levers(out_dir: Path) -> dict:
                   + ", ".join(f"{s} {row['builds'][s]['step_validated_paper']:.0f}"
                               for _, s in TARGETS)
                   + f" ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    from derive.emission import SPILL_REGISTERS
+
     result = {"variants": rows, "machine_load": list(os.getloadavg()),
+              "spill_registers": SPILL_REGISTERS,
               "targets": {cfg: suffix for cfg, suffix in TARGETS}}
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "levers.json").write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")

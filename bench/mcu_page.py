@@ -37,7 +37,8 @@ The passes:
   larger subexpression first) instead of CasADi's;
   the same statements, so the same values bit for bit.
 - `explicit_spills`: the double law's register allocation done in the C
-  (`derive/c_spill.py`): at most 10 values in scalar variables, the one used furthest
+  (`derive/c_spill.py`): at most {spill_registers} values in scalar variables
+  (`SPILL_REGISTERS` of `derive/emission.py` when the study ran), the one used furthest
   ahead evicted into a `volatile` array read through one base pointer per 127 slots,
   so GCC neither spills on its own nor needs an `add` for a far slot. The same values
   bit for bit. Not applied to the float law: on the Cortex-M4F's 32 single registers it
@@ -73,7 +74,8 @@ def _div(mix: dict) -> str:
 
 def render(result: dict) -> str:
     rows = result["variants"]
-    lines = [HEAD, "## Instructions and estimated cycles per variant", "",
+    head = HEAD.replace("{spill_registers}", str(result.get("spill_registers", "?")))
+    lines = [head, "## Instructions and estimated cycles per variant", "",
              "| variant | what | CasADi instructions | M7 f64: step (paper) | law alone "
              "| est. cycles | vdiv (law / domain / API) | M4F f32: step (paper) | law alone "
              "| est. cycles | vdiv (law / domain / API) |",

@@ -76,6 +76,6 @@ class Emission:
 PASSES = ("share_trig", "share_reciprocals", "larger_operand_first", "hoist_pointer_tests",
           "explicit_spills")
 #: Scalar variables of an explicitly spilled body (half of them across a libm call):
-#: of 8, 10, 12 and 14 measured, 10 gave the fewest executed instructions on the
-#: Cortex-M7 (16 double registers; GCC needs some for its own temporaries).
-SPILL_REGISTERS = 10
+#: of 9 to 14 measured, 12 gave the fewest executed instructions on the Cortex-M7 (16
+#: double registers: GCC keeps the constants and its own temporaries in the others).
+SPILL_REGISTERS = 12
