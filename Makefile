@@ -8,7 +8,7 @@ DEST   ?= out/embedded
 FUZZ_DEST    ?= out/fuzz
 FUZZ_SECONDS ?= 60
 
-.PHONY: all derive report test lint docs sim c-export c-check c-bench mcu-levers bench robustness compare compare-tune sampled sampled-campaign audit corrected offset-free fuzz clean
+.PHONY: all derive report test lint docs sim c-export c-check c-bench mcu-levers bench robustness compare compare-tune sampled sampled-campaign audit corrected offset-free physics deps-mujoco fuzz clean
 
 all: test
 
@@ -17,6 +17,15 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
+
+# The optional MuJoCo extra (pip install -e '.[dev,mujoco]'): `make physics` and the
+# MuJoCo tests need it (they skip without it); .ci/run installs it.
+MUJOCO_STAMP := $(VENV)/.installed-mujoco
+$(MUJOCO_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[dev,mujoco]'
+	touch $(MUJOCO_STAMP)
+
+deps-mujoco: $(MUJOCO_STAMP)
 
 # generated/ only (a few seconds); the derivation report's 50-digit checks and audits
 # are `make report` (tests/test_report.py checks the committed report is current).
@@ -56,23 +65,26 @@ c-bench: c-export
 mcu-levers: $(STAMP)
 	$(PY) -m bench.mcu levers --out out/mcu-levers --docs docs/embedded-cost.md
 
-bench: $(STAMP)
+bench: $(MUJOCO_STAMP)
 	$(PY) -m bench --out out/bench
 
 robustness: $(STAMP)
-	$(PY) -m runtime.studies.robustness --out out/robustness
+	$(PY) -m runtime.studies.robustness --out out/robustness --docs docs/robustness.md
+	$(PY) -m docsgen refresh robustness
+	$(PY) -m docsgen
 
-# The paper's law against pure pursuit, Stanley and NMPC (docs/comparison.md); the
-# generated tables also go into docs/comparison.md's marked block, the rows into
-# results/compare.json, and the README's verdict is rendered from them (make docs).
+# The derived laws against their peers (docs/comparison.md): out/compare/compare.json and
+# the study's block of docs/comparison.md; then results/compare.json (its committed part)
+# and every page rendered from it (make docs).
 compare: $(STAMP)
 	$(PY) -m runtime.studies.compare --out out/compare --docs docs/comparison.md
 	$(PY) -m docsgen refresh compare
 	$(PY) -m docsgen
 
-# Re-run the peers' one tuning procedure (out/compare/tuning.json).
+# The one tuning procedure of every controller: out/compare/tuning.json and the committed
+# picks runtime/studies/compare/tuning.json (what make compare runs).
 compare-tune: $(STAMP)
-	$(PY) -m runtime.studies.compare.tuning --out out/compare
+	$(PY) -m runtime.studies.compare.tuning --out out/compare --commit
 # The paper's law and the sampled variant side by side (docs/sampled-data.md).
 sampled: $(STAMP)
 	$(PY) -m runtime.studies.sampled table --out out/sampled
@@ -87,6 +99,13 @@ sampled-campaign: $(STAMP)
 audit: $(STAMP)
 	$(PY) -m derive.audit_search --out out/audit
 	$(PY) -m derive.offset_free_report --audit out/audit/audit.json --docs docs/offset-free-law.md
+
+# The compiled law and the comparison's peers on a MuJoCo car: agreement with the
+# project's plant, then friction, speed, steering stop and noise (docs/physics.md).
+physics: $(MUJOCO_STAMP)
+	$(PY) -m runtime.studies.physics --out out/physics --docs docs/physics.md
+	$(PY) -m docsgen refresh physics
+	$(PY) -m docsgen
 
 # The corrected law (k_b = 1) against the paper's on Section V, reference integrator.
 corrected: $(STAMP)

@@ -259,7 +259,15 @@ def _copy(study_file: str, keep: Callable[[dict], dict], make: str) -> Callable[
 
 
 def _compare_keep(rep: dict) -> dict:
-    return {"wall_s": rep["wall_s"], "rows": rep["rows"]}
+    from runtime.studies.compare.runner import reference
+
+    return reference(rep)
+
+
+def _robustness_keep(rep: dict) -> dict:
+    from runtime.studies.robustness.report import compact
+
+    return compact(rep)
 
 
 def _bench_keep(rep: dict) -> dict:
@@ -289,8 +297,10 @@ PRODUCERS: dict[str, Callable[[], dict]] = {
     "sampled_1khz": sampled_1khz,
     "convergence": convergence,
     "compare": _copy("out/compare/compare.json", _compare_keep, "make compare"),
+    "robustness": _copy("out/robustness/report.json", _robustness_keep, "make robustness"),
     "bench": _copy("out/bench/bench.json", _bench_keep, "make bench"),
     "mcu": mcu,
+    "physics": _copy("out/physics/summary.json", lambda rep: rep, "make physics"),
     "vehicles": _copy("out/vehicles/derive.json", lambda rep: rep, "python -m derive.vehicles"),
 }
 
