@@ -48,13 +48,14 @@ The law is one basic block (its operations are the table's CasADi instructions),
 its d(alpha5)/dt by reverse-mode AD keeps the forward sweep's values alive until the
 backward sweep reads them: a few hundred temporaries against 16 double or 32 single
 registers, so most `vldr`/`vstr` are spills; on the Cortex-M7 the spill area is larger
-than a `vldr` offset reaches and GCC adds an `add` per far access. `all_no_sched1`
-compiles the generated file with `-fno-schedule-insns` (via the bundle Makefile's
-`ARM_GEN_FLAGS`): GCC's first scheduling pass moves loads early in that block, which
-raises the register pressure (it helps the Cortex-M4F build a little and hurts the
-Cortex-M7's); `all_gen_Os` compiles it at `-Os`, which does not run that pass either:
-fewer instructions on the Cortex-M4F but more estimated cycles (at `-Os` the compiled
-law executes more divisions than the C writes: see its vdiv column). `all_m4_tune`
+than a `vldr` offset reaches and GCC adds an `add` per far access (the rows without
+`explicit_spills`; with it neither happens). `all_no_sched1` compiles the generated
+files with `-fno-schedule-insns` (via the bundle Makefile's `ARM_GEN_FLAGS`, not the
+default): GCC's first scheduling pass reorders that block; without it the explicitly
+spilled double law executes fewer instructions on the Cortex-M7 and the float law
+more on the Cortex-M4F (compare with `all`). `all_gen_Os` compiles them at `-Os`
+(which does not run that pass either; at `-Os` the compiled law executes more
+divisions than the C writes: see its vdiv column). `all_m4_tune`
 builds the float law at GCC's own Cortex-M4 tuning, which does not use `vmla.f32`
 (multiply then add, each rounded, so the same values as `vmul.f32` + `vadd.f32`); the
 bundle's default `M4F_GEN_TUNE=-mtune=cortex-a8` does, with the Cortex-M4's instruction

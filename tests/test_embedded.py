@@ -715,8 +715,30 @@ int main(void) {
 # ---------------------------------------------------------------- single precision
 
 
-def test_float_c_is_the_double_c_rewritten():
-    """Same operations in the same order: undoing the rewrite gives the double file."""
+def _double_c(tmp_path: Path, spills: bool) -> list[str]:
+    """The lines of the double controller file (after its stamp line) as the C passes
+    write it from the serialized functions, with or without the explicit spills
+    (derive/c_spill.py, which only the double file gets)."""
+    from derive.c_postprocess import postprocess_c
+    from derive.emission import Emission
+    from derive.emit import C_OPTIONS
+
+    committed = (GENERATED / "nhtrack_controller.c").read_text()
+    functions = json.loads((GENERATED / "functions.casadi.json").read_text())["functions"]
+    names = re.findall(r"^CASADI_SYMBOL_EXPORT int (nhtrack_controller\w*)\(const casadi_real",
+                       committed, re.M)
+    cg = ca.CodeGenerator("nhtrack_controller.c", C_OPTIONS)
+    for name in names:
+        cg.add(ca.Function.deserialize(functions[name]))
+    cg.generate(str(tmp_path) + "/")
+    return postprocess_c((tmp_path / "nhtrack_controller.c").read_text(), "nhtrack_controller.h",
+                         **Emission().c_text(spills=spills)).splitlines()
+
+
+def test_float_c_is_the_double_c_rewritten(tmp_path):
+    """Same operations in the same order: undoing the rewrite gives the double file as it
+    is before the explicit spills (which only the double file gets); that file with the
+    spills is the committed one."""
     from derive.single_precision import MATH_FUNCTIONS, check_single_precision
 
     f32 = (GENERATED / "nhtrack_controller_f32.c").read_text()
@@ -729,8 +751,9 @@ def test_float_c_is_the_double_c_rewritten():
     undone = re.sub(r"(?<![\w.])((?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?)f\b", r"\1", undone)
     undone = re.sub(r"(?<![\w.])(" + "|".join(MATH_FUNCTIONS) + r")f\(", r"\1(", undone)
     a = undone.splitlines()[1:]
-    b = (GENERATED / "nhtrack_controller.c").read_text().splitlines()[1:]
-    assert a == b
+    assert a == _double_c(tmp_path, spills=False)
+    committed = (GENERATED / "nhtrack_controller.c").read_text().splitlines()[1:]
+    assert committed == _double_c(tmp_path, spills=True)
 
 
 def test_single_precision_rewrite_and_check(tmp_path):
