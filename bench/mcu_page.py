@@ -15,7 +15,9 @@ The firmware call is `nhtrack_step_validated` (parameters validated once by
 (a calibrated count; QEMU does not depend on the machine's load, so these are exact
 and repeatable), the mean over the 20,001 states of the paper's 20 s sampled-data
 trajectory, built with `arm-none-eabi-gcc -O2` for a Cortex-M7 in double
-(`-mfpu=fpv5-d16`) and a Cortex-M4F in float (`-mfpu=fpv4-sp-d16`). "est. cycles" is
+(`-mfpu=fpv5-d16`) and a Cortex-M4F in float (`-mfpu=fpv4-sp-d16`; the generated float
+law with the bundle Makefile's `M4F_GEN_TUNE`, `-mtune=cortex-a8`, in every row but
+`all_m4_tune`: see below). "est. cycles" is
 the instruction-class model of the bundle's `tools/trace_mix.awk` applied to one
 traced call (the trajectory's state at t = 10 s): **an estimate**, not a measurement
 (zero wait states, no dual issue, no stall on a result dependency; `vdiv`/`vsqrt` 14
@@ -31,21 +33,34 @@ The passes:
   once; the divisions become multiplications. Fewer cycles (a division is 14-30
   cycles), about the same number of instructions.
 - `larger_operand_first`: the C statements in Sethi-Ullman order (depth first from
-  each output, the operand with the larger subexpression first) instead of CasADi's;
+  each output, the outputs with the larger expressions first, the operand with the
+  larger subexpression first) instead of CasADi's;
   the same statements, so the same values bit for bit.
+- `explicit_spills`: the double law's register allocation done in the C
+  (`derive/c_spill.py`): at most {spill_registers} values in scalar variables
+  (`SPILL_REGISTERS` of `derive/emission.py` when the study ran), the one used furthest
+  ahead evicted into a `volatile` array read through one base pointer per 127 slots,
+  so GCC neither spills on its own nor needs an `add` for a far slot. The same values
+  bit for bit. Not applied to the float law: on the Cortex-M4F's 32 single registers it
+  executed more instructions than GCC's own allocation.
 
 The law is one basic block (its operations are the table's CasADi instructions), and
 its d(alpha5)/dt by reverse-mode AD keeps the forward sweep's values alive until the
 backward sweep reads them: a few hundred temporaries against 16 double or 32 single
 registers, so most `vldr`/`vstr` are spills; on the Cortex-M7 the spill area is larger
-than a `vldr` offset reaches and GCC adds an `add` per far access. `all_no_sched1`
-compiles the generated file with `-fno-schedule-insns` (via the bundle Makefile's
-`ARM_GEN_FLAGS`): GCC's first scheduling pass moves loads early in that block, which
-raises the register pressure (it helps the Cortex-M4F build a little and hurts the
-Cortex-M7's); `all_gen_Os` compiles it at `-Os`, which does not run that pass either:
-fewer instructions on the Cortex-M4F but more estimated cycles (at `-Os` the compiled
-law executes more divisions than the C writes: see its vdiv column). An instruction
-count is not a cycle count: the keys of `make bench` are the `all` row, plain `-O2`.
+than a `vldr` offset reaches and GCC adds an `add` per far access (the rows without
+`explicit_spills`; with it neither happens). `all_no_sched1` compiles the generated
+files with `-fno-schedule-insns` (via the bundle Makefile's `ARM_GEN_FLAGS`, not the
+default): GCC's first scheduling pass reorders that block; without it the explicitly
+spilled double law executes fewer instructions on the Cortex-M7 and the float law
+more on the Cortex-M4F (compare with `all`). `all_gen_Os` compiles them at `-Os`
+(which does not run that pass either; at `-Os` the compiled law executes more
+divisions than the C writes: see its vdiv column). `all_m4_tune`
+builds the float law at GCC's own Cortex-M4 tuning, which does not use `vmla.f32`
+(multiply then add, each rounded, so the same values as `vmul.f32` + `vadd.f32`); the
+bundle's default `M4F_GEN_TUNE=-mtune=cortex-a8` does, with the Cortex-M4's instruction
+set (`-mcpu`). An instruction count is not a cycle count: the keys of `make bench` are
+the `all` row, the bundle's default `-O2` build.
 """
 
 
@@ -60,7 +75,8 @@ def _div(mix: dict) -> str:
 
 def render(result: dict) -> str:
     rows = result["variants"]
-    lines = [HEAD, "## Instructions and estimated cycles per variant", "",
+    head = HEAD.replace("{spill_registers}", str(result.get("spill_registers", "?")))
+    lines = [head, "## Instructions and estimated cycles per variant", "",
              "| variant | what | CasADi instructions | M7 f64: step (paper) | law alone "
              "| est. cycles | vdiv (law / domain / API) | M4F f32: step (paper) | law alone "
              "| est. cycles | vdiv (law / domain / API) |",
