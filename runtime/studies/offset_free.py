@@ -42,6 +42,7 @@ from runtime.sim.loop import simulate
 from runtime.sim.plant import RobotParams
 from runtime.sim.result import SimResult
 from runtime.sim.scenario import Frame, Friction, Mode, PathKind, PathSpec, Scenario
+from runtime.studies._docs_block import replace_block
 from runtime.studies._json import clean
 
 T_FINAL = 60.0  #: [s]
@@ -196,11 +197,8 @@ def markdown(study: dict) -> str:
 
 
 def write_docs(path: Path, study: dict) -> None:
-    page = path.read_text()
-    if BEGIN not in page or END not in page:
-        raise ValueError(f"{path} has no {BEGIN} ... {END} block")
-    a, b = page.index(BEGIN) + len(BEGIN), page.index(END)
-    path.write_text(page[:a] + "\n" + markdown(study) + page[b:])
+    """Render ``study`` into the page's marked block."""
+    replace_block(path, BEGIN, END, markdown(study))
 
 
 def stated(page: str) -> dict:

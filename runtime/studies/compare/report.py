@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from runtime.studies._docs_block import replace_block
 from runtime.studies.compare import verdict
 
 DOCS_BEGIN, DOCS_END = "<!-- compare:begin -->", "<!-- compare:end -->"
@@ -327,9 +328,7 @@ def readme_markdown(ref: dict) -> str:
 
 def update_docs(path: Path, md: str) -> None:
     """Replace the block between :data:`DOCS_BEGIN` and :data:`DOCS_END` of ``path``."""
-    text = path.read_text()
-    a, b = text.index(DOCS_BEGIN) + len(DOCS_BEGIN), text.index(DOCS_END)
-    path.write_text(text[:a] + "\n" + md + "\n" + text[b:])
+    replace_block(path, DOCS_BEGIN, DOCS_END, md + "\n")
 
 
 def figures(*args, **kwargs) -> list[str]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from runtime.studies._docs_block import replace_block
 from runtime.studies.physics.summary import CONDITIONS
 
 DOCS_BEGIN, DOCS_END = "<!-- physics:begin -->", "<!-- physics:end -->"
@@ -258,12 +259,6 @@ def markdown(s: dict) -> str:
 
 def update_docs(path: Path, block: str) -> None:
     """Replace the generated block of ``path`` (between the markers) with ``block``."""
-    text = path.read_text()
-    try:
-        head, rest = text.split(DOCS_BEGIN, 1)
-        _, tail = rest.split(DOCS_END, 1)
-    except ValueError:
-        raise ValueError(f"{path}: no {DOCS_BEGIN} ... {DOCS_END} block") from None
     # As docsgen writes a study's block: the lines of ``block`` (its final newline an
     # empty last line) between the markers.
-    path.write_text(f"{head}{DOCS_BEGIN}\n{block}\n{DOCS_END}{tail}")
+    replace_block(path, DOCS_BEGIN, DOCS_END, block + "\n")

@@ -7,6 +7,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from runtime.studies._docs_block import replace_block
+
 #: Monte Carlo strata (the first is the paper's initial state).
 GROUPS = ("paper_ic", "domain_circle", "domain_sine")
 
@@ -56,9 +58,7 @@ def docs_markdown(rep: dict) -> str:
 
 def update_docs(path: Path, md: str) -> None:
     """Replace the block between :data:`DOCS_BEGIN` and :data:`DOCS_END` of ``path``."""
-    text = path.read_text()
-    a, b = text.index(DOCS_BEGIN) + len(DOCS_BEGIN), text.index(DOCS_END)
-    path.write_text(text[:a] + "\n" + md + "\n" + text[b:])
+    replace_block(path, DOCS_BEGIN, DOCS_END, md + "\n")
 
 
 def summary_markdown(rep: dict) -> str:
