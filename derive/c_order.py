@@ -36,6 +36,24 @@ _VAR = re.compile(r"\ba\d+\b")
 _RETURN = "  return 0;"
 
 
+def operands(expr: str, latest: dict[str, int]) -> tuple[str, list[int]]:
+    """``expr`` with each variable ``a<k>`` as a format field {0}, {1}, ... (braces of
+    the C escaped), and the statement indices ``latest`` gives those variables.
+
+    Raises
+    ------
+    KeyError
+        A variable read before any assignment (not an SX body).
+    """
+    names: list[int] = []
+
+    def sub(m: re.Match) -> str:
+        names.append(latest[m.group(0)])
+        return "{" + str(len(names) - 1) + "}"
+
+    return _VAR.sub(sub, expr.replace("{", "{{").replace("}", "}}")), names
+
+
 def _parse(body: list[str]) -> list[tuple[str, str, list[int]]] | None:
     """(kind, text with operands as {0}, {1}, ..., operand statement indices), or None."""
     n_decl = 0
@@ -45,27 +63,17 @@ def _parse(body: list[str]) -> list[tuple[str, str, list[int]]] | None:
         return None
     latest: dict[str, int] = {}
     out: list[tuple[str, str, list[int]]] = []
-
-    def operands(expr: str) -> tuple[str, list[int]]:
-        names: list[int] = []
-
-        def sub(m: re.Match) -> str:
-            names.append(latest[m.group(0)])
-            return "{" + str(len(names) - 1) + "}"
-
-        return _VAR.sub(sub, expr.replace("{", "{{").replace("}", "}}")), names
-
     for line in body[n_decl:-1]:
         m = _OUTPUT.match(line)
         if m:
-            text, ops = operands(line)
+            text, ops = operands(line, latest)
             out.append(("out", text, ops))
             continue
         m = _ASSIGN.match(line)
         if m is None:
             return None
         try:
-            text, ops = operands(m.group(2))
+            text, ops = operands(m.group(2), latest)
         except KeyError:  # a variable read before any assignment: not an SX body
             return None
         kind = "in" if m.group(2).startswith("arg[") else ("const" if not ops else "op")

@@ -33,13 +33,14 @@ from __future__ import annotations
 
 import re
 
+from derive.c_order import operands
+
 _ASSIGN = re.compile(r"^  (a\d+)=(.*);$")
 _INPUT = re.compile(r"^arg_(\d+)\[(\d+)\]$")
 _OUTPUT = re.compile(r"^  (res_\d+\[\d+\])=(a\d+);$")
 _DECLS = re.compile(r"^  (casadi_real|casadi_real_f32) a\d+(?:, a\d+)*;$")
 _POINTERS = re.compile(r"^  (?:const )?(?:casadi_real|casadi_real_f32) "
                        r"(?:\*arg_\d+ = |res_sink\[|\*res_\d+ = )")
-_VAR = re.compile(r"\ba\d+\b")
 # A call the compiler makes to a function (libm): what the callee may clobber. The
 # scalar helpers are static one-liners it inlines, sqrt an instruction.
 _CALL = re.compile(r"\b(?!casadi_)(?!sqrt\()[A-Za-z_]\w*\(")
@@ -63,16 +64,6 @@ def _parse(body: list[str]):
         m += 1
     latest: dict[str, int] = {}
     stmts: list[tuple[str, str, list[int]]] = []
-
-    def operands(expr: str) -> tuple[str, list[int]]:
-        ops: list[int] = []
-
-        def sub(mm: re.Match) -> str:
-            ops.append(latest[mm.group(0)])
-            return "{" + str(len(ops) - 1) + "}"
-
-        return _VAR.sub(sub, expr.replace("{", "{{").replace("}", "}}")), ops
-
     try:
         for line in body[m:-1]:
             mo = _OUTPUT.match(line)
@@ -86,7 +77,7 @@ def _parse(body: list[str]):
             if _INPUT.match(expr):
                 stmts.append(("in", expr, []))
             else:
-                text, ops = operands(expr)
+                text, ops = operands(expr, latest)
                 stmts.append(("op" if ops else "const", text, ops))
             latest[ma.group(1)] = len(stmts) - 1
     except KeyError:  # a variable read before any assignment
