@@ -27,34 +27,18 @@ import tqdm
 
 from runtime.sim.engine import run
 from runtime.sim.rollout import RolloutCase
-from runtime.sim.scenario import (
-    InitialState,
-    Integration,
-    PathKind,
-    PathSpec,
-    Scenario,
-    SpeedProfile,
-)
+from runtime.sim.scenario import Scenario
 from runtime.studies.robustness._monte_carlo import mc_cases
+from runtime.studies.robustness._reference import scenario_of as robustness_scenario
 from runtime.studies.robustness._settings import Campaign
 
 CHI_BINS = (0.0, 1e2, 1e3, 1e4, 1e5, np.inf)
 
 
 def scenario_of(name: str, case: RolloutCase) -> Scenario:
-    """The :class:`Scenario` of a compiled-rollout case (constant speed, flat ground)."""
-    fam = case.path
-    if fam.a == 0.0:
-        path = PathSpec(PathKind.CIRCLE, {"radius": 1.0 / fam.k0, "ccw": fam.k0 > 0})
-    else:
-        if fam.k0 != 0.0:
-            raise ValueError(f"{name}: curvature offset k0 = {fam.k0} has no scenario path")
-        path = PathSpec(PathKind.SINUSOIDAL, {"amplitude": fam.a, "wavelength": fam.wavelength})
-    return Scenario(name=name, path=path, speed=SpeedProfile(v=case.v1_ref),
-                    initial=InitialState(q=case.q0, v=case.v0, bhat=case.est0[0],
-                                         chat=case.est0[1]),
-                    robot=case.robot, controller=case.controller,
-                    integration=Integration(t_final=case.t_final, dt=case.dt))
+    """The :class:`Scenario` of a compiled-rollout case (constant speed, flat ground),
+    with the rollout's step and the integration's automatic output grid."""
+    return robustness_scenario(name, case, record_interval=None, dt=case.dt)
 
 
 def check(campaign: Campaign, stride: int = 1, progress: bool = True) -> list[dict]:

@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 
+from runtime.studies.compare.metrics import _f, _max_abs, _rms
+
 #: A run keeps tracking when it completes and its late max |d| stays below this [m]:
 #: a quarter of Section V's initial offset (1 m) and five times the robustness
 #: campaign's ball (5 cm).
@@ -34,19 +36,6 @@ LOSS_WINDOW = 1.0
 #: A run is friction-limited when the path's sharpest corner needs more grip than
 #: the tyres have at its speed: (v1*)^2 max|curv| / g > mu.
 GRAVITY = 9.81
-
-
-def _f(x) -> float | None:
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def _rms(x) -> float:
-    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else math.nan
-
-
-def _max_abs(x) -> float:
-    return float(np.max(np.abs(x))) if len(x) else math.nan
 
 
 def friction_needed(v1_ref: float, curv_max: float) -> float:

@@ -40,9 +40,11 @@ from runtime.studies.robustness._ball import Ball, error_metrics, u1_error
 COMPLETED, DOMAIN_ERROR, SOLVER_FAILURE = "completed", "domain_error", "solver_failure"
 
 
-def scenario_of(name: str, case: RolloutCase, record_interval: float = 1e-3,
-                tolerances: tuple[float, float] | None = None) -> Scenario:
-    """The :class:`Scenario` of a rollout case (constant speed, flat ground, path frame)."""
+def scenario_of(name: str, case: RolloutCase, record_interval: float | None = 1e-3,
+                tolerances: tuple[float, float] | None = None,
+                dt: float | None = None) -> Scenario:
+    """The :class:`Scenario` of a rollout case (constant speed, flat ground, path frame);
+    ``record_interval=None`` is the integration's automatic grid, ``dt`` its RK4 step."""
     fam = case.path
     if not isinstance(fam, CurvatureFamily):
         raise ValueError(f"{name}: the reference runs of the campaign take a closed-form path")
@@ -55,6 +57,8 @@ def scenario_of(name: str, case: RolloutCase, record_interval: float = 1e-3,
     integ = dict(t_final=case.t_final, record_interval=record_interval)
     if tolerances is not None:
         integ.update(rtol=tolerances[0], atol=tolerances[1])
+    if dt is not None:
+        integ.update(dt=dt)
     return Scenario(name=name, path=path, speed=SpeedProfile(v=case.v1_ref),
                     initial=InitialState(q=case.q0, v=case.v0, bhat=case.est0[0],
                                          chat=case.est0[1]),
