@@ -68,6 +68,18 @@ typedef struct {
     char warnings[NHT_MSG];
 } nht_engine;
 
+/* Bind an evaluation context to a run's parameters and path table (a run starts with
+ * no failed kernel call). */
+static void nht_eval_bind(nht_eval *ev, const double *p, const double *table, long n_rows,
+                          double spacing, double period) {
+    ev->p = p;
+    ev->table = table;
+    ev->n_rows = n_rows;
+    ev->spacing = spacing;
+    ev->period = period;
+    ev->kernel_failed = 0;
+}
+
 /* The interval polynomial of a table path at s (runtime.sim.engine._geometry.table_row):
  * the row of the interval that holds s (modulo the period of a closed path) and the
  * abscissa the generated kernel subtracts from s.  floor() has a zero derivative, so
@@ -210,12 +222,7 @@ NHT_EXPORT int nht_engine_run(nht_engine *e, const double *p, const double *tabl
                               long max_steps, const double *x0, double t0, double H, long m,
                               double *X, double *Q, long *done, double *stats, char *flag_name,
                               char *message, char *warnings) {
-    e->ev.p = p;
-    e->ev.table = table;
-    e->ev.n_rows = n_rows;
-    e->ev.spacing = spacing;
-    e->ev.period = period;
-    e->ev.kernel_failed = 0;
+    nht_eval_bind(&e->ev, p, table, n_rows, spacing, period);
     e->message[0] = e->warnings[0] = '\0';
     flag_name[0] = '\0';
     *done = 0;
@@ -292,11 +299,7 @@ NHT_EXPORT long nht_engine_measure(const double *p, const double *table, long n_
                                    const double *X, double *out) {
     nht_eval ev;
     memset(&ev, 0, sizeof ev);
-    ev.p = p;
-    ev.table = table;
-    ev.n_rows = n_rows;
-    ev.spacing = spacing;
-    ev.period = period;
+    nht_eval_bind(&ev, p, table, n_rows, spacing, period);
     static const int offsets[] = NHT_MEAS_OFFSETS;
     for (long k = 0; k < n; ++k) {
         nht_args(&ev, &t[k], X + k * NHT_NX);
@@ -312,11 +315,7 @@ NHT_EXPORT long nht_engine_rhs(const double *p, const double *table, long n_rows
                                double *xdot, double *tau) {
     nht_eval ev;
     memset(&ev, 0, sizeof ev);
-    ev.p = p;
-    ev.table = table;
-    ev.n_rows = n_rows;
-    ev.spacing = spacing;
-    ev.period = period;
+    nht_eval_bind(&ev, p, table, n_rows, spacing, period);
     for (long k = 0; k < n; ++k) {
         if (nht_eval_rhs(&ev, t[k], X + k * NHT_NX, xdot + k * NHT_NX, tau + k * NHT_NTAU))
             return k + 1;
